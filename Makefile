@@ -1,0 +1,34 @@
+# The README's commands.  Each one creates .venv and installs what it needs first.
+PY ?= python3
+VENV := .venv
+PYTHON := $(VENV)/bin/python
+STAMP := $(VENV)/.installed-stamp
+ROBOT ?=
+
+.PHONY: test codegen codegen-check bench demo clean venv
+
+$(STAMP): pyproject.toml
+	$(PY) -m venv $(VENV)
+	$(PYTHON) -m pip install -q -e '.[dev]'
+	touch $(STAMP)
+
+venv: $(STAMP)
+
+test: $(STAMP)
+	$(PYTHON) -m pytest -q
+
+codegen: $(STAMP)
+	$(PYTHON) -m codegen $(ROBOT)
+
+# CI: the committed generated/ must be exactly what codegen/ writes.
+codegen-check: $(STAMP)
+	$(PYTHON) -m codegen --check
+
+bench: $(STAMP)
+	$(PYTHON) bench/run.py
+
+demo: $(STAMP)
+	$(PYTHON) -m ftc_core.demo --out out
+
+clean:
+	rm -rf out build .pytest_cache

@@ -1,0 +1,1 @@
+"""Symbolic derivation of robot dynamics and C export."""

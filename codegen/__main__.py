@@ -1,0 +1,65 @@
+"""python -m codegen [robot.toml ...] [--out DIR] [--force] [--check]"""
+from __future__ import annotations
+
+import argparse
+import filecmp
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from .pipeline import REPO_DIR, generate
+from .robot_description import RobotFileError
+
+DEFAULT_ROBOTS = sorted((Path(__file__).parent / "robots").glob("*.toml"))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m codegen", description=
+                                 "Derive robot dynamics in SymPy and write C into OUT/<robot>/.")
+    ap.add_argument("robots", nargs="*", type=Path, default=DEFAULT_ROBOTS,
+                    help="robot description files (default: codegen/robots/*.toml)")
+    ap.add_argument("--out", type=Path, default=REPO_DIR / "generated", help="output root")
+    ap.add_argument("--force", action="store_true", help="regenerate even when up to date")
+    ap.add_argument("--check", action="store_true",
+                    help="regenerate into a temporary folder and fail if OUT differs")
+    args = ap.parse_args(argv)
+    try:
+        if args.check:
+            return _check(args.robots, args.out)
+        for robot in args.robots:
+            start = time.perf_counter()
+            out_dir, done = generate(robot, args.out, force=args.force)
+            what = "generated" if done else "up to date"
+            print(f"{out_dir}: {what} ({time.perf_counter() - start:.2f} s)")
+    except RobotFileError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def _check(robots: list[Path], out_root: Path) -> int:
+    """The committed generated code must be what the generator writes now, byte for byte."""
+    stale = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for robot in robots:
+            fresh_dir, _ = generate(robot, Path(tmp), force=True)
+            committed = out_root / fresh_dir.name
+            for path in sorted(fresh_dir.iterdir()):
+                other = committed / path.name
+                if not other.exists() or not filecmp.cmp(path, other, shallow=False):
+                    stale.append(other)
+            if committed.exists():
+                stale += [p for p in committed.iterdir() if not (fresh_dir / p.name).exists()]
+    for path in stale:
+        print(f"stale: {path}", file=sys.stderr)
+    if stale:
+        print("generated code is not what codegen/ writes: run `make codegen` and commit",
+              file=sys.stderr)
+        return 1
+    print("generated code is up to date")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

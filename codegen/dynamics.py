@@ -1,0 +1,136 @@
+"""The continuous-time model as Programs: M, C, G, energy, friction, forward dynamics.
+
+    M(q) q'' + C(q, q') q' + G(q) + F(q', z) = tau        (tau includes any fault torque)
+
+Forward dynamics factorises M = L D L^T inside the program (no symbolic inverse):
+the factorisation is a few dozen named scalars, and the zero pattern of M (exact,
+from the trig polynomials) removes the terms that vanish.
+"""
+from __future__ import annotations
+
+import sympy as sp
+
+from . import friction as lugre
+from .lagrange import LagrangeModel
+from .program import Program
+
+
+def _trig_assignments(prog: Program, model: LagrangeModel, q: sp.Matrix) -> None:
+    """s_i = sin(q_i), c_i = cos(q_i): the only transcendental calls of the rigid body."""
+    trig = model.trig
+    for i in range(model.robot.n):
+        prog.assignments.append((trig.sin_symbols[i], sp.sin(q[i])))
+        prog.assignments.append((trig.cos_symbols[i], sp.cos(q[i])))
+
+
+def _mass(prog: Program, model: LagrangeModel) -> sp.Matrix:
+    n = model.robot.n
+    m = model.mass_expr()
+    named = sp.zeros(n, n)
+    for i in range(n):
+        for j in range(i, n):
+            named[i, j] = named[j, i] = prog.let(m[i, j], "m")
+    return named
+
+
+def _joint_inputs(prog: Program, n: int, with_qd: bool = True):
+    q = prog.input("q", n, "rad", "joint positions")
+    qd = prog.input("qd", n, "rad/s", "joint velocities") if with_qd else None
+    return q, qd
+
+
+def mass_matrix(model: LagrangeModel) -> Program:
+    prog = Program("mass_matrix", "Joint-space inertia M(q), armature included (row-major n x n)")
+    q, _ = _joint_inputs(prog, model.robot.n, with_qd=False)
+    _trig_assignments(prog, model, q)
+    prog.output("M", _mass(prog, model), "kg m^2", "mass matrix, symmetric positive definite")
+    return prog
+
+
+def coriolis_matrix(model: LagrangeModel) -> Program:
+    prog = Program("coriolis_matrix", "Coriolis/centrifugal matrix C(q, qd) from Christoffel "
+                   "symbols, so that dM/dt - 2C is skew-symmetric")
+    q, qd = _joint_inputs(prog, model.robot.n)
+    _trig_assignments(prog, model, q)
+    prog.output("C", model.coriolis_expr(qd), "kg m^2/s", "Coriolis matrix (row-major n x n)")
+    return prog
+
+
+def gravity(model: LagrangeModel) -> Program:
+    prog = Program("gravity", "Gravity torque G(q) = dP/dq")
+    q, _ = _joint_inputs(prog, model.robot.n, with_qd=False)
+    _trig_assignments(prog, model, q)
+    prog.output("G", model.gravity_expr(), "N m", "gravity torque")
+    return prog
+
+
+def energy(model: LagrangeModel) -> Program:
+    prog = Program("energy", "Kinetic, potential and bristle energy (for balances and tests)")
+    n = model.robot.n
+    q, qd = _joint_inputs(prog, n)
+    z = prog.input("z", n, "rad", "LuGre bristle states")
+    _trig_assignments(prog, model, q)
+    kinetic = (qd.T * _mass(prog, model) * qd)[0] / 2
+    bristle = sum(lugre.exact(j.friction.sigma0) * z[i] ** 2 / 2 for i, j in enumerate(model.robot.joints))
+    prog.output("E", sp.Matrix([kinetic, model.potential_expr(), bristle]), "J",
+                "[kinetic, potential, bristle spring sum 1/2 sigma0 z^2]")
+    return prog
+
+
+def _lugre(prog: Program, model: LagrangeModel, qd: sp.Matrix, z: sp.Matrix):
+    """Named z' and F per joint."""
+    zdot, force = [], []
+    for i, joint in enumerate(model.robot.joints):
+        p = joint.friction
+        g = prog.let(lugre.stribeck(p, qd[i]), "g")
+        zd = prog.let(lugre.bristle_rate(p, qd[i], z[i], g), "zd")
+        zdot.append(zd)
+        force.append(prog.let(lugre.friction_force(p, qd[i], z[i], zd), "f"))
+    return sp.Matrix(zdot), sp.Matrix(force)
+
+
+def friction(model: LagrangeModel) -> Program:
+    prog = Program("friction", "LuGre friction per joint: bristle rate z' and torque F")
+    n = model.robot.n
+    qd = prog.input("qd", n, "rad/s", "joint velocities")
+    z = prog.input("z", n, "rad", "LuGre bristle states")
+    zdot, force = _lugre(prog, model, qd, z)
+    prog.output("zdot", zdot, "rad/s", "bristle state derivative")
+    prog.output("F", force, "N m", "friction torque (opposes motion)")
+    return prog
+
+
+def ldl_solve(prog: Program, m: sp.Matrix, b: sp.Matrix) -> sp.Matrix:
+    """x = M^-1 b through M = L D L^T, written out as named scalars."""
+    n = m.shape[0]
+    lower = sp.zeros(n, n)
+    diag, inv_d = [None] * n, [None] * n
+    for j in range(n):
+        diag[j] = prog.let(m[j, j] - sum(lower[j, k] ** 2 * diag[k] for k in range(j)), "d")
+        inv_d[j] = prog.let(1 / diag[j], "dinv")
+        for i in range(j + 1, n):
+            lower[i, j] = prog.let((m[i, j] - sum(lower[i, k] * lower[j, k] * diag[k]
+                                                  for k in range(j))) * inv_d[j], "l")
+    y = [None] * n
+    for i in range(n):
+        y[i] = prog.let(b[i] - sum(lower[i, k] * y[k] for k in range(i)), "y")
+    x = [None] * n
+    for i in reversed(range(n)):
+        x[i] = prog.let(y[i] * inv_d[i] - sum(lower[k, i] * x[k] for k in range(i + 1, n)), "x")
+    return sp.Matrix(x)
+
+
+def forward_dynamics(model: LagrangeModel) -> Program:
+    prog = Program("forward_dynamics", "q'' = M^-1 (tau - C qd - G - friction * F) via L D L^T")
+    n = model.robot.n
+    q, qd = _joint_inputs(prog, n)
+    tau = prog.input("tau", n, "N m", "joint torque (command plus any actuator fault)")
+    z = prog.input("z", n, "rad", "LuGre bristle states")
+    scale = prog.input("friction", 1, "1", "1 = LuGre friction on, 0 = frictionless")[0]
+    _trig_assignments(prog, model, q)
+    m = _mass(prog, model)
+    bias = prog.let_matrix(model.coriolis_expr(qd) * qd + model.gravity_expr(), "h")
+    _, force = _lugre(prog, model, qd, z)
+    rhs = prog.let_matrix(tau - bias - scale * force, "r")
+    prog.output("qdd", ldl_solve(prog, m, rhs), "rad/s^2", "joint accelerations")
+    return prog

@@ -1,0 +1,242 @@
+"""The one exporter: Programs -> CSE'd CasADi functions -> C99 files and a manifest.
+
+SymPy trees are translated by a memoised walk (each SymPy node becomes one SX node,
+never a tree copy), every Function is built with CasADi's `cse` option, and the C is
+written through CodeGenerator (casadi_int = int, no <math.h> from CasADi: the file
+includes it itself so that a float build can swap the header).
+Output for robot <r>, in generated/<r>/:
+  <r>.h          the one header firmware includes (prototypes, sizes, work-buffer macros)
+  <r>.c          the model functions
+  <r>_sim.c      loops for simulation hosts: rollout and batch evaluation
+  manifest.json  every function's inputs/outputs, shapes, units; source hash
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+import sympy as sp
+from sympy.functions.elementary.piecewise import ExprCondPair
+
+from .program import Program
+
+_UNARY = {sp.sin: ca.sin, sp.cos: ca.cos, sp.exp: ca.exp, sp.Abs: ca.fabs,
+          sp.sign: ca.sign, sp.tanh: ca.tanh, sp.sqrt: ca.sqrt}
+
+
+class SxTranslator:
+    """SymPy -> CasADi SX, memoised on SymPy nodes."""
+
+    def __init__(self, env: dict[sp.Symbol, ca.SX]):
+        self.memo: dict[sp.Basic, ca.SX] = dict(env)
+
+    def __call__(self, expr: sp.Basic) -> ca.SX:
+        stack = [expr]
+        while stack:                       # iterative post-order: deep trees do not recurse
+            node = stack[-1]
+            if node in self.memo:
+                stack.pop()
+                continue
+            pending = [a for a in node.args if a not in self.memo]
+            if pending and not node.is_Number:
+                stack.extend(pending)
+                continue
+            stack.pop()
+            self.memo[node] = self._node(node, [self.memo[a] for a in node.args]
+                                         if not node.is_Number else [])
+        return self.memo[expr]
+
+    def _node(self, node: sp.Basic, args: list[ca.SX]) -> ca.SX:
+        if node.is_Rational:
+            return ca.SX(int(node.p) / int(node.q))
+        if node.is_Float:
+            return ca.SX(float(node))
+        if node.is_Symbol:
+            raise KeyError(f"free symbol {node} in an exported expression")
+        if node.is_Add:
+            return _fold(args, lambda a, b: a + b)
+        if node.is_Mul:
+            return _fold(args, lambda a, b: a * b)
+        if node.is_Pow:
+            return _power(args[0], node.exp)
+        if node.func in _UNARY:
+            return _UNARY[node.func](args[0])
+        if isinstance(node, sp.Max):
+            return _fold(args, ca.fmax)
+        if isinstance(node, sp.Min):
+            return _fold(args, ca.fmin)
+        if isinstance(node, sp.Piecewise):          # args: (value, condition) pairs
+            result = ca.SX.nan()
+            for pair_sx, pair in reversed(list(zip(args, node.args))):
+                value, test = pair_sx[0], pair_sx[1]
+                result = value if pair.cond == sp.true else ca.if_else(test, value, result)
+            return result
+        if isinstance(node, ExprCondPair):
+            return ca.vertcat(args[0], args[1])
+        if node == sp.true:
+            return ca.SX(1)
+        if isinstance(node, sp.StrictLessThan):
+            return args[0] < args[1]
+        if isinstance(node, sp.LessThan):
+            return args[0] <= args[1]
+        if isinstance(node, sp.StrictGreaterThan):
+            return args[0] > args[1]
+        if isinstance(node, sp.GreaterThan):
+            return args[0] >= args[1]
+        raise NotImplementedError(f"no CasADi translation for {node.func}")
+
+
+def _fold(args, op):
+    out = args[0]
+    for a in args[1:]:
+        out = op(out, a)
+    return out
+
+
+def _power(base: ca.SX, exponent: sp.Expr) -> ca.SX:
+    if exponent.is_Integer:
+        k = int(exponent)
+        if k < 0:
+            return 1 / _power(base, -exponent)
+        out, square = None, base
+        while k:                                       # binary powering: x^2 is x*x
+            if k & 1:
+                out = square if out is None else out * square
+            k >>= 1
+            if k:
+                square = square * square
+        return out if out is not None else ca.SX(1)
+    if exponent == sp.Rational(1, 2):
+        return ca.sqrt(base)
+    return ca.power(base, float(exponent))
+
+
+def to_casadi(prog: Program, prefix: str) -> ca.Function:
+    """The Program as one CasADi Function named <prefix>_<program name>."""
+    inputs = [ca.SX.sym(p.name, p.shape[0] * p.shape[1]) for p in prog.inputs]
+    env = {}
+    for port, sx in zip(prog.inputs, inputs):
+        env.update(zip(list(port.value), ca.vertsplit(sx)))
+    tr = SxTranslator(env)
+    for sym, expr in prog.assignments:
+        tr.memo[sym] = tr(expr)
+    outputs = [ca.vertcat(*[tr(e) for e in p.value]) for p in prog.outputs]  # row-major
+    return ca.Function(f"{prefix}_{prog.name}", inputs, outputs,
+                       [p.name for p in prog.inputs], [p.name for p in prog.outputs],
+                       {"cse": True})
+
+
+def _banner(meta: dict) -> str:
+    return (f"/* {meta['robot']}: generated by ftc codegen {meta['generator']['ftc_codegen']} "
+            f"(SymPy {meta['generator']['sympy']}, CasADi {meta['generator']['casadi']})\n"
+            f" * from {meta['source']} (sha256 {meta['source_sha256']}).\n"
+            " * Do not edit: change codegen/ or the robot file and run `make codegen`. */\n")
+
+
+def _c_array(values) -> str:
+    return "{" + ", ".join(repr(float(v)) for v in values) + "}"
+
+
+def _sim_source(prefix: str, functions: list[ca.Function]) -> str:
+    """Loops a simulation host wants and firmware does not: rollout and batch forms."""
+    up = prefix.upper()
+    lines = [f'#include "{prefix}.h"', "",
+             "/* steps plant periods with torques tau[k*NQ..]; x_traj[k*NX..] is the state after",
+             "   period k. iw, w: work of at least the plant_step sizes. Returns 0 on success. */",
+             f"int {prefix}_plant_rollout(const casadi_real* x0, const casadi_real* tau, casadi_int steps,",
+             f"    casadi_real dt, casadi_real friction, casadi_real* x_traj, casadi_int* iw, casadi_real* w) {{",
+             f"  const casadi_real* arg[{prefix}_plant_step_SZ_ARG];",
+             f"  casadi_real* res[{prefix}_plant_step_SZ_RES];",
+             "  casadi_int k;",
+             "  for (k = 0; k < steps; ++k) {",
+             f"    arg[0] = k ? x_traj + (k - 1) * {up}_NX : x0;",
+             f"    arg[1] = tau + k * {up}_NQ;",
+             "    arg[2] = &dt;",
+             "    arg[3] = &friction;",
+             f"    res[0] = x_traj + k * {up}_NX;",
+             f"    if ({prefix}_plant_step(arg, res, iw, w, 0)) return 1;",
+             "  }",
+             "  return 0;",
+             "}", ""]
+    for f in functions:
+        name = f.name()
+        lines += [f"/* {name} at count points: input i and output j hold count consecutive blocks. */",
+                  f"int {name}_batch(casadi_int count, const casadi_real** arg, casadi_real** res,",
+                  "    casadi_int* iw, casadi_real* w) {",
+                  f"  const casadi_real* a[{name}_SZ_ARG];",
+                  f"  casadi_real* r[{name}_SZ_RES];",
+                  "  casadi_int k, i;",
+                  f"  for (i = 0; i < {name}_SZ_ARG; ++i) a[i] = 0;",
+                  f"  for (i = 0; i < {name}_SZ_RES; ++i) r[i] = 0;",
+                  "  for (k = 0; k < count; ++k) {"]
+        lines += [f"    a[{i}] = arg[{i}] + k * {f.nnz_in(i)};" for i in range(f.n_in())]
+        lines += [f"    r[{j}] = res[{j}] + k * {f.nnz_out(j)};" for j in range(f.n_out())]
+        lines += [f"    if ({name}(a, r, iw, w, 0)) return 1;", "  }", "  return 0;", "}", ""]
+    return "\n".join(lines)
+
+
+def _header(prefix: str, casadi_header: str, meta: dict, functions: list[ca.Function]) -> str:
+    up = prefix.upper()
+    joints = meta["joints"]
+    sizes = {k: max(getattr(f, f"sz_{k}")() for f in functions) for k in ("arg", "res", "iw", "w")}
+    lines = [f"#ifndef {up}_H", f"#define {up}_H", "",
+             f"#define {up}_NQ {meta['nq']}  /* joints */",
+             f"#define {up}_NX {meta['nx']}  /* plant state [q, qd, z] */",
+             f"#define {up}_PLANT_SUBSTEPS {meta['plant']['substeps']}",
+             f"/* initialisers, one value per joint in order {', '.join(j['name'] for j in joints)} */"]
+    for key in ("q_min", "q_max", "qd_max", "tau_max"):
+        lines.append(f"#define {up}_{key.upper()} {_c_array(j[key] for j in joints)}")
+    lines.append("/* work sizes large enough for every function of this file */")
+    lines += [f"#define {up}_SZ_{k.upper()}_MAX {v}" for k, v in sizes.items()]
+    lines += ["", casadi_header.strip(), "",
+              "#ifdef __cplusplus", 'extern "C" {', "#endif",
+              f"int {prefix}_plant_rollout(const casadi_real* x0, const casadi_real* tau, casadi_int steps,",
+              "    casadi_real dt, casadi_real friction, casadi_real* x_traj, casadi_int* iw, casadi_real* w);"]
+    lines += [f"int {f.name()}_batch(casadi_int count, const casadi_real** arg, casadi_real** res, "
+              "casadi_int* iw, casadi_real* w);" for f in functions]
+    lines += ["#ifdef __cplusplus", "}", "#endif", "", f"#endif /* {up}_H */", ""]
+    return "\n".join(lines)
+
+
+def _port_entries(ports) -> list[dict]:
+    return [{"name": p.name, "shape": list(p.shape), "unit": p.unit, "doc": p.doc} for p in ports]
+
+
+def write_c(out_dir: Path, prefix: str, programs: list[Program], meta: dict) -> dict:
+    """Translate, generate and write every file of generated/<prefix>/; returns the manifest."""
+    functions = [to_casadi(p, prefix) for p in programs]
+    gen = ca.CodeGenerator(prefix, {"casadi_int": "int", "with_header": True,
+                                    "include_math": False})
+    for f in functions:
+        gen.add(f)
+    with tempfile.TemporaryDirectory() as tmp:
+        gen.generate(tmp + "/")
+        c_code = (Path(tmp) / f"{prefix}.c").read_text()
+        h_code = (Path(tmp) / f"{prefix}.h").read_text()
+    banner = _banner(meta)
+    files = {
+        f"{prefix}.c": banner + "#include <math.h>\n\n" + c_code,
+        f"{prefix}.h": banner + _header(prefix, h_code, meta, functions),
+        f"{prefix}_sim.c": banner + _sim_source(prefix, functions),
+    }
+    manifest = dict(meta)
+    manifest["functions"] = {
+        f.name(): {"doc": p.doc, "inputs": _port_entries(p.inputs), "outputs": _port_entries(p.outputs),
+                   "work": {k: int(getattr(f, f"sz_{k}")()) for k in ("arg", "res", "iw", "w")},
+                   "sx_instructions": int(f.n_instructions())}
+        for f, p in zip(functions, programs)}
+    manifest["files"] = {name: _sha256(text) for name, text in sorted(files.items())}
+    files["manifest.json"] = json.dumps(manifest, indent=2, sort_keys=True) + "\n"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for name, text in files.items():
+        path = out_dir / name
+        if not path.exists() or path.read_text() != text:   # untouched files keep their mtime
+            path.write_text(text)
+    return manifest
+
+
+def _sha256(text: str) -> str:
+    return hashlib.sha256(text.encode()).hexdigest()

@@ -1,0 +1,94 @@
+"""Euler-Lagrange rigid-body dynamics: M(q), C(q, qd) from Christoffel symbols, G(q).
+
+T = 1/2 qd^T M(q) qd with M = sum_i m_i Jv_i^T Jv_i + Jw_i^T I_i Jw_i + diag(armature)
+(body-frame angular Jacobians, inertia about the COM in frame i), P = -sum_i m_i g^T p_ci.
+All entries are exact trig polynomials (see trigpoly), so M is exactly symmetric,
+C_ij = sum_k 1/2 (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i) qd_k makes M' - 2C exactly
+skew-symmetric, and G = dP/dq exactly.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy as sp
+from sympy.polys.rings import PolyElement
+
+from .kinematics import Kinematics, cross, forward_kinematics
+from .robot_description import RobotDescription
+from .trigpoly import TrigRing, exact
+
+
+@dataclass
+class LagrangeModel:
+    """The Lagrangian model as trig polynomials; `*_expr` give SymPy matrices."""
+
+    robot: RobotDescription
+    kin: Kinematics
+    mass: list[list[PolyElement]]             # M[i][j]
+    dmass: list[list[list[PolyElement]]]      # dM[k][i][j] = dM_ij / dq_k
+    potential: PolyElement                    # P(q)
+    gravity: list[PolyElement]                # G_i = dP/dq_i
+
+    @property
+    def trig(self) -> TrigRing:
+        return self.kin.trig
+
+    def christoffel(self, i: int, j: int, k: int) -> PolyElement:
+        dm = self.dmass
+        return (dm[k][i][j] + dm[j][i][k] - dm[i][j][k]) * self.trig.const(sp.Rational(1, 2))
+
+    def mass_expr(self) -> sp.Matrix:
+        return sp.Matrix(self.robot.n, self.robot.n, lambda i, j: self.trig.to_expr(self.mass[i][j]))
+
+    def coriolis_expr(self, qd: sp.Matrix) -> sp.Matrix:
+        n = self.robot.n
+        return sp.Matrix(n, n, lambda i, j: sp.Add(*[
+            self.trig.to_expr(self.christoffel(i, j, k)) * qd[k] for k in range(n)]))
+
+    def gravity_expr(self) -> sp.Matrix:
+        return sp.Matrix([self.trig.to_expr(g) for g in self.gravity])
+
+    def potential_expr(self) -> sp.Expr:
+        return self.trig.to_expr(self.potential)
+
+
+def _inertia_matrix(trig: TrigRing, inertia) -> list[list[PolyElement]]:
+    ixx, iyy, izz, ixy, ixz, iyz = (trig.const(exact(x)) for x in inertia)
+    return [[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]
+
+
+def derive_lagrange(robot: RobotDescription, kin: Kinematics | None = None) -> LagrangeModel:
+    kin = kin or forward_kinematics(robot)
+    trig, n = kin.trig, robot.n
+    zero = trig.ring.zero
+    mass = [[zero] * n for _ in range(n)]
+    potential = zero
+    gravity_vec = [trig.const(exact(g)) for g in robot.gravity]
+    for i, link in enumerate(robot.joints):
+        m = trig.const(exact(link.mass))
+        rot, com = kin.rotations[i + 1], kin.coms[i]
+        jv = [cross(kin.axis(j), [c - o for c, o in zip(com, kin.origins[j])]) for j in range(i + 1)]
+        # angular-velocity column j in the link's own frame: R_0i^T z_j
+        jw = [[trig.reduce(sum((rot[r][a] * kin.axis(j)[r] for r in range(3)), zero))
+               for a in range(3)] for j in range(i + 1)]
+        inertia = _inertia_matrix(trig, link.inertia)
+        ijw = [[sum((inertia[a][b] * col[b] for b in range(3)), zero) for a in range(3)] for col in jw]
+        for j in range(i + 1):
+            for k in range(j, i + 1):
+                term = m * sum((jv[j][r] * jv[k][r] for r in range(3)), zero)
+                term += sum((jw[j][a] * ijw[k][a] for a in range(3)), zero)
+                mass[j][k] += term
+        potential -= m * sum((g * c for g, c in zip(gravity_vec, com)), zero)
+    for j in range(n):
+        mass[j][j] += trig.const(exact(robot.joints[j].armature))
+        for k in range(j, n):
+            mass[j][k] = trig.reduce(mass[j][k])
+            mass[k][j] = mass[j][k]
+    potential = trig.reduce(potential)
+    dmass = [[[None] * n for _ in range(n)] for _ in range(n)]
+    for k in range(n):
+        for i in range(n):
+            for j in range(i, n):
+                dmass[k][i][j] = dmass[k][j][i] = trig.diff_q(mass[i][j], k)
+    gravity = [trig.diff_q(potential, i) for i in range(n)]
+    return LagrangeModel(robot, kin, mass, dmass, potential, gravity)

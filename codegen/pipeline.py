@@ -1,0 +1,114 @@
+"""robot.toml -> generated/<name>/: the codegen pipeline and its freshness check.
+
+kinematics -> Lagrange -> friction -> programs -> export.  A run whose robot file,
+generator sources and tool versions are unchanged (the fingerprint in the manifest)
+and whose files are intact does nothing, without importing SymPy or CasADi.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from importlib.metadata import version
+from pathlib import Path
+
+from .robot_description import RobotDescription, load_robot
+
+GENERATOR_VERSION = "0.1.0"
+CODEGEN_DIR = Path(__file__).resolve().parent
+REPO_DIR = CODEGEN_DIR.parent
+# Rigid-body sub-steps per plant period: 1 keeps the 10 s / 1 kHz rollout inside its
+# 10 ms budget; the accuracy this gives against a tight reference is in tests/test_plant.py.
+PLANT_SUBSTEPS = 1
+
+
+def fingerprint(robot: RobotDescription) -> str:
+    """Everything the generated files depend on."""
+    h = hashlib.sha256()
+    h.update(robot.sha256.encode())
+    for path in sorted(CODEGEN_DIR.glob("*.py")):
+        h.update(path.name.encode() + b"\0" + path.read_bytes())
+    for package in ("sympy", "casadi"):
+        h.update(f"{package}={version(package)}".encode())
+    h.update(f"substeps={PLANT_SUBSTEPS}".encode())
+    return h.hexdigest()
+
+
+def display_source(path: str) -> str:
+    """The robot file as it appears in banners: repo-relative, so output does not depend on
+    where the checkout lives."""
+    p = Path(path).resolve()
+    try:
+        return p.relative_to(REPO_DIR).as_posix()
+    except ValueError:
+        return p.name
+
+
+def is_fresh(robot: RobotDescription, out_dir: Path) -> bool:
+    manifest_path = out_dir / "manifest.json"
+    try:
+        manifest = json.loads(manifest_path.read_text())
+    except (OSError, ValueError):
+        return False
+    if manifest.get("fingerprint") != fingerprint(robot):
+        return False
+    for name, digest in manifest.get("files", {}).items():
+        try:
+            if hashlib.sha256((out_dir / name).read_bytes()).hexdigest() != digest:
+                return False
+        except OSError:
+            return False
+    return True
+
+
+def metadata(robot: RobotDescription) -> dict:
+    return {
+        "robot": robot.name,
+        "source": display_source(robot.source),
+        "source_sha256": robot.sha256,
+        "fingerprint": fingerprint(robot),
+        "generator": {"ftc_codegen": GENERATOR_VERSION, "sympy": version("sympy"),
+                      "casadi": version("casadi")},
+        "nq": robot.n,
+        "nx": 3 * robot.n,
+        "gravity": list(robot.gravity),
+        "plant": {"substeps": PLANT_SUBSTEPS,
+                  "scheme": "Strang split: exact LuGre bristle half-steps around an "
+                            "explicit-midpoint rigid-body step, zero-order-hold torque"},
+        "joints": [{"name": j.name, "q_min": j.q_min, "q_max": j.q_max, "qd_max": j.qd_max,
+                    "tau_max": j.tau_max,
+                    "friction": {k: getattr(j.friction, k) for k in
+                                 ("sigma0", "sigma1", "sigma2", "fc", "fs", "vs", "stribeck_exponent")}}
+                   for j in robot.joints],
+    }
+
+
+def build_programs(robot: RobotDescription):
+    """The derived model as Programs, in the order they appear in the C file."""
+    from . import dynamics, plant
+    from .lagrange import derive_lagrange
+
+    model = derive_lagrange(robot)
+    fd = dynamics.forward_dynamics(model)
+    return model, [
+        dynamics.mass_matrix(model),
+        dynamics.coriolis_matrix(model),
+        dynamics.gravity(model),
+        dynamics.energy(model),
+        dynamics.friction(model),
+        fd,
+        plant.plant_step(model, fd, PLANT_SUBSTEPS),
+    ]
+
+
+def generate(robot_path: str | os.PathLike, out_root: Path, force: bool = False) -> tuple[Path, bool]:
+    """Write generated/<name>/ for one robot file; returns (folder, whether anything was done)."""
+    robot = load_robot(robot_path)
+    out_dir = Path(out_root) / robot.name
+    if not force and is_fresh(robot, out_dir):
+        return out_dir, False
+    from .export import write_c
+
+    _, programs = build_programs(robot)
+    write_c(out_dir, robot.name, programs, metadata(robot))
+    return out_dir, True

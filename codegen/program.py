@@ -1,0 +1,80 @@
+"""A straight-line program: the form every derived function takes before export.
+
+Derivation modules return SymPy objects; a Program orders them as assignments
+(symbol = expression over the inputs and earlier symbols) followed by outputs.
+Naming intermediate results keeps trees small (M_ij, a factorisation, a friction
+state are computed once), and lets one program be inlined into another with fresh
+names (a plant step evaluates the forward dynamics at several stages).
+The exporter (export.py) is the only place that turns a Program into CasADi and C.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import sympy as sp
+
+
+@dataclass(frozen=True)
+class Port:
+    """A named vector input or output with its unit, as the manifest describes it."""
+
+    name: str
+    value: sp.Matrix          # inputs: a column of Symbols; outputs: a Matrix of expressions
+    unit: str
+    doc: str
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return tuple(self.value.shape)
+
+
+@dataclass
+class Program:
+    name: str
+    doc: str
+    inputs: list[Port] = field(default_factory=list)
+    assignments: list[tuple[sp.Symbol, sp.Expr]] = field(default_factory=list)
+    outputs: list[Port] = field(default_factory=list)
+    _counter: int = 0
+
+    def input(self, name: str, size: int, unit: str, doc: str) -> sp.Matrix:
+        """Declare an input column; returns its symbols."""
+        syms = sp.Matrix(sp.symbols(f"{name}_0:{size}", real=True)) if size > 1 else \
+            sp.Matrix([sp.Symbol(f"{name}_0", real=True)])
+        self.inputs.append(Port(name, syms, unit, doc))
+        return syms
+
+    def let(self, expr, hint: str = "t") -> sp.Expr:
+        """Name `expr` unless it is already a number or a symbol."""
+        expr = sp.sympify(expr)
+        if expr.is_Number or expr.is_Symbol:
+            return expr
+        self._counter += 1
+        sym = sp.Symbol(f"{hint}_{self._counter}", real=True)
+        self.assignments.append((sym, expr))
+        return sym
+
+    def let_matrix(self, mat: sp.Matrix, hint: str) -> sp.Matrix:
+        return mat.applyfunc(lambda e: self.let(e, hint))
+
+    def output(self, name: str, value: sp.Matrix, unit: str, doc: str) -> None:
+        self.outputs.append(Port(name, sp.Matrix(value), unit, doc))
+
+    def inline(self, other: "Program", args: list[sp.Matrix], hint: str) -> list[sp.Matrix]:
+        """Evaluate `other` at `args` (one matrix per input) inside this program.
+
+        Its assignments are copied with fresh names; returns its outputs."""
+        subs = {}
+        for port, arg in zip(other.inputs, args, strict=True):
+            subs.update(zip(port.value, sp.Matrix(arg)))
+        for sym, expr in other.assignments:
+            subs[sym] = self.let(expr.xreplace(subs), hint)
+        return [port.value.xreplace(subs) for port in other.outputs]
+
+    def expression_of(self, output: str) -> sp.Matrix:
+        """An output with every assignment substituted back (for references and tests)."""
+        subs = {}
+        for sym, expr in self.assignments:
+            subs[sym] = expr.xreplace(subs)
+        port = next(p for p in self.outputs if p.name == output)
+        return port.value.xreplace(subs)

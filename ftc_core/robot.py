@@ -1,0 +1,109 @@
+"""A generated robot model, loaded from generated/<name>/ and called as numpy functions."""
+from __future__ import annotations
+
+import ctypes
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .build import shared_library
+from .cfunction import CFunction, check_input
+
+REPO_GENERATED = Path(__file__).resolve().parent.parent / "generated"
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    q_min: np.ndarray
+    q_max: np.ndarray
+    qd_max: np.ndarray
+    tau_max: np.ndarray
+
+
+class Robot:
+    """Numpy front end to one robot's generated C (see its manifest.json for units)."""
+
+    def __init__(self, folder: Path):
+        self.folder = Path(folder)
+        self.manifest = json.loads((self.folder / "manifest.json").read_text())
+        self.name: str = self.manifest["robot"]
+        self.n: int = self.manifest["nq"]
+        self.nx: int = self.manifest["nx"]
+        joints = self.manifest["joints"]
+        self.joint_names: tuple[str, ...] = tuple(j["name"] for j in joints)
+        self.limits = JointLimits(*(np.array([j[k] for j in joints])
+                                    for k in ("q_min", "q_max", "qd_max", "tau_max")))
+        self._lib = ctypes.CDLL(str(shared_library(self.folder)))
+        prefix = self.name + "_"
+        self.functions = {name[len(prefix):]: CFunction(self._lib, name, entry)
+                          for name, entry in self.manifest["functions"].items()}
+        self._rollout = self._lib[f"{self.name}_plant_rollout"]
+        self._rollout.restype = ctypes.c_int
+        self._rollout.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int, ctypes.c_double,
+                                  ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+        step = self.manifest["functions"][f"{self.name}_plant_step"]["work"]
+        self._rollout_iw = np.zeros(max(step["iw"], 1), dtype=np.int32)
+        self._rollout_w = np.zeros(max(step["w"], 1))
+
+    def __repr__(self) -> str:
+        return f"Robot({self.name!r}, n={self.n}, joints={self.joint_names})"
+
+    # --- the continuous model -------------------------------------------------------
+    def mass_matrix(self, q):
+        """M(q), (n, n); q of shape (k, n) gives (k, n, n)."""
+        return self.functions["mass_matrix"](q)
+
+    def coriolis_matrix(self, q, qd):
+        return self.functions["coriolis_matrix"](q, qd)
+
+    def gravity(self, q):
+        return self.functions["gravity"](q)
+
+    def energy(self, q, qd, z=None):
+        """[kinetic, potential, bristle] energy in J."""
+        return self.functions["energy"](q, qd, np.zeros(self.n) if z is None else z)
+
+    def friction(self, qd, z):
+        """(z', F): LuGre bristle rate and friction torque."""
+        return self.functions["friction"](qd, z)
+
+    def forward_dynamics(self, q, qd, tau, z, friction: bool | float = True):
+        return self.functions["forward_dynamics"](q, qd, tau, z, float(friction))
+
+    # --- the discrete plant ---------------------------------------------------------
+    def plant_step(self, x, tau, dt: float, friction: bool | float = True):
+        """x after one period dt with tau held (x = [q, qd, z])."""
+        return self.functions["plant_step"](x, tau, dt, float(friction))
+
+    def rollout(self, x0, tau, dt: float, friction: bool | float = True) -> np.ndarray:
+        """States x_0..x_N under torques tau (N, n), in one C call; returns (N + 1, nx)."""
+        x0 = check_input("x0", x0, (self.nx,))
+        tau = np.ascontiguousarray(check_input("tau", tau, (self.n,), batch=True))
+        dt = float(check_input("dt", dt, (1,))[0])
+        if dt <= 0:
+            raise ValueError(f"argument 'dt': must be > 0, got {dt}")
+        traj = np.empty((tau.shape[0] + 1, self.nx))
+        traj[0] = x0
+        x0 = np.ascontiguousarray(x0)
+        if self._rollout(x0.ctypes.data, tau.ctypes.data, tau.shape[0], dt, float(friction),
+                         traj[1:].ctypes.data, self._rollout_iw.ctypes.data,
+                         self._rollout_w.ctypes.data):
+            raise RuntimeError(f"{self.name}_plant_rollout returned an error")
+        return traj
+
+    def state(self, q, qd=None, z=None) -> np.ndarray:
+        """x = [q, qd, z] from its parts (zeros where omitted)."""
+        parts = [q, np.zeros(self.n) if qd is None else qd, np.zeros(self.n) if z is None else z]
+        return np.concatenate([check_input(n, p, (self.n,)) for n, p in zip(("q", "qd", "z"), parts)])
+
+
+def load(robot: str | Path = "ed7220c") -> Robot:
+    """A Robot from a generated folder: a robot name under generated/, or a folder path."""
+    path = Path(robot)
+    folder = path if (path / "manifest.json").exists() else REPO_GENERATED / str(robot)
+    if not (folder / "manifest.json").exists():
+        raise FileNotFoundError(f"no generated model '{robot}': expected {folder}/manifest.json "
+                                "(run `make codegen`)")
+    return Robot(folder)
