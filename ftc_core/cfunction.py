@@ -10,6 +10,7 @@ points.
 from __future__ import annotations
 
 import ctypes
+import math
 
 import numpy as np
 
@@ -37,7 +38,8 @@ def check_input(name: str, value, shape: tuple[int, ...], batch: bool = False) -
         raise ValueError(f"argument '{name}': expected shape {want}, got {arr.shape}")
     if not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr))[0]
-        raise ValueError(f"argument '{name}': non-finite value {arr[tuple(bad)]} at index {tuple(bad)}")
+        index = tuple(int(i) for i in bad)
+        raise ValueError(f"argument '{name}': non-finite value {arr[index]} at index {index}")
     return arr
 
 
@@ -50,7 +52,12 @@ class CFunction:
         work = entry["work"]
         self._fn = _F((name, lib))
         self._batch = _FB((name + "_batch", lib))
-        self._in = [np.zeros(int(np.prod(s))) for _, s in self.inputs]
+        sizes = [int(np.prod(s)) for _, s in self.inputs]
+        self._inbuf = np.zeros(sum(sizes))           # all inputs, contiguous: one finiteness sum
+        offsets = np.cumsum([0] + sizes)
+        self._in = [self._inbuf[a:b] for a, b in zip(offsets[:-1], offsets[1:])]
+        self._views = [buf.reshape(shape) if shape != (1,) else buf.reshape(())
+                       for buf, (_, shape) in zip(self._in, self.inputs)]
         self._out = [np.zeros(int(np.prod(s))) for _, s in self.outputs]
         self._iw = np.zeros(max(work["iw"], 1), dtype=np.int32)
         self._w = np.zeros(max(work["w"], 1))
@@ -66,8 +73,17 @@ class CFunction:
         first = np.asarray(args[0])
         if first.ndim == len(self.inputs[0][1]) + 1:
             return self.batch(*args)
-        for buf, (name, shape), value in zip(self._in, self.inputs, args):
-            buf[:] = check_input(name, value, shape).reshape(-1)
+        for view, (name, shape), value in zip(self._views, self.inputs, args):
+            if np.shape(value) != view.shape and not (view.shape == () and np.shape(value) == (1,)):
+                check_input(name, value, shape)      # raises, naming the argument
+            try:
+                view[...] = value
+            except (TypeError, ValueError):
+                check_input(name, value, shape)
+                raise
+        if not math.isfinite(self._inbuf.sum()):     # NaN/Inf anywhere makes the sum non-finite
+            for (name, shape), value in zip(self.inputs, args):
+                check_input(name, value, shape)
         if self._fn(self._arg, self._res, self._iw_p, self._w_p, 0):
             raise RuntimeError(f"{self.name} returned an error")
         outs = [buf.reshape(shape).copy() for buf, (_, shape) in zip(self._out, self.outputs)]

@@ -13,8 +13,6 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:  # no conftest/pyproject: make `codegen` importable
-    sys.path.insert(0, str(ROOT))
 
 from codegen.robot_description import (  # noqa: E402
     Friction,
