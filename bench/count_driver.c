@@ -1,6 +1,8 @@
 /* Calls one generated function `reps` times on varied inputs, for callgrind.
  * Build: cc -O2 -DFN=<robot>_forward_dynamics -DHEADER='"<robot>.h"' -I generated/<robot> ...
- * Instructions per call = (Ir(reps) - Ir(0)) / reps, so start-up and set-up cancel. */
+ * Instructions per call = (Ir(reps) - Ir(0)) / reps, so start-up and set-up cancel.
+ * Inputs span 0.05 .. 2.25 (a non-trivial pose and speed): near-zero angles would take
+ * libm's cheapest sin/cos path and undercount by ~5%. */
 #include <stdlib.h>
 #include HEADER
 
@@ -21,7 +23,7 @@ int main(int argc, char** argv) {
   for (i = 0; i < SZ(_SZ_ARG); ++i) arg[i] = in[i];
   for (i = 0; i < SZ(_SZ_RES); ++i) res[i] = out[i];
   for (i = 0; i < 16; ++i)
-    for (j = 0; j < 64; ++j) in[i][j] = 0.001 * ((i * 7 + j * 13) % 23) + 0.0005;
+    for (j = 0; j < 64; ++j) in[i][j] = 0.1 * ((i * 7 + j * 13) % 23) + 0.05;
   in[2][0] = 0.001; /* a period, for step functions whose third input is dt */
   in[3][0] = 1.0;
   for (k = 0; k < reps; ++k) {

@@ -1,0 +1,435 @@
+"""Performance table of the generated dynamics, every figure measured in this one run.
+
+    .venv/bin/python bench/run.py [--robot NAME] [--quick]      (or `make bench`)
+
+Prints a markdown table and writes it as JSON to out/bench.json.  What is measured, how:
+
+1. C cost: callgrind instructions per call of <robot>_forward_dynamics, _plant_step,
+   _mass_matrix, _coriolis_matrix, _gravity.  bench/count_driver.c is built with
+   `gcc -O2` (no -march=native) in a temporary folder and run under callgrind with 0 and
+   with R calls; instructions per call = (Ir(R) - Ir(0)) / R (LD_BIND_NOW=1, so lazy
+   symbol binding is not charged to the calls).  Valgrind is apt-installed when missing
+   and we are root; otherwise those rows say "valgrind not available".  The prototype's
+   figures from the issue are listed beside them, labelled "reference (not measured here)".
+2. Rollout: 10 s at 1 kHz with LuGre friction, `robot.rollout` (one C call, 10,000
+   plant steps) from a non-trivial pose; wall time (time.perf_counter), best of 7.  The
+   torques (gravity compensation + PD onto a per-joint cosine, see Motion) are recorded
+   once in a closed-loop pass, then replayed open loop: open-loop "gravity at the start
+   pose plus a sinusoid" sends this arm far outside its joint limits.
+3. Python overhead: us per single `robot.mass_matrix(q)` / `robot.forward_dynamics(...)`
+   (best of loops of 20,000 calls) and per point of the batch forms (one C call for many
+   points; the batch forward dynamics doubles as the raw-C time per call).
+4. Alternatives: (a) `sympy.lambdify` (numpy, cse=True) of M, C, G from the Lagrangian
+   model (s_i -> sin q_i, c_i -> cos q_i) and of the LuGre terms of codegen/friction.py,
+   qdd = numpy.linalg.solve(M, tau - C qd - G - F); (b) scipy `solve_ivp` (RK45, rtol 1e-6,
+   atol 1e-9) on that rhs over x = [q, qd, z] for the first 0.2 s of the same motion (the
+   feedback law evaluated continuously), its time extrapolated linearly to 10 s.
+5. Code generation: `python -m codegen --force --out <tmp>` from scratch and a no-op
+   rerun into the same folder (which must report "up to date"), wall time of the process.
+
+--quick cuts repeats and loop lengths (and the solve_ivp horizon to 0.05 s), not the
+10 s rollout itself.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+import ftc_core  # noqa: E402
+
+DT = 1e-3
+SIM_SECONDS = 10.0
+CALLGRIND_FUNCTIONS = ("forward_dynamics", "plant_step", "mass_matrix", "coriolis_matrix", "gravity")
+
+
+@dataclass
+class Row:
+    section: str
+    quantity: str
+    measured: str
+    target: str = "—"
+    notes: str = ""
+    value: float | None = None      # the measured number, in `unit`, for the JSON
+    unit: str = ""
+
+
+def against(value: float, limit: float) -> str:
+    """'0.80x target (ok)' / '1.30x target (MISSED)'."""
+    ratio = value / limit
+    return f"{ratio:.2f}x target ({'ok' if ratio <= 1 else 'MISSED'})"
+
+
+def best_time(fn, repeats: int) -> float:
+    """Best wall time of `repeats` calls of fn(), in seconds."""
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+def per_call_us(fn, calls: int, repeats: int) -> float:
+    """Best over `repeats` loops of `calls` calls of fn(), in microseconds per call."""
+    def loop():
+        for _ in range(calls):
+            fn()
+    return best_time(loop, repeats) / calls * 1e6
+
+
+# --- the benchmark motion --------------------------------------------------------------
+class Motion:
+    """Track q_ref(t) = q0 + A (1 - cos wt) with gravity compensation plus PD, tau clipped.
+
+    Open-loop "gravity at the start pose plus a sinusoid" makes this arm fall over (no
+    stable pose lies inside its joint limits), so the torques are recorded once in a
+    closed-loop pass of plant_step calls and then replayed: the replay is open loop,
+    deterministic, and retraces the closed-loop motion exactly."""
+
+    def __init__(self, robot):
+        lim = robot.limits
+        span = lim.q_max - lim.q_min
+        self.q0 = lim.q_min + 0.4 * span                      # a non-trivial pose
+        self.x0 = robot.state(self.q0)
+        self.amp = 0.1 * span
+        self.omega = 0.5 * lim.qd_max / self.amp              # peak reference speed qd_max / 2
+        inertia = np.diag(robot.mass_matrix(self.q0))
+        self.kp, self.kd = inertia * 15.0**2, inertia * 2 * 0.7 * 15.0   # 15 rad/s, damping 0.7
+        self.tau_max = lim.tau_max
+
+    def torque(self, t, q, qd, gravity):
+        ref = self.q0 + self.amp * (1 - np.cos(self.omega * t))
+        ref_d = self.amp * self.omega * np.sin(self.omega * t)
+        tau = np.ravel(gravity(q)) + self.kp * (ref - q) + self.kd * (ref_d - qd)
+        return np.clip(tau, -self.tau_max, self.tau_max)
+
+    def record(self, robot, steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """(tau (steps, n), states (steps + 1, nx)) of the closed loop at 1 kHz."""
+        n = robot.n
+        tau, traj = np.empty((steps, n)), np.empty((steps + 1, robot.nx))
+        traj[0] = self.x0
+        for k in range(steps):
+            x = traj[k]
+            tau[k] = self.torque(k * DT, x[:n], x[n:2 * n], robot.gravity)
+            traj[k + 1] = robot.plant_step(x, tau[k], DT)
+        return tau, traj
+
+
+# --- 1. callgrind -------------------------------------------------------------------------
+def ensure_valgrind() -> str | None:
+    """Path of valgrind, apt-installing it when missing and allowed; None if unavailable."""
+    found = shutil.which("valgrind")
+    if found or os.geteuid() != 0 or not shutil.which("apt-get"):
+        return found
+    print("valgrind missing: apt-get install valgrind ...", file=sys.stderr)
+    subprocess.run("apt-get update -qq && apt-get install -y -qq valgrind", shell=True,
+                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return shutil.which("valgrind")
+
+
+def callgrind_total(valgrind: str, exe: Path, reps: int) -> int:
+    out = exe.with_name(f"{exe.name}.{reps}.callgrind")
+    subprocess.run([valgrind, "--tool=callgrind", f"--callgrind-out-file={out}", str(exe), str(reps)],
+                   check=True, capture_output=True, env={**os.environ, "LD_BIND_NOW": "1"})
+    for line in out.read_text().splitlines():
+        if line.startswith("summary:"):
+            return int(line.split()[1])
+    raise RuntimeError(f"no summary line in {out}")
+
+
+def instructions_per_call(valgrind: str, folder: Path, fn: str, reps: int, tmp: Path) -> float:
+    exe = tmp / fn
+    cmd = ["gcc", "-O2", f"-DFN={fn}", f'-DHEADER="{folder.name}.h"', f"-I{folder}",
+           str(REPO / "bench" / "count_driver.c"), str(folder / f"{folder.name}.c"), "-lm", "-o", str(exe)]
+    subprocess.run(cmd, check=True, capture_output=True)
+    return (callgrind_total(valgrind, exe, reps) - callgrind_total(valgrind, exe, 0)) / reps
+
+
+def measure_callgrind(robot, reps: int) -> tuple[list[Row], float | None]:
+    valgrind = ensure_valgrind()
+    rows, fd_instr = [], None
+    sx = {name: entry.get("sx_instructions") for name, entry in robot.manifest["functions"].items()}
+    with tempfile.TemporaryDirectory(prefix="bench-cg-") as tmp:
+        for short in CALLGRIND_FUNCTIONS:
+            fn = f"{robot.name}_{short}"
+            target = "≤ 2,500" if short == "forward_dynamics" else "—"
+            quantity = f"`{fn}` instructions/call"
+            if valgrind is None:
+                rows.append(Row("1 C cost", quantity, "valgrind not available", target))
+                continue
+            try:
+                instr = instructions_per_call(valgrind, robot.folder, fn, reps, Path(tmp))
+            except (subprocess.CalledProcessError, RuntimeError) as exc:
+                rows.append(Row("1 C cost", quantity, "failed", target, str(exc).splitlines()[0]))
+                continue
+            notes = f"gcc -O2, callgrind, {reps} calls; {sx.get(fn)} CasADi SX ops"
+            if short == "forward_dynamics":
+                fd_instr = instr
+                notes += "; " + against(instr, 2500)
+            rows.append(Row("1 C cost", quantity, f"{instr:,.0f}", target, notes, instr, "instr"))
+    return rows, fd_instr
+
+
+def reference_rows(fd_instr: float | None, fd_raw_us: float) -> list[Row]:
+    """The prototype figures from the issue; compared with this run's figures in the notes."""
+    label = "reference (not measured here)"
+    def vs(ref: float) -> str:
+        return f"{label}; this FD: {fd_instr / ref:.2f}x" if fd_instr else label
+    return [
+        Row("1 C cost", "naive SymPy Lagrangian FD (prototype)", "~7,400 instr", "—", vs(7400), 7400, "instr"),
+        Row("1 C cost", "recursive Newton-Euler in CasADi (prototype)", "~2,200 instr", "—", vs(2200), 2200, "instr"),
+        Row("1 C cost", "Pinocchio ABA, C++", "~1.3 µs", "—",
+            f"{label}; this FD raw C: {fd_raw_us:.2f} µs ({fd_raw_us / 1.3:.2f}x)", 1.3, "us"),
+    ]
+
+
+# --- 2. rollout ---------------------------------------------------------------------------
+def measure_rollout(robot, motion: Motion, repeats: int) -> tuple[Row, float, np.ndarray]:
+    steps = int(round(SIM_SECONDS / DT))
+    tau, recorded = motion.record(robot, steps)
+    traj = robot.rollout(motion.x0, tau, DT)
+    replay = np.abs(traj - recorded).max()
+    seconds = best_time(lambda: robot.rollout(motion.x0, tau, DT), repeats)
+    n = robot.n
+    moved = np.abs(traj[:, :n] - motion.q0).max(axis=0)
+    speed = np.abs(traj[:, n:2 * n]).max()
+    lim = robot.limits
+    inside = np.all((traj[:, :n] >= lim.q_min) & (traj[:, :n] <= lim.q_max))
+    notes = (f"best of {repeats}; {seconds / steps * 1e6:.2f} µs/step; {against(seconds, 0.010)}; "
+             f"recorded PD + gravity torques replayed (max |Δx| vs the closed loop {replay:.0e}); "
+             f"joint excursions {np.array2string(moved, precision=2, separator=' ')} rad, "
+             f"max |qd| {speed:.2f} rad/s, {'within' if inside else 'OUTSIDE'} joint limits")
+    row = Row("2 rollout", f"10 s at 1 kHz with friction, one C call ({steps:,} steps)",
+              f"{seconds * 1e3:.2f} ms", "≤ 10 ms", notes, seconds * 1e3, "ms")
+    return row, seconds, traj
+
+
+# --- 3. Python call overhead --------------------------------------------------------------
+def measure_overhead(robot, motion: Motion, calls: int, repeats: int) -> tuple[list[Row], float, float]:
+    n = robot.n
+    q, qd, z = motion.q0, 0.3 * np.ones(n), 1e-4 * np.ones(n)
+    tau = robot.gravity(q)
+    mm_us = per_call_us(lambda: robot.mass_matrix(q), calls, repeats)
+    fd_us = per_call_us(lambda: robot.forward_dynamics(q, qd, tau, z), calls, repeats)
+    rng = np.random.default_rng(0)
+    lim = robot.limits
+    Q = lim.q_min + (lim.q_max - lim.q_min) * rng.random((1000, n))
+    mm_batch_us = best_time(lambda: robot.mass_matrix(Q), 5 * repeats) / len(Q) * 1e6
+    k = 10_000
+    QK = lim.q_min + (lim.q_max - lim.q_min) * rng.random((k, n))
+    V, T, Z = rng.normal(size=(k, n)), rng.normal(size=(k, n)), 1e-4 * rng.normal(size=(k, n))
+    fdf = robot.functions["forward_dynamics"]
+    fd_raw_us = best_time(lambda: fdf.batch(QK, V, T, Z, 1.0), repeats) / k * 1e6
+    rows = [
+        Row("3 Python", "`robot.mass_matrix(q)`, single call", f"{mm_us:.2f} µs", "—",
+            f"best of {repeats} loops of {calls:,}; overhead ≈ {mm_us - mm_batch_us:.2f} µs over the C",
+            mm_us, "us"),
+        Row("3 Python", "`robot.forward_dynamics(q, qd, tau, z)`, single call", f"{fd_us:.2f} µs", "—",
+            f"best of {repeats} loops of {calls:,}; overhead ≈ {fd_us - fd_raw_us:.2f} µs over the C",
+            fd_us, "us"),
+        Row("3 Python", "`robot.mass_matrix(Q)`, Q (1000, 5), per point", f"{mm_batch_us:.3f} µs", "—",
+            f"one C call; {mm_us / mm_batch_us:.0f}x cheaper than single calls", mm_batch_us, "us"),
+        Row("3 Python", "forward dynamics batch (10,000 points), per point = raw C",
+            f"{fd_raw_us:.3f} µs", "—", "one C call through `<robot>_forward_dynamics_batch`",
+            fd_raw_us, "us"),
+    ]
+    return rows, fd_us, fd_raw_us
+
+
+# --- 4. alternatives ----------------------------------------------------------------------
+class LambdifiedModel:
+    """The same model through `sympy.lambdify`: M, C, G from the Lagrangian model with
+    s_i -> sin q_i, c_i -> cos q_i, and the LuGre terms of codegen/friction.py."""
+
+    def __init__(self, robot_file: Path):
+        import sympy as sp
+
+        from codegen import friction as lugre
+        from codegen.lagrange import derive_lagrange
+        from codegen.robot_description import load_robot
+
+        desc = load_robot(robot_file)
+        model = derive_lagrange(desc)
+        self.n = n = desc.n
+        q = sp.symbols(f"q0:{n}", real=True)
+        qd = sp.symbols(f"qd0:{n}", real=True)
+        z = sp.symbols(f"z0:{n}", real=True)
+        trig = {s: sp.sin(qi) for s, qi in zip(model.trig.sin_symbols, q)}
+        trig.update({c: sp.cos(qi) for c, qi in zip(model.trig.cos_symbols, q)})
+        force, zdot = [], []
+        for i, joint in enumerate(desc.joints):
+            p = joint.friction
+            zd = lugre.bristle_rate(p, qd[i], z[i], lugre.stribeck(p, qd[i]))
+            zdot.append(zd)
+            force.append(lugre.friction_force(p, qd[i], z[i], zd))
+        opts = dict(modules="numpy", cse=True)
+        self.mass = sp.lambdify([q], model.mass_expr().xreplace(trig), **opts)
+        self.coriolis = sp.lambdify([q, qd], model.coriolis_expr(sp.Matrix(qd)).xreplace(trig), **opts)
+        self.gravity = sp.lambdify([q], model.gravity_expr().xreplace(trig), **opts)
+        self.friction = sp.lambdify([qd, z], [sp.Matrix(force), sp.Matrix(zdot)], **opts)
+
+    def _qdd_zdot(self, q, qd, tau, z):
+        force, zdot = self.friction(qd, z)
+        bias = self.coriolis(q, qd) @ qd + self.gravity(q).ravel() + force.ravel()
+        return np.linalg.solve(self.mass(q), tau - bias), zdot.ravel()
+
+    def forward_dynamics(self, q, qd, tau, z):
+        return self._qdd_zdot(q, qd, tau, z)[0]
+
+    def rhs(self, t, x, motion: Motion):
+        """x' for x = [q, qd, z] under the motion's feedback law (evaluated continuously)."""
+        n = self.n
+        q, qd, z = x[:n], x[n:2 * n], x[2 * n:]
+        qdd, zdot = self._qdd_zdot(q, qd, motion.torque(t, q, qd, self.gravity), z)
+        return np.concatenate([qd, qdd, zdot])
+
+
+def measure_lambdify(robot, motion: Motion, lam: LambdifiedModel, calls: int, repeats: int,
+                     fd_py_us: float, fd_raw_us: float, setup_s: float) -> Row:
+    n = robot.n
+    q, qd, z = motion.q0, 0.3 * np.ones(n), 1e-4 * np.ones(n)
+    tau = robot.gravity(q)
+    err = np.abs(lam.forward_dynamics(q, qd, tau, z) - robot.forward_dynamics(q, qd, tau, z)).max()
+    us = per_call_us(lambda: lam.forward_dynamics(q, qd, tau, z), calls, repeats)
+    notes = (f"{us / fd_py_us:.1f}x the C call from Python, {us / fd_raw_us:.0f}x the raw C; "
+             f"max |Δqdd| vs C {err:.1e}; derive + lambdify {setup_s:.1f} s")
+    return Row("4 alternatives", "`sympy.lambdify` FD (numpy, cse) + `numpy.linalg.solve`, per call",
+               f"{us:.1f} µs", "—", notes, us, "us")
+
+
+def measure_solve_ivp(robot, motion: Motion, lam: LambdifiedModel, horizon: float,
+                      rollout_s: float, traj: np.ndarray) -> Row:
+    from scipy.integrate import solve_ivp
+
+    start = time.perf_counter()
+    sol = solve_ivp(lam.rhs, (0.0, horizon), motion.x0, method="RK45", rtol=1e-6, atol=1e-9,
+                    args=(motion,))
+    seconds = time.perf_counter() - start
+    extrapolated = seconds * SIM_SECONDS / horizon
+    n = robot.n
+    dq = np.abs(sol.y[:n, -1] - traj[int(round(horizon / DT)), :n]).max()
+    status = "ok" if sol.status == 0 else sol.message
+    notes = (f"{horizon:g} s took {seconds:.2f} s ({sol.nfev:,} rhs calls, {sol.t.size - 1:,} steps, "
+             f"{status}), extrapolated linearly; {extrapolated / rollout_s:,.0f}x the one-C-call "
+             f"rollout; |Δq| vs rollout at {horizon:g} s {dq:.1e} rad")
+    return Row("4 alternatives", "scipy `solve_ivp` RK45 (1e-6/1e-9) on lambdified rhs, 10 s",
+               f"{extrapolated:.1f} s (extrapolated)", "—", notes, extrapolated, "s")
+
+
+# --- 5. code generation -------------------------------------------------------------------
+def run_codegen(args: list[str]) -> tuple[float, str]:
+    start = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "codegen", *args], cwd=REPO, capture_output=True,
+                          text=True)
+    seconds = time.perf_counter() - start
+    if proc.returncode:
+        raise RuntimeError(f"python -m codegen {' '.join(args)} failed:\n{proc.stderr}")
+    return seconds, proc.stdout.strip()
+
+
+def measure_codegen(robot, robot_file: Path) -> list[Row]:
+    with tempfile.TemporaryDirectory(prefix="bench-codegen-") as tmp:
+        full, _ = run_codegen(["--force", "--out", tmp, str(robot_file)])
+        noop, said = run_codegen(["--out", tmp, str(robot_file)])
+        fresh = Path(tmp) / robot.name
+        same = all((robot.folder / p.name).exists() and
+                   (robot.folder / p.name).read_bytes() == p.read_bytes() for p in fresh.iterdir())
+    up = "says 'up to date'" if "up to date" in said else f"did NOT say 'up to date': {said!r}"
+    return [
+        Row("5 codegen", "`python -m codegen --force` from scratch", f"{full:.2f} s", "≤ 30 s",
+            f"wall, subprocess; {against(full, 30)}; output {'identical to' if same else 'DIFFERS from'} "
+            f"generated/{robot.name}", full, "s"),
+        Row("5 codegen", "`python -m codegen` no-op rerun", f"{noop:.2f} s", "≤ 2 s",
+            f"{up}; {against(noop, 2)}", noop, "s"),
+    ]
+
+
+# --- the table ----------------------------------------------------------------------------
+def markdown(rows: list[Row]) -> str:
+    header = ["#", "quantity", "measured", "target", "ratio / notes"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for r in rows:
+        cells = [r.section, r.quantity, r.measured, r.target, r.notes]
+        lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
+    return "\n".join(lines)
+
+
+def cpu() -> str:
+    """'model name @ MHz' from /proc/cpuinfo, else platform.processor()."""
+    try:
+        info = dict((k.strip(), v) for k, v in (line.split(":", 1) for line in
+                    Path("/proc/cpuinfo").read_text().splitlines() if ":" in line))
+        return f"{info['model name'].strip()} @ {float(info['cpu MHz']):.0f} MHz"
+    except (OSError, KeyError, ValueError):
+        return platform.processor() or platform.machine()
+
+
+def environment(robot, quick: bool) -> dict:
+    gcc = subprocess.run(["gcc", "--version"], capture_output=True, text=True).stdout.splitlines()
+    vg = shutil.which("valgrind")
+    vg_version = subprocess.run([vg, "--version"], capture_output=True, text=True).stdout.strip() if vg else None
+    return {"robot": robot.name, "quick": quick, "time": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            "python": platform.python_version(), "machine": platform.machine(),
+            "cpu": cpu(), "gcc": gcc[0] if gcc else None,
+            "valgrind": vg_version, "numpy": np.__version__}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--robot", default="ed7220c", help="robot name (generated/NAME, codegen/robots/NAME.toml)")
+    ap.add_argument("--quick", action="store_true", help="fewer repeats, shorter loops")
+    args = ap.parse_args(argv)
+    robot_file = REPO / "codegen" / "robots" / f"{args.robot}.toml"
+    if not robot_file.exists():
+        print(f"error: no robot file {robot_file}", file=sys.stderr)
+        return 2
+    robot = ftc_core.load(args.robot)
+    quick = args.quick
+    repeats = 3 if quick else 7
+    loop_repeats, calls = (1, 5_000) if quick else (3, 20_000)
+    motion = Motion(robot)
+
+    rollout_row, rollout_s, traj = measure_rollout(robot, motion, repeats)
+    overhead_rows, fd_py_us, fd_raw_us = measure_overhead(robot, motion, calls, loop_repeats)
+    cg_rows, fd_instr = measure_callgrind(robot, 1_000 if quick else 10_000)
+    start = time.perf_counter()
+    lam = LambdifiedModel(robot_file)
+    setup_s = time.perf_counter() - start
+    alt_rows = [
+        measure_lambdify(robot, motion, lam, calls // 10, loop_repeats, fd_py_us, fd_raw_us, setup_s),
+        measure_solve_ivp(robot, motion, lam, 0.05 if quick else 0.2, rollout_s, traj),
+    ]
+    codegen_rows = measure_codegen(robot, robot_file)
+
+    rows = [*cg_rows, *reference_rows(fd_instr, fd_raw_us), rollout_row, *overhead_rows,
+            *alt_rows, *codegen_rows]
+    table = markdown(rows)
+    print(f"bench: {robot.name}{' (--quick)' if quick else ''}, {cpu()}, "
+          f"python {platform.python_version()}\n")
+    print(table)
+    out = REPO / "out"
+    out.mkdir(exist_ok=True)
+    (out / "bench.json").write_text(json.dumps(
+        {"environment": environment(robot, quick), "rows": [asdict(r) for r in rows],
+         "markdown": table}, indent=2, ensure_ascii=False) + "\n")
+    print(f"\nwritten: {(out / 'bench.json').relative_to(REPO)}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
