@@ -15,7 +15,7 @@ from .lagrange import LagrangeModel
 from .program import Program
 
 
-def _trig_assignments(prog: Program, model: LagrangeModel, q: sp.Matrix) -> None:
+def trig_assignments(prog: Program, model: LagrangeModel, q: sp.Matrix) -> None:
     """s_i = sin(q_i), c_i = cos(q_i): the only transcendental calls of the rigid body."""
     trig = model.trig
     for i in range(model.robot.n):
@@ -23,7 +23,7 @@ def _trig_assignments(prog: Program, model: LagrangeModel, q: sp.Matrix) -> None
         prog.assignments.append((trig.cos_symbols[i], sp.cos(q[i])))
 
 
-def _mass(prog: Program, model: LagrangeModel) -> sp.Matrix:
+def mass_symbols(prog: Program, model: LagrangeModel) -> sp.Matrix:
     n = model.robot.n
     m = model.mass_expr()
     named = sp.zeros(n, n)
@@ -42,8 +42,8 @@ def _joint_inputs(prog: Program, n: int, with_qd: bool = True):
 def mass_matrix(model: LagrangeModel) -> Program:
     prog = Program("mass_matrix", "Joint-space inertia M(q), armature included (row-major n x n)")
     q, _ = _joint_inputs(prog, model.robot.n, with_qd=False)
-    _trig_assignments(prog, model, q)
-    prog.output("M", _mass(prog, model), "kg m^2", "mass matrix, symmetric positive definite")
+    trig_assignments(prog, model, q)
+    prog.output("M", mass_symbols(prog, model), "kg m^2", "mass matrix, symmetric positive definite")
     return prog
 
 
@@ -51,7 +51,7 @@ def coriolis_matrix(model: LagrangeModel) -> Program:
     prog = Program("coriolis_matrix", "Coriolis/centrifugal matrix C(q, qd) from Christoffel "
                    "symbols, so that dM/dt - 2C is skew-symmetric")
     q, qd = _joint_inputs(prog, model.robot.n)
-    _trig_assignments(prog, model, q)
+    trig_assignments(prog, model, q)
     prog.output("C", model.coriolis_expr(qd), "kg m^2/s", "Coriolis matrix (row-major n x n)")
     return prog
 
@@ -59,7 +59,7 @@ def coriolis_matrix(model: LagrangeModel) -> Program:
 def gravity(model: LagrangeModel) -> Program:
     prog = Program("gravity", "Gravity torque G(q) = dP/dq")
     q, _ = _joint_inputs(prog, model.robot.n, with_qd=False)
-    _trig_assignments(prog, model, q)
+    trig_assignments(prog, model, q)
     prog.output("G", model.gravity_expr(), "N m", "gravity torque")
     return prog
 
@@ -69,15 +69,15 @@ def energy(model: LagrangeModel) -> Program:
     n = model.robot.n
     q, qd = _joint_inputs(prog, n)
     z = prog.input("z", n, "rad", "LuGre bristle states")
-    _trig_assignments(prog, model, q)
-    kinetic = (qd.T * _mass(prog, model) * qd)[0] / 2
+    trig_assignments(prog, model, q)
+    kinetic = (qd.T * mass_symbols(prog, model) * qd)[0] / 2
     bristle = sum(lugre.exact(j.friction.sigma0) * z[i] ** 2 / 2 for i, j in enumerate(model.robot.joints))
     prog.output("E", sp.Matrix([kinetic, model.potential_expr(), bristle]), "J",
                 "[kinetic, potential, bristle spring sum 1/2 sigma0 z^2]")
     return prog
 
 
-def _lugre(prog: Program, model: LagrangeModel, qd: sp.Matrix, z: sp.Matrix):
+def lugre_terms(prog: Program, model: LagrangeModel, qd: sp.Matrix, z: sp.Matrix):
     """Named z' and F per joint."""
     zdot, force = [], []
     for i, joint in enumerate(model.robot.joints):
@@ -94,14 +94,14 @@ def friction(model: LagrangeModel) -> Program:
     n = model.robot.n
     qd = prog.input("qd", n, "rad/s", "joint velocities")
     z = prog.input("z", n, "rad", "LuGre bristle states")
-    zdot, force = _lugre(prog, model, qd, z)
+    zdot, force = lugre_terms(prog, model, qd, z)
     prog.output("zdot", zdot, "rad/s", "bristle state derivative")
     prog.output("F", force, "N m", "friction torque (opposes motion)")
     return prog
 
 
-def ldl_solve(prog: Program, m: sp.Matrix, b: sp.Matrix) -> sp.Matrix:
-    """x = M^-1 b through M = L D L^T, written out as named scalars."""
+def ldl_factor(prog: Program, m: sp.Matrix):
+    """M = L D L^T as named scalars; returns (L, 1/diag(D))."""
     n = m.shape[0]
     lower = sp.zeros(n, n)
     diag, inv_d = [None] * n, [None] * n
@@ -111,6 +111,13 @@ def ldl_solve(prog: Program, m: sp.Matrix, b: sp.Matrix) -> sp.Matrix:
         for i in range(j + 1, n):
             lower[i, j] = prog.let((m[i, j] - sum(lower[i, k] * lower[j, k] * diag[k]
                                                   for k in range(j))) * inv_d[j], "l")
+    return lower, inv_d
+
+
+def ldl_substitute(prog: Program, factor, b: sp.Matrix) -> sp.Matrix:
+    """x = M^-1 b from a factorisation of ldl_factor: forward, diagonal, backward."""
+    lower, inv_d = factor
+    n = len(inv_d)
     y = [None] * n
     for i in range(n):
         y[i] = prog.let(b[i] - sum(lower[i, k] * y[k] for k in range(i)), "y")
@@ -120,6 +127,15 @@ def ldl_solve(prog: Program, m: sp.Matrix, b: sp.Matrix) -> sp.Matrix:
     return sp.Matrix(x)
 
 
+def bias(prog: Program, model: LagrangeModel, qd: sp.Matrix) -> sp.Matrix:
+    """C(q, qd) qd + G(q), named (the trig symbols of q must be assigned)."""
+    return prog.let_matrix(model.coriolis_expr(qd) * qd + model.gravity_expr(), "h")
+
+
+def friction_torque(prog: Program, model: LagrangeModel, qd: sp.Matrix, z: sp.Matrix) -> sp.Matrix:
+    return lugre_terms(prog, model, qd, z)[1]
+
+
 def forward_dynamics(model: LagrangeModel) -> Program:
     prog = Program("forward_dynamics", "q'' = M^-1 (tau - C qd - G - friction * F) via L D L^T")
     n = model.robot.n
@@ -127,10 +143,8 @@ def forward_dynamics(model: LagrangeModel) -> Program:
     tau = prog.input("tau", n, "N m", "joint torque (command plus any actuator fault)")
     z = prog.input("z", n, "rad", "LuGre bristle states")
     scale = prog.input("friction", 1, "1", "1 = LuGre friction on, 0 = frictionless")[0]
-    _trig_assignments(prog, model, q)
-    m = _mass(prog, model)
-    bias = prog.let_matrix(model.coriolis_expr(qd) * qd + model.gravity_expr(), "h")
-    _, force = _lugre(prog, model, qd, z)
-    rhs = prog.let_matrix(tau - bias - scale * force, "r")
-    prog.output("qdd", ldl_solve(prog, m, rhs), "rad/s^2", "joint accelerations")
+    trig_assignments(prog, model, q)
+    factor = ldl_factor(prog, mass_symbols(prog, model))
+    rhs = prog.let_matrix(tau - bias(prog, model, qd) - scale * friction_torque(prog, model, qd, z), "r")
+    prog.output("qdd", ldl_substitute(prog, factor, rhs), "rad/s^2", "joint accelerations")
     return prog

@@ -21,6 +21,7 @@ import casadi as ca
 import sympy as sp
 from sympy.functions.elementary.piecewise import ExprCondPair
 
+from . import c_sim
 from .program import Program
 
 _UNARY = {sp.sin: ca.sin, sp.cos: ca.cos, sp.exp: ca.exp, sp.Abs: ca.fabs,
@@ -64,10 +65,10 @@ class SxTranslator:
             return _power(args[0], node.exp)
         if node.func in _UNARY:
             return _UNARY[node.func](args[0])
-        if isinstance(node, sp.Max):
-            return _fold(args, ca.fmax)
+        if isinstance(node, sp.Max):      # a select, not a libm fmax call (NaN picks the other)
+            return _fold(args, lambda a, b: ca.if_else(a > b, a, b))
         if isinstance(node, sp.Min):
-            return _fold(args, ca.fmin)
+            return _fold(args, lambda a, b: ca.if_else(a < b, a, b))
         if isinstance(node, sp.Piecewise):          # args: (value, condition) pairs
             result = ca.SX.nan()
             for pair_sx, pair in reversed(list(zip(args, node.args))):
@@ -124,9 +125,13 @@ def to_casadi(prog: Program, prefix: str) -> ca.Function:
     for sym, expr in prog.assignments:
         tr.memo[sym] = tr(expr)
     outputs = [ca.vertcat(*[tr(e) for e in p.value]) for p in prog.outputs]  # row-major
-    return ca.Function(f"{prefix}_{prog.name}", inputs, outputs,
-                       [p.name for p in prog.inputs], [p.name for p in prog.outputs],
-                       {"cse": True})
+    out_names = [p.name for p in prog.outputs]
+    in_names = [p.name for p in prog.inputs]
+    for name, of, wrt, _, _ in prog.jacobians:
+        jac = ca.jacobian(outputs[out_names.index(of)], inputs[in_names.index(wrt)])
+        outputs.append(ca.vec(jac.T))                                           # row-major
+        out_names.append(name)
+    return ca.Function(f"{prefix}_{prog.name}", inputs, outputs, in_names, out_names, {"cse": True})
 
 
 def _banner(meta: dict) -> str:
@@ -140,44 +145,6 @@ def _c_array(values) -> str:
     return "{" + ", ".join(repr(float(v)) for v in values) + "}"
 
 
-def _sim_source(prefix: str, functions: list[ca.Function]) -> str:
-    """Loops a simulation host wants and firmware does not: rollout and batch forms."""
-    up = prefix.upper()
-    lines = [f'#include "{prefix}.h"', "",
-             "/* steps plant periods with torques tau[k*NQ..]; x_traj[k*NX..] is the state after",
-             "   period k. iw, w: work of at least the plant_step sizes. Returns 0 on success. */",
-             f"int {prefix}_plant_rollout(const casadi_real* x0, const casadi_real* tau, casadi_int steps,",
-             f"    casadi_real dt, casadi_real friction, casadi_real* x_traj, casadi_int* iw, casadi_real* w) {{",
-             f"  const casadi_real* arg[{prefix}_plant_step_SZ_ARG];",
-             f"  casadi_real* res[{prefix}_plant_step_SZ_RES];",
-             "  casadi_int k;",
-             "  for (k = 0; k < steps; ++k) {",
-             f"    arg[0] = k ? x_traj + (k - 1) * {up}_NX : x0;",
-             f"    arg[1] = tau + k * {up}_NQ;",
-             "    arg[2] = &dt;",
-             "    arg[3] = &friction;",
-             f"    res[0] = x_traj + k * {up}_NX;",
-             f"    if ({prefix}_plant_step(arg, res, iw, w, 0)) return 1;",
-             "  }",
-             "  return 0;",
-             "}", ""]
-    for f in functions:
-        name = f.name()
-        lines += [f"/* {name} at count points: input i and output j hold count consecutive blocks. */",
-                  f"int {name}_batch(casadi_int count, const casadi_real** arg, casadi_real** res,",
-                  "    casadi_int* iw, casadi_real* w) {",
-                  f"  const casadi_real* a[{name}_SZ_ARG];",
-                  f"  casadi_real* r[{name}_SZ_RES];",
-                  "  casadi_int k, i;",
-                  f"  for (i = 0; i < {name}_SZ_ARG; ++i) a[i] = 0;",
-                  f"  for (i = 0; i < {name}_SZ_RES; ++i) r[i] = 0;",
-                  "  for (k = 0; k < count; ++k) {"]
-        lines += [f"    a[{i}] = arg[{i}] + k * {f.nnz_in(i)};" for i in range(f.n_in())]
-        lines += [f"    r[{j}] = res[{j}] + k * {f.nnz_out(j)};" for j in range(f.n_out())]
-        lines += [f"    if ({name}(a, r, iw, w, 0)) return 1;", "  }", "  return 0;", "}", ""]
-    return "\n".join(lines)
-
-
 def _header(prefix: str, casadi_header: str, meta: dict, functions: list[ca.Function]) -> str:
     up = prefix.upper()
     joints = meta["joints"]
@@ -189,20 +156,31 @@ def _header(prefix: str, casadi_header: str, meta: dict, functions: list[ca.Func
              f"/* initialisers, one value per joint in order {', '.join(j['name'] for j in joints)} */"]
     for key in ("q_min", "q_max", "qd_max", "tau_max"):
         lines.append(f"#define {up}_{key.upper()} {_c_array(j[key] for j in joints)}")
+    if "controller" in meta:
+        ctrl = meta["controller"]
+        lines += [f"#define {up}_NC {ctrl['state_size']}  /* controller state {ctrl['state']} */",
+                  f"#define {up}_ND {ctrl['diag_size']}  /* controller diagnostics {ctrl['diag']} */",
+                  f"#define {up}_NP {ctrl['param_count']}  /* controller parameters; offsets: */"]
+        lines += [f"#define {up}_P_{e['name'].upper()} {e['offset']}  /* {e['size']} x {e['unit']}: {e['doc']} */"
+                  for e in ctrl["params"]]
     lines.append("/* work sizes large enough for every function of this file */")
     lines += [f"#define {up}_SZ_{k.upper()}_MAX {v}" for k, v in sizes.items()]
     lines += ["", casadi_header.strip(), "",
               "#ifdef __cplusplus", 'extern "C" {', "#endif",
-              f"int {prefix}_plant_rollout(const casadi_real* x0, const casadi_real* tau, casadi_int steps,",
-              "    casadi_real dt, casadi_real friction, casadi_real* x_traj, casadi_int* iw, casadi_real* w);"]
-    lines += [f"int {f.name()}_batch(casadi_int count, const casadi_real** arg, casadi_real** res, "
-              "casadi_int* iw, casadi_real* w);" for f in functions]
+              *c_sim.prototypes(prefix, functions)]
     lines += ["#ifdef __cplusplus", "}", "#endif", "", f"#endif /* {up}_H */", ""]
     return "\n".join(lines)
 
 
 def _port_entries(ports) -> list[dict]:
     return [{"name": p.name, "shape": list(p.shape), "unit": p.unit, "doc": p.doc} for p in ports]
+
+
+def _output_entries(prog: Program) -> list[dict]:
+    sizes = {p.name: p.shape[0] * p.shape[1] for p in prog.inputs + prog.outputs}
+    return _port_entries(prog.outputs) + [
+        {"name": name, "shape": [sizes[of], sizes[wrt]], "unit": unit, "doc": doc}
+        for name, of, wrt, unit, doc in prog.jacobians]
 
 
 def write_c(out_dir: Path, prefix: str, programs: list[Program], meta: dict) -> dict:
@@ -220,11 +198,11 @@ def write_c(out_dir: Path, prefix: str, programs: list[Program], meta: dict) -> 
     files = {
         f"{prefix}.c": banner + "#include <math.h>\n\n" + c_code,
         f"{prefix}.h": banner + _header(prefix, h_code, meta, functions),
-        f"{prefix}_sim.c": banner + _sim_source(prefix, functions),
+        f"{prefix}_sim.c": banner + c_sim.source(prefix, functions),
     }
     manifest = dict(meta)
     manifest["functions"] = {
-        f.name(): {"doc": p.doc, "inputs": _port_entries(p.inputs), "outputs": _port_entries(p.outputs),
+        f.name(): {"doc": p.doc, "inputs": _port_entries(p.inputs), "outputs": _output_entries(p),
                    "work": {k: int(getattr(f, f"sz_{k}")()) for k in ("arg", "res", "iw", "w")},
                    "sx_instructions": int(f.n_instructions())}
         for f, p in zip(functions, programs)}

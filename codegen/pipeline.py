@@ -80,12 +80,21 @@ def metadata(robot: RobotDescription) -> dict:
                     "friction": {k: getattr(j.friction, k) for k in
                                  ("sigma0", "sigma1", "sigma2", "fc", "fs", "vs", "stribeck_exponent")}}
                    for j in robot.joints],
+        "controller": controller_metadata(robot.n),
     }
 
 
+def controller_metadata(n: int) -> dict:
+    from .control_laws import param_count, param_layout
+
+    return {"params": param_layout(n), "param_count": param_count(n),
+            "state": "[z_hat, f_hat, rho_hat]", "state_size": 3 * n,
+            "diag": "[e1, e2, tau_demand, saturated]", "diag_size": 4 * n}
+
+
 def build_programs(robot: RobotDescription):
-    """The derived model as Programs, in the order they appear in the C file."""
-    from . import dynamics, plant
+    """The derived model and laws as Programs, in the order they appear in the C file."""
+    from . import control_laws, dynamics, plant
     from .lagrange import derive_lagrange
 
     model = derive_lagrange(robot)
@@ -97,7 +106,9 @@ def build_programs(robot: RobotDescription):
         dynamics.energy(model),
         dynamics.friction(model),
         fd,
-        plant.plant_step(model, fd, PLANT_SUBSTEPS),
+        plant.plant_step(model, PLANT_SUBSTEPS),
+        control_laws.controller_step(model),
+        control_laws.error_dynamics(model, fd),
     ]
 
 
@@ -108,7 +119,10 @@ def generate(robot_path: str | os.PathLike, out_root: Path, force: bool = False)
     if not force and is_fresh(robot, out_dir):
         return out_dir, False
     from .export import write_c
+    from .lyapunov import prove
 
-    _, programs = build_programs(robot)
-    write_c(out_dir, robot.name, programs, metadata(robot))
+    model, programs = build_programs(robot)
+    meta = metadata(robot)
+    meta["controller"]["lyapunov_proof"] = prove(model)     # raises: nothing is written
+    write_c(out_dir, robot.name, programs, meta)
     return out_dir, True

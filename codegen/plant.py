@@ -2,19 +2,27 @@
 
 One servo period is split (Strang) into
   1. half a period of the bristle states, exact for the frozen velocity (friction.bristle_update),
-  2. a full period of the rigid body, explicit midpoint (RK2) on (q, qd) with z frozen,
+  2. a full period of the rigid body with z frozen, by a two-stage second-order rule
+     that evaluates the configuration-dependent terms once, at q_m = q + h/2 qd:
+         a1 = M(q_m)^-1 (tau - b(q_m, qd) - F(qd, z))         predictor for the mid velocity
+         v_m = qd + h/2 a1
+         a2 = M(q_m)^-1 (tau - b(q_m, v_m) - F(v_m, z))       the midpoint acceleration
+         q+ = q + h v_m,   qd+ = qd + h a2
+     (b = C qd + G).  a1 is O(h) from a(q_k, qd_k), so v_m is O(h^2) exact and the step is
+     second order like explicit midpoint, with one sin/cos set, one M and one LDL^T
+     factorisation instead of two,
   3. the second half period of the bristle states at the new velocity,
 repeated `substeps` times.  The bristle equation is the stiff part (rate sigma0 |v|/g up
-to ~3000 1/s here): stage 1 and 3 are exact whatever the rate, so explicit RK4 and its
+to ~7000 1/s here): steps 1 and 3 are exact whatever the rate, so explicit RK4 and its
 ~2.8 rad/s stability limit are avoided.  What remains explicit is the pre-sliding
-spring-damper (~200 rad/s on the ED-7220C wrist): omega h = 0.2 at 1 ms, inside the
-midpoint rule's damped stability region.  Two forward-dynamics evaluations per sub-step.
+spring-damper (~200 rad/s on the ED-7220C wrist): omega h = 0.2 at 1 ms.
 """
 from __future__ import annotations
 
 import sympy as sp
 
 from . import friction as lugre
+from .dynamics import bias, friction_torque, ldl_factor, ldl_substitute, mass_symbols, trig_assignments
 from .lagrange import LagrangeModel
 from .program import Program
 
@@ -29,10 +37,23 @@ def _bristle_half_step(prog: Program, model: LagrangeModel, qd, z, h) -> sp.Matr
     return sp.Matrix(out)
 
 
-def plant_step(model: LagrangeModel, fd: Program, substeps: int) -> Program:
+def _rigid_body_step(prog: Program, model: LagrangeModel, q, qd, z, tau, scale, h, half):
+    q_mid = prog.let_matrix(q + half * qd, "qm")
+    trig_assignments(prog, model, q_mid)
+    factor = ldl_factor(prog, mass_symbols(prog, model))
+
+    def acceleration(v):
+        rhs = tau - bias(prog, model, v) - scale * friction_torque(prog, model, v, z)
+        return ldl_substitute(prog, factor, prog.let_matrix(rhs, "r"))
+
+    v_mid = prog.let_matrix(qd + half * acceleration(qd), "vm")
+    return prog.let_matrix(q + h * v_mid, "q"), prog.let_matrix(qd + h * acceleration(v_mid), "v")
+
+
+def plant_step(model: LagrangeModel, substeps: int) -> Program:
     n = model.robot.n
     prog = Program("plant_step", f"One servo period of the plant: {substeps} Strang sub-step(s) "
-                   "of exact bristle half-steps around an explicit-midpoint rigid-body step")
+                   "of exact bristle half-steps around a second-order rigid-body step")
     x = prog.input("x", 3 * n, "rad, rad/s, rad", "state [q, qd, z]")
     tau = prog.input("tau", n, "N m", "joint torque held over the period (zero-order hold)")
     dt = prog.input("dt", 1, "s", "period")[0]
@@ -42,12 +63,7 @@ def plant_step(model: LagrangeModel, fd: Program, substeps: int) -> Program:
     half = prog.let(h / 2, "h")
     for _ in range(substeps):
         z = _bristle_half_step(prog, model, qd, z, half)
-        (acc,) = prog.inline(fd, [q, qd, tau, z, sp.Matrix([scale])], "k")
-        q_mid = prog.let_matrix(q + half * qd, "qm")
-        qd_mid = prog.let_matrix(qd + half * acc, "vm")
-        (acc_mid,) = prog.inline(fd, [q_mid, qd_mid, tau, z, sp.Matrix([scale])], "k")
-        q = prog.let_matrix(q + h * qd_mid, "q")
-        qd = prog.let_matrix(qd + h * acc_mid, "v")
+        q, qd = _rigid_body_step(prog, model, q, qd, z, tau, scale, h, half)
         z = _bristle_half_step(prog, model, qd, z, half)
     prog.output("x_next", sp.Matrix.vstack(q, qd, z), "rad, rad/s, rad", "state after dt")
     return prog

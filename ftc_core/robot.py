@@ -43,9 +43,18 @@ class Robot:
         self._rollout.restype = ctypes.c_int
         self._rollout.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int, ctypes.c_double,
                                   ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
-        step = self.manifest["functions"][f"{self.name}_plant_step"]["work"]
-        self._rollout_iw = np.zeros(max(step["iw"], 1), dtype=np.int32)
-        self._rollout_w = np.zeros(max(step["w"], 1))
+        widest = max(f["work"]["w"] for f in self.manifest["functions"].values())
+        self._rollout_iw = np.zeros(1 + max(f["work"]["iw"] for f in self.manifest["functions"].values()),
+                                    dtype=np.int32)
+        self._rollout_w = np.zeros(widest + 1)
+        if hasattr(self._lib, f"{self.name}_closed_loop"):
+            self._closed_loop = self._lib[f"{self.name}_closed_loop"]
+            self._closed_loop.restype = ctypes.c_int
+            self._closed_loop.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+
+    def closed_loop(self, io) -> int:
+        """Run <robot>_closed_loop on a filled io struct (see ftc_core.simulate)."""
+        return self._closed_loop(ctypes.byref(io), self._rollout_iw.ctypes.data, self._rollout_w.ctypes.data)
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, n={self.n}, joints={self.joint_names})"

@@ -32,10 +32,8 @@ def test_compiles_clean_with_strict_c99(tmp_path, source):
     kinds = {line.split()[-2] for line in symbols if len(line.split()) >= 2}
     assert not kinds & {"D", "d", "B", "b", "C"}, "mutable global data"
     undefined = {line.split()[-1] for line in symbols if line.split()[-2] == "U"}
-    assert undefined <= {"sin", "cos", "sincos", "exp", "fabs", "fmax", "fmin", "sqrt", "pow", "tanh",
-                         "ed7220c_plant_step", "ed7220c_mass_matrix", "ed7220c_coriolis_matrix",
-                         "ed7220c_gravity", "ed7220c_energy", "ed7220c_friction",
-                         "ed7220c_forward_dynamics"}, undefined
+    libm = {"sin", "cos", "sincos", "exp", "fabs", "fmax", "fmin", "sqrt", "pow", "tanh", "floor"}
+    assert {u for u in undefined if not u.startswith("ed7220c_")} <= libm, undefined
 
 
 def test_includes_only_math_h_and_uses_no_heap():
@@ -60,7 +58,8 @@ def test_manifest_describes_every_function():
     manifest = json.loads((GEN / "manifest.json").read_text())
     assert manifest["source_sha256"] == hashlib.sha256(ED7220C_TOML.read_bytes()).hexdigest()
     names = {f"ed7220c_{x}" for x in ("mass_matrix", "coriolis_matrix", "gravity", "energy", "friction",
-                                       "forward_dynamics", "plant_step")}
+                                       "forward_dynamics", "plant_step", "controller_step",
+                                       "error_dynamics")}
     assert set(manifest["functions"]) == names
     header = (GEN / "ed7220c.h").read_text()
     for name, entry in manifest["functions"].items():

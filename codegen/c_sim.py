@@ -1,0 +1,125 @@
+"""C loops for simulation hosts (written to <robot>_sim.c): firmware does not need them.
+
+- <r>_plant_rollout: N plant periods under a torque sequence, one call.
+- <r>_closed_loop:   N servo ticks of sensor model -> controller_step -> actuator faults ->
+                     plant_step, one call (the numbers ftc_core.simulate reports).
+- <f>_batch:         any function at k points, one call.
+"""
+from __future__ import annotations
+
+import casadi as ca
+
+CLOSED_LOOP_FIELDS = [  # (C type, name, meaning): the io struct, in order
+    ("casadi_int", "steps", "servo ticks to simulate"),
+    ("casadi_real", "dt", "servo period, s"),
+    ("casadi_real", "friction", "plant friction on (1) or off (0)"),
+    ("casadi_real", "q_quantum", "encoder resolution, rad (0: no quantisation)"),
+    ("const casadi_real*", "x0", "plant state [q, qd, z] at t = 0"),
+    ("const casadi_real*", "xc0", "controller state at t = 0"),
+    ("const casadi_real*", "p", "controller parameters"),
+    ("const casadi_real*", "ref", "steps x [q_d, qd_d, qdd_d]"),
+    ("const casadi_real*", "f_add", "steps x NQ additive actuator-fault torque, N m"),
+    ("const casadi_real*", "loe", "steps x NQ loss of effectiveness rho"),
+    ("const casadi_real*", "q_noise", "steps x NQ position-sensor noise, rad"),
+    ("const casadi_real*", "v_noise", "steps x NQ velocity-measurement noise, rad/s"),
+    ("casadi_real*", "x", "out: steps x NX plant state after each tick"),
+    ("casadi_real*", "xc", "out: steps x NC controller state after each tick"),
+    ("casadi_real*", "tau", "out: steps x NQ commanded torque"),
+    ("casadi_real*", "diag", "out: steps x ND controller diagnostics"),
+]
+
+
+def prototypes(prefix: str, functions: list[ca.Function]) -> list[str]:
+    lines = [f"int {prefix}_plant_rollout(const casadi_real* x0, const casadi_real* tau, casadi_int steps,",
+             "    casadi_real dt, casadi_real friction, casadi_real* x_traj, casadi_int* iw, casadi_real* w);"]
+    names = {f.name() for f in functions}
+    if f"{prefix}_controller_step" in names:
+        lines += ["typedef struct {"]
+        lines += [f"  {ctype} {name};  /* {doc} */" for ctype, name, doc in CLOSED_LOOP_FIELDS]
+        lines += [f"}} {prefix}_closed_loop_io;",
+                  f"int {prefix}_closed_loop(const {prefix}_closed_loop_io* io, casadi_int* iw, casadi_real* w);"]
+    lines += [f"int {f.name()}_batch(casadi_int count, const casadi_real** arg, casadi_real** res, "
+              "casadi_int* iw, casadi_real* w);" for f in functions]
+    return lines
+
+
+def _rollout(prefix: str) -> list[str]:
+    up = prefix.upper()
+    return [
+        "/* steps plant periods with torques tau[k*NQ..]; x_traj[k*NX..] is the state after",
+        "   period k. iw, w: work of at least the plant_step sizes. Returns 0 on success. */",
+        f"int {prefix}_plant_rollout(const casadi_real* x0, const casadi_real* tau, casadi_int steps,",
+        "    casadi_real dt, casadi_real friction, casadi_real* x_traj, casadi_int* iw, casadi_real* w) {",
+        f"  const casadi_real* arg[{prefix}_plant_step_SZ_ARG];",
+        f"  casadi_real* res[{prefix}_plant_step_SZ_RES];",
+        "  casadi_int k;",
+        "  for (k = 0; k < steps; ++k) {",
+        f"    arg[0] = k ? x_traj + (k - 1) * {up}_NX : x0;",
+        f"    arg[1] = tau + k * {up}_NQ;",
+        "    arg[2] = &dt;",
+        "    arg[3] = &friction;",
+        f"    res[0] = x_traj + k * {up}_NX;",
+        f"    if ({prefix}_plant_step(arg, res, iw, w, 0)) return 1;",
+        "  }",
+        "  return 0;",
+        "}", ""]
+
+
+def _closed_loop(prefix: str) -> list[str]:
+    up, ctrl, plant = prefix.upper(), f"{prefix}_controller_step", f"{prefix}_plant_step"
+    return [
+        "/* io->steps servo ticks: measure (noise, quantisation), control, fault, plant. */",
+        f"int {prefix}_closed_loop(const {prefix}_closed_loop_io* io, casadi_int* iw, casadi_real* w) {{",
+        f"  const casadi_real* carg[{ctrl}_SZ_ARG];",
+        f"  casadi_real* cres[{ctrl}_SZ_RES];",
+        f"  const casadi_real* parg[{plant}_SZ_ARG];",
+        f"  casadi_real* pres[{plant}_SZ_RES];",
+        f"  casadi_real q_meas[{up}_NQ], v_meas[{up}_NQ], applied[{up}_NQ];",
+        "  casadi_int k, i;",
+        "  for (k = 0; k < io->steps; ++k) {",
+        f"    const casadi_real* x = k ? io->x + (k - 1) * {up}_NX : io->x0;",
+        f"    const casadi_real* xc = k ? io->xc + (k - 1) * {up}_NC : io->xc0;",
+        f"    for (i = 0; i < {up}_NQ; ++i) {{",
+        f"      casadi_real reading = x[i] + io->q_noise[k * {up}_NQ + i];",
+        "      q_meas[i] = io->q_quantum > 0 ? io->q_quantum * floor(reading / io->q_quantum + 0.5) : reading;",
+        f"      v_meas[i] = x[{up}_NQ + i] + io->v_noise[k * {up}_NQ + i];",
+        "    }",
+        f"    carg[0] = q_meas; carg[1] = v_meas; carg[2] = io->ref + k * 3 * {up}_NQ;",
+        "    carg[3] = xc; carg[4] = io->p; carg[5] = &io->dt;",
+        f"    cres[0] = io->tau + k * {up}_NQ; cres[1] = io->xc + k * {up}_NC;",
+        f"    cres[2] = io->diag + k * {up}_ND;",
+        f"    if ({ctrl}(carg, cres, iw, w, 0)) return 1;",
+        f"    for (i = 0; i < {up}_NQ; ++i)",
+        f"      applied[i] = (1 - io->loe[k * {up}_NQ + i]) * cres[0][i] + io->f_add[k * {up}_NQ + i];",
+        "    parg[0] = x; parg[1] = applied; parg[2] = &io->dt; parg[3] = &io->friction;",
+        f"    pres[0] = io->x + k * {up}_NX;",
+        f"    if ({plant}(parg, pres, iw, w, 0)) return 1;",
+        "  }",
+        "  return 0;",
+        "}", ""]
+
+
+def _batch(f: ca.Function) -> list[str]:
+    name = f.name()
+    lines = [f"/* {name} at count points: input i and output j hold count consecutive blocks. */",
+             f"int {name}_batch(casadi_int count, const casadi_real** arg, casadi_real** res,",
+             "    casadi_int* iw, casadi_real* w) {",
+             f"  const casadi_real* a[{name}_SZ_ARG];",
+             f"  casadi_real* r[{name}_SZ_RES];",
+             "  casadi_int k, i;",
+             f"  for (i = 0; i < {name}_SZ_ARG; ++i) a[i] = 0;",
+             f"  for (i = 0; i < {name}_SZ_RES; ++i) r[i] = 0;",
+             "  for (k = 0; k < count; ++k) {"]
+    lines += [f"    a[{i}] = arg[{i}] + k * {f.nnz_in(i)};" for i in range(f.n_in())]
+    lines += [f"    r[{j}] = res[{j}] + k * {f.nnz_out(j)};" for j in range(f.n_out())]
+    lines += [f"    if ({name}(a, r, iw, w, 0)) return 1;", "  }", "  return 0;", "}", ""]
+    return lines
+
+
+def source(prefix: str, functions: list[ca.Function]) -> str:
+    lines = [f'#include <math.h>', f'#include "{prefix}.h"', ""] + _rollout(prefix)
+    if any(f.name() == f"{prefix}_controller_step" for f in functions):
+        lines += _closed_loop(prefix)
+    for f in functions:
+        lines += _batch(f)
+    return "\n".join(lines)

@@ -1,0 +1,193 @@
+"""Backstepping tracking with LuGre friction compensation and actuator-fault adaptation.
+
+Vector form (the paper's Eqs 11-43 written properly, after Slotine & Li 9.2 and
+Krstic et al. 1995).  Plant: M q'' + C q' + G + F = (1 - rho) tau + f_a.
+
+    e1 = q - q_d,  alpha1 = q_d' - K1 e1,  e2 = q' - alpha1
+    tau_c = M alpha1' + C(q, q') alpha1 + G + F_hat - Lambda e1 - Kd e2 - f_hat,   Kd = J K2
+    tau   = sat(tau_c / (1 - rho_hat))
+    f_hat'   = Gamma_f e2                  (additive fault, from V + 1/2 f~' Gamma_f^-1 f~)
+    rho_hat' = -gamma_rho tau e2           (loss of effectiveness, from V + 1/2 rho~' gamma_rho^-1 rho~)
+    V = 1/2 e1' Lambda e1 + 1/2 e2' M e2  ->  V' = -e1' Lambda K1 e1 - e2' Kd e2
+
+K2 is a bandwidth (1/s); J (kg m^2 per joint) turns it into torque units, so the wrist,
+with ~1/50 of the shoulder's inertia, gets a proportionally smaller torque gain and the
+same pole.  No element of M^-1 is needed (the paper's Eqs 31-32 need one and get it
+wrong).  lyapunov.py proves V' for this exact law at generation time.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy as sp
+
+from . import friction as lugre
+from .dynamics import mass_symbols, trig_assignments
+from .lagrange import LagrangeModel
+from .program import Program
+
+# (name, unit, meaning): one value per joint, in this order, then the flags.
+JOINT_PARAMS = [
+    ("k1", "1/s", "position-error bandwidth K1"),
+    ("k2", "1/s", "velocity-error bandwidth K2"),
+    ("inertia", "kg m^2", "J: scales K2 into torque units, Kd = J K2"),
+    ("lam", "N m/rad", "Lambda: weight of e1 in V and the -Lambda e1 term"),
+    ("gamma_f", "N m/rad", "additive-fault adaptation gain: f_hat' = gamma_f e2"),
+    ("leak_f", "1/s", "leakage of f_hat (0: none), keeps it bounded under noise"),
+    ("f_max", "N m", "projection bound |f_hat| <= f_max"),
+    ("gamma_rho", "1/(N m rad)", "loss-of-effectiveness gain: rho_hat' = -gamma_rho tau e2"),
+    ("rho_max", "1", "projection bound 0 <= rho_hat <= rho_max < 1"),
+    ("tau_max", "N m", "torque saturation"),
+]
+FLAG_PARAMS = [
+    ("friction_comp", "0/1", "LuGre friction compensation on"),
+    ("adapt_f", "0/1", "additive-fault adaptation on"),
+    ("adapt_rho", "0/1", "loss-of-effectiveness adaptation on"),
+]
+
+
+def param_layout(n: int) -> list[dict]:
+    """Offsets of every parameter in the controller's parameter vector."""
+    layout, offset = [], 0
+    for name, unit, doc in JOINT_PARAMS:
+        layout.append({"name": name, "offset": offset, "size": n, "unit": unit, "doc": doc})
+        offset += n
+    for name, unit, doc in FLAG_PARAMS:
+        layout.append({"name": name, "offset": offset, "size": 1, "unit": unit, "doc": doc})
+        offset += 1
+    return layout
+
+
+def param_count(n: int) -> int:
+    return len(JOINT_PARAMS) * n + len(FLAG_PARAMS)
+
+
+@dataclass
+class Gains:
+    """Gains as SymPy objects: entries of a parameter vector, or free symbols for proofs."""
+
+    k1: sp.Matrix
+    k2: sp.Matrix
+    inertia: sp.Matrix
+    lam: sp.Matrix
+    gamma_f: sp.Matrix
+    leak_f: sp.Matrix
+    f_max: sp.Matrix
+    gamma_rho: sp.Matrix
+    rho_max: sp.Matrix
+    tau_max: sp.Matrix
+    friction_comp: sp.Expr
+    adapt_f: sp.Expr
+    adapt_rho: sp.Expr
+
+    @classmethod
+    def from_vector(cls, p: sp.Matrix, n: int) -> "Gains":
+        joint_names = {name for name, _, _ in JOINT_PARAMS}
+        values = {}
+        for entry in param_layout(n):
+            block = p[entry["offset"]:entry["offset"] + entry["size"], 0]
+            values[entry["name"]] = block if entry["name"] in joint_names else block[0]
+        return cls(**values)
+
+    @classmethod
+    def symbols(cls, n: int) -> "Gains":
+        """Positive symbols for every gain: a proof with these holds for all gains."""
+        vec = lambda name: sp.Matrix(sp.symbols(f"{name}_0:{n}", positive=True))
+        return cls(**{name: vec(name) for name, _, _ in JOINT_PARAMS},
+                   **{name: sp.Symbol(name, positive=True) for name, _, _ in FLAG_PARAMS})
+
+
+def tracking_errors(q, v, q_d, qd_d, qdd_d, g: Gains):
+    """e1, e2, alpha1, alpha1' (alpha1' uses the velocity v: e1' = v - q_d')."""
+    e1 = q - q_d
+    alpha1 = qd_d - g.k1.multiply_elementwise(e1)
+    alpha1_dot = qdd_d - g.k1.multiply_elementwise(v - qd_d)
+    e2 = v - alpha1
+    return e1, e2, alpha1, alpha1_dot
+
+
+def backstepping_torque(m, coriolis, grav, friction_hat, f_hat, e1, e2, alpha1, alpha1_dot, g: Gains):
+    """tau_c = M alpha1' + C alpha1 + G + F_hat - Lambda e1 - J K2 e2 - f_hat."""
+    kd = g.inertia.multiply_elementwise(g.k2)
+    return (m * alpha1_dot + coriolis * alpha1 + grav + friction_hat
+            - g.lam.multiply_elementwise(e1) - kd.multiply_elementwise(e2) - f_hat)
+
+
+def _clamp(x, lo, hi):
+    return sp.Min(sp.Max(x, lo), hi)
+
+
+def controller_step(model: LagrangeModel) -> Program:
+    n = model.robot.n
+    prog = Program("controller_step", "One servo tick of adaptive backstepping with LuGre "
+                   "friction compensation, saturation and anti-windup")
+    q = prog.input("q", n, "rad", "measured joint positions")
+    v = prog.input("qd", n, "rad/s", "joint velocity (measured or estimated)")
+    ref = prog.input("ref", 3 * n, "rad, rad/s, rad/s^2", "reference [q_d, qd_d, qdd_d]")
+    xc = prog.input("xc", 3 * n, "rad, N m, 1", "controller state [z_hat, f_hat, rho_hat]")
+    p = prog.input("p", param_count(n), "mixed", "parameters (layout in the manifest)")
+    dt = prog.input("dt", 1, "s", "servo period")[0]
+    g = Gains.from_vector(p, n)
+    q_d, qd_d, qdd_d = ref[:n, 0], ref[n:2 * n, 0], ref[2 * n:, 0]
+    z_hat, f_hat, rho_hat = xc[:n, 0], xc[n:2 * n, 0], xc[2 * n:, 0]
+    trig_assignments(prog, model, q)
+    m = mass_symbols(prog, model)
+    e1, e2, alpha1, alpha1_dot = tracking_errors(q, v, q_d, qd_d, qdd_d, g)
+    e1, e2 = prog.let_matrix(e1, "e1"), prog.let_matrix(e2, "e2")
+    alpha1, alpha1_dot = prog.let_matrix(alpha1, "al"), prog.let_matrix(alpha1_dot, "ald")
+    f_model, z_next = [], []
+    for i, joint in enumerate(model.robot.joints):
+        fp = joint.friction
+        gi = prog.let(lugre.stribeck(fp, v[i]), "g")
+        a = prog.let(lugre.bristle_rate_coefficient(fp, v[i], gi), "a")
+        zd = prog.let(v[i] - a * z_hat[i], "zd")
+        f_model.append(lugre.friction_force(fp, v[i], z_hat[i], zd))
+        z_next.append(lugre.bristle_update(a, v[i], z_hat[i], dt))
+    friction_hat = g.friction_comp * sp.Matrix(f_model)
+    tau_c = prog.let_matrix(backstepping_torque(
+        m, model.coriolis_expr(v), model.gravity_expr(), friction_hat, f_hat,
+        e1, e2, alpha1, alpha1_dot, g), "tc")
+    tau_demand = prog.let_matrix(sp.Matrix([tau_c[i] / (1 - rho_hat[i]) for i in range(n)]), "td")
+    tau = sp.Matrix([_clamp(tau_demand[i], -g.tau_max[i], g.tau_max[i]) for i in range(n)])
+    saturated = sp.Matrix([prog.let(sp.Piecewise((1, sp.Abs(tau_demand[i]) > g.tau_max[i]), (0, True)), "sat")
+                           for i in range(n)])
+    free = [1 - saturated[i] for i in range(n)]          # anti-windup: adapt only when unsaturated
+    f_next = [_clamp(f_hat[i] + dt * g.adapt_f * free[i] * (g.gamma_f[i] * e2[i] - g.leak_f[i] * f_hat[i]),
+                     -g.f_max[i], g.f_max[i]) for i in range(n)]
+    rho_next = [_clamp(rho_hat[i] - dt * g.adapt_rho * free[i] * g.gamma_rho[i] * tau_demand[i] * e2[i],
+                       0, g.rho_max[i]) for i in range(n)]
+    prog.output("tau", tau, "N m", "saturated joint torque command")
+    prog.output("xc_next", sp.Matrix(z_next + f_next + rho_next), "rad, N m, 1", "controller state after dt")
+    prog.output("diag", sp.Matrix.vstack(e1, e2, tau_demand, saturated), "rad, rad/s, N m, 0/1",
+                "[e1, e2, unsaturated demand, saturated flag]")
+    return prog
+
+
+def error_dynamics(model: LagrangeModel, fd: Program) -> Program:
+    """Closed-loop error dynamics xi' = h(xi, f) of the exact, frictionless model under the
+    law, xi = [e1, e2, f_hat], with its Jacobians A = dh/dxi and B = dh/df (f: additive
+    fault torque) for linear analysis (python-control) at any reference point."""
+    n = model.robot.n
+    prog = Program("error_dynamics", "Closed-loop error dynamics [e1, e2, f_hat]' under "
+                   "the backstepping law, exact frictionless model, and its Jacobians")
+    xi = prog.input("xi", 3 * n, "rad, rad/s, N m", "error state [e1, e2, f_hat]")
+    fault = prog.input("f", n, "N m", "additive actuator-fault torque")
+    ref = prog.input("ref", 3 * n, "rad, rad/s, rad/s^2", "reference [q_d, qd_d, qdd_d]")
+    p = prog.input("p", param_count(n), "mixed", "controller parameters")
+    g = Gains.from_vector(p, n)
+    q_d, qd_d, qdd_d = ref[:n, 0], ref[n:2 * n, 0], ref[2 * n:, 0]
+    e1, e2, f_hat = xi[:n, 0], xi[n:2 * n, 0], xi[2 * n:, 0]
+    alpha1 = qd_d - g.k1.multiply_elementwise(e1)
+    q, v = prog.let_matrix(q_d + e1, "q"), prog.let_matrix(e2 + alpha1, "v")
+    _, _, _, alpha1_dot = tracking_errors(q, v, q_d, qd_d, qdd_d, g)
+    trig_assignments(prog, model, q)
+    m = mass_symbols(prog, model)
+    tau = prog.let_matrix(backstepping_torque(m, model.coriolis_expr(v), model.gravity_expr(),
+                                              sp.zeros(n, 1), f_hat, e1, e2, alpha1, alpha1_dot, g), "tc")
+    (qdd,) = prog.inline(fd, [q, v, tau + fault, sp.zeros(n, 1), sp.Matrix([0])], "fd")
+    f_hat_dot = g.adapt_f * (g.gamma_f.multiply_elementwise(e2) - g.leak_f.multiply_elementwise(f_hat))
+    prog.output("xi_dot", sp.Matrix.vstack(v - qd_d, qdd - alpha1_dot, f_hat_dot),
+                "rad/s, rad/s^2, N m/s", "error-state derivative")
+    prog.jacobian("A", "xi_dot", "xi", "mixed", "d xi_dot / d xi (row-major 3n x 3n)")
+    prog.jacobian("B", "xi_dot", "f", "mixed", "d xi_dot / d f (row-major 3n x n)")
+    return prog

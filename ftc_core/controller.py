@@ -1,0 +1,64 @@
+"""Controller parameters: the vector the generated controller_step reads, by name.
+
+The layout (name, offset, size, unit) comes from the manifest, so firmware and Python
+agree by construction.  Default gains come from design.gains_for_bandwidth.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields, replace
+
+import numpy as np
+
+JOINT_FIELDS = ("k1", "k2", "inertia", "lam", "gamma_f", "leak_f", "f_max", "gamma_rho", "rho_max",
+                "tau_max")
+FLAG_FIELDS = ("friction_comp", "adapt_f", "adapt_rho")
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """Per-joint arrays (see the manifest's controller.params for units) and on/off flags."""
+
+    k1: np.ndarray
+    k2: np.ndarray
+    inertia: np.ndarray
+    lam: np.ndarray
+    gamma_f: np.ndarray
+    leak_f: np.ndarray
+    f_max: np.ndarray
+    gamma_rho: np.ndarray
+    rho_max: np.ndarray
+    tau_max: np.ndarray
+    friction_comp: bool = True
+    adapt_f: bool = True
+    adapt_rho: bool = False
+
+    def with_(self, **changes) -> "ControllerParams":
+        """A copy with some fields changed (scalars broadcast to every joint)."""
+        n = self.k1.size
+        fixed = {k: (np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy() if k in JOINT_FIELDS else v)
+                 for k, v in changes.items()}
+        return replace(self, **fixed)
+
+    def vector(self, layout: list[dict]) -> np.ndarray:
+        """Pack into the generated controller's parameter vector, checking every value."""
+        size = sum(e["size"] for e in layout)
+        p = np.empty(size)
+        for entry in layout:
+            value = np.asarray(getattr(self, entry["name"]), dtype=float).reshape(-1)
+            if value.size != entry["size"] or not np.all(np.isfinite(value)):
+                raise ValueError(f"controller parameter '{entry['name']}': expected {entry['size']} "
+                                 f"finite values, got {value}")
+            p[entry["offset"]:entry["offset"] + entry["size"]] = value
+        self.check()
+        return p
+
+    def check(self) -> None:
+        """Signs and ranges the Lyapunov proof and the projections assume."""
+        for name in ("k1", "k2", "inertia", "tau_max"):
+            if np.any(getattr(self, name) <= 0):
+                raise ValueError(f"controller parameter '{name}': must be > 0, got {getattr(self, name)}")
+        for name in ("lam", "gamma_f", "leak_f", "f_max", "gamma_rho", "rho_max"):
+            if np.any(getattr(self, name) < 0):
+                raise ValueError(f"controller parameter '{name}': must be >= 0, got {getattr(self, name)}")
+        if np.any(self.rho_max >= 1):
+            raise ValueError(f"controller parameter 'rho_max': must be < 1, got {self.rho_max}")

@@ -1,0 +1,102 @@
+"""Gain design and linear analysis of the backstepping loop (python-control).
+
+Per joint, with the exact model cancelled, the error dynamics decouple into
+    e1' = -k1 e1 + e2,   J e2' = -lam e1 - J k2 e2 + f - f_hat,   f_hat' = gamma_f e2
+whose characteristic polynomial is
+    J s^3 + J (k1 + k2) s^2 + (J k1 k2 + gamma_f + lam) s + gamma_f k1       (adaptation on)
+    s^2 + (k1 + k2) s + k1 k2 + lam / J                                      (adaptation off).
+gains_for_bandwidth places the adaptive loop's three poles at -omega: k2 = 3 omega - k1,
+gamma_f = J omega^3 / k1, and (k1 - omega)^3 = lam k1 / J.  The linearisation itself comes
+from the generated <robot>_error_dynamics Jacobians (CasADi AD at generation time), so
+python-control sees the full coupled model, not this idealisation.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .controller import ControllerParams
+
+
+def joint_inertias(robot, samples: int = 256, seed: int = 0) -> np.ndarray:
+    """Mean diagonal of M(q) over configurations inside the limits: the J that scales K2."""
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(robot.limits.q_min, robot.limits.q_max, (samples, robot.n))
+    return np.diagonal(robot.mass_matrix(q), axis1=1, axis2=2).mean(axis=0)
+
+
+def adaptive_poles(k1, k2, inertia, lam, gamma_f) -> np.ndarray:
+    """Per joint, the three poles of the decoupled adaptive error system, (n, 3)."""
+    return np.array([np.roots([j, j * (a + b), j * a * b + g + l, g * a])
+                     for a, b, j, l, g in zip(k1, k2, inertia, lam, gamma_f)])
+
+
+def nominal_poles(k1, k2, inertia, lam) -> np.ndarray:
+    """Per joint, the two poles without adaptation, (n, 2)."""
+    return np.array([np.roots([1.0, a + b, a * b + l / j]) for a, b, j, l in zip(k1, k2, inertia, lam)])
+
+
+def _k1_for_triple_pole(omega: float, ratio: float) -> float:
+    """Root of (k1 - omega)^3 = ratio k1 in (omega, 3 omega), ratio = lam / J."""
+    roots = np.roots([1.0, -3 * omega, 3 * omega**2 - ratio, -omega**3])
+    real = roots[np.abs(roots.imag) < 1e-9].real
+    ok = real[(real > omega - 1e-12) & (real < 3 * omega)]
+    if ok.size == 0:
+        raise ValueError(f"no gains place the poles at -{omega}: lam/J = {ratio} is too large")
+    return float(ok.min())
+
+
+def gains_for_bandwidth(robot, omega, dt: float | None = None, lam=1.0, inertia=None,
+                        f_max_fraction: float = 0.8, **flags) -> ControllerParams:
+    """Gains placing each joint's adaptive error poles at -omega (rad/s, scalar or per joint).
+
+    With dt, the design is checked against the servo period: every pole of the ZOH
+    discretisation of the decoupled loop must lie inside |z| < 1 (else ValueError)."""
+    n = robot.n
+    omega = np.broadcast_to(np.asarray(omega, dtype=float), (n,))
+    lam = np.broadcast_to(np.asarray(lam, dtype=float), (n,))
+    inertia = joint_inertias(robot) if inertia is None else np.broadcast_to(np.asarray(inertia, float), (n,))
+    k1 = np.array([_k1_for_triple_pole(w, l / j) for w, l, j in zip(omega, lam, inertia)])
+    k2 = 3 * omega - k1
+    params = ControllerParams(
+        k1=k1, k2=k2, inertia=inertia.copy(), lam=lam.copy(), gamma_f=inertia * omega**3 / k1,
+        leak_f=np.zeros(n), f_max=f_max_fraction * robot.limits.tau_max,
+        gamma_rho=np.zeros(n), rho_max=np.full(n, 0.9), tau_max=robot.limits.tau_max.copy(), **flags)
+    if dt is not None:
+        radius = discrete_spectral_radius(params, dt)
+        if np.any(radius >= 1.0):
+            raise ValueError(f"bandwidth {omega} rad/s is not stable at dt = {dt} s "
+                             f"(discrete pole radius {radius})")
+    return params
+
+
+def decoupled_ss(params: ControllerParams, joint: int):
+    """The decoupled adaptive error system of one joint as control.ss: input f, output e1."""
+    import control
+
+    k1, k2, j = params.k1[joint], params.k2[joint], params.inertia[joint]
+    lam, g = params.lam[joint], params.gamma_f[joint] * params.adapt_f
+    a = np.array([[-k1, 1.0, 0.0], [-lam / j, -k2, -1.0 / j], [0.0, g, 0.0]])
+    b = np.array([[0.0], [1.0 / j], [0.0]])
+    return control.ss(a, b, np.array([[1.0, 0.0, 0.0]]), np.zeros((1, 1)))
+
+
+def discrete_spectral_radius(params: ControllerParams, dt: float) -> np.ndarray:
+    """Per joint, max |z| of the ZOH-discretised decoupled loop at period dt."""
+    import control
+
+    return np.array([np.max(np.abs(control.poles(control.c2d(decoupled_ss(params, i), dt))))
+                     for i in range(params.k1.size)])
+
+
+def linearize(robot, params: ControllerParams, ref_point, dt: float | None = None):
+    """The coupled closed-loop error system at a reference point [q_d, qd_d, qdd_d] as
+    control.ss: state [e1, e2, f_hat], input the additive fault torque, output e1.
+    With dt, returns (continuous, discrete ZOH at dt)."""
+    import control
+
+    n = robot.n
+    p = params.vector(robot.manifest["controller"]["params"])
+    _, a, b = robot.functions["error_dynamics"](np.zeros(3 * n), np.zeros(n), ref_point, p)
+    c = np.hstack([np.eye(n), np.zeros((n, 2 * n))])
+    sys = control.ss(a, b, c, np.zeros((n, n)))
+    return sys if dt is None else (sys, control.c2d(sys, dt))

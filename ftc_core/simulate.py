@@ -1,0 +1,140 @@
+"""Closed-loop simulation in one call of the generated <robot>_closed_loop.
+
+Per servo tick k (t_k = k dt): the encoder reads q_k (+ noise, quantised), the velocity
+input is qd_k (+ noise), controller_step computes tau_k, actuator faults turn it into
+(1 - rho_k) tau_k + f_k, and plant_step advances the arm by dt.  Everything in the loop
+is the generated C; Python prepares the input arrays and reads the results.
+"""
+from __future__ import annotations
+
+import ctypes
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from .controller import ControllerParams
+from .faults import ActuatorFault, fault_arrays, first_fault_time
+from .trajectory import reference as reference_array
+
+
+@dataclass
+class SimulationResult:
+    """Traces on the tick grid t (N + 1 samples for states, N for per-tick quantities)."""
+
+    robot_name: str
+    joint_names: tuple[str, ...]
+    dt: float
+    t: np.ndarray            # (N + 1,)
+    x: np.ndarray            # (N + 1, 3n) plant state [q, qd, z]
+    ref: np.ndarray          # (N + 1, 3n) [q_d, qd_d, qdd_d]
+    xc: np.ndarray           # (N + 1, 3n) controller state [z_hat, f_hat, rho_hat]
+    tau: np.ndarray          # (N, n) commanded torque
+    fault_torque: np.ndarray  # (N, n) true additive fault
+    loe: np.ndarray          # (N, n) true loss of effectiveness
+    diag: np.ndarray         # (N, 4n) [e1, e2, tau_demand, saturated]
+    faults: tuple[ActuatorFault, ...]
+    params: ControllerParams
+
+    @property
+    def n(self) -> int:
+        return len(self.joint_names)
+
+    @property
+    def q(self):
+        return self.x[:, :self.n]
+
+    @property
+    def qd(self):
+        return self.x[:, self.n:2 * self.n]
+
+    @property
+    def q_d(self):
+        return self.ref[:, :self.n]
+
+    @property
+    def error(self):
+        """True tracking error q - q_d, (N + 1, n)."""
+        return self.q - self.q_d
+
+    @property
+    def f_hat(self):
+        return self.xc[:, self.n:2 * self.n]
+
+    @property
+    def rho_hat(self):
+        return self.xc[:, 2 * self.n:]
+
+    @property
+    def saturated(self):
+        return self.diag[:, 3 * self.n:] > 0.5
+
+    @property
+    def applied_torque(self):
+        return (1 - self.loe) * self.tau + self.fault_torque
+
+    def window(self, t_from: float, t_to: float = np.inf) -> np.ndarray:
+        """Boolean mask of state samples with t_from <= t < t_to."""
+        return (self.t >= t_from - 1e-12) & (self.t < t_to - 1e-12)
+
+    def rms_error(self, t_from: float = 0.0, t_to: float = np.inf) -> np.ndarray:
+        """Per-joint RMS of q - q_d over [t_from, t_to), rad."""
+        e = self.error[self.window(t_from, t_to)]
+        return np.sqrt(np.mean(e**2, axis=0))
+
+    def first_fault_time(self) -> float:
+        return first_fault_time(self.faults)
+
+    def tolerable(self, hold: float = 0.1) -> np.ndarray:
+        """Per joint: False if the torque stayed saturated for `hold` s or more (the fault
+        exceeds the torque margin; the adaptation is frozen and tracking is lost)."""
+        steps = max(1, int(round(hold / self.dt)))
+        sat = self.saturated.astype(int)
+        out = np.ones(self.n, dtype=bool)
+        for j in range(self.n):
+            run = np.convolve(sat[:, j], np.ones(steps, dtype=int), mode="valid")
+            out[j] = not np.any(run >= steps)
+        return out
+
+
+class _ClosedLoopIO(ctypes.Structure):
+    _fields_ = [("steps", ctypes.c_int), ("dt", ctypes.c_double), ("friction", ctypes.c_double),
+                ("q_quantum", ctypes.c_double)] + \
+               [(name, ctypes.c_void_p) for name in ("x0", "xc0", "p", "ref", "f_add", "loe", "q_noise",
+                                                     "v_noise", "x", "xc", "tau", "diag")]
+
+
+def _c(arr: np.ndarray) -> int:
+    return arr.ctypes.data
+
+
+def simulate(robot, references: Sequence, duration: float, params: ControllerParams, *,
+             dt: float = 1e-3, faults: Sequence[ActuatorFault] = (), friction: bool = True,
+             q0=None, q_quantum: float = 0.0, q_noise_std: float = 0.0, v_noise_std: float = 0.0,
+             seed: int = 0) -> SimulationResult:
+    """Simulate `duration` s at period dt; references: one trajectory object per joint."""
+    if not (dt > 0 and np.isfinite(dt)):
+        raise ValueError(f"argument 'dt': must be > 0, got {dt}")
+    if not (duration >= dt and np.isfinite(duration)):
+        raise ValueError(f"argument 'duration': must be >= dt, got {duration}")
+    if len(references) != robot.n:
+        raise ValueError(f"argument 'references': {len(references)} given, robot has {robot.n} joints")
+    n, steps = robot.n, int(round(duration / dt))
+    t = dt * np.arange(steps + 1)
+    ref = np.ascontiguousarray(reference_array(references, t))
+    f_add, loe = fault_arrays(faults, t[:-1], n)
+    rng = np.random.default_rng(seed)
+    q_noise = rng.normal(0.0, q_noise_std, (steps, n)) if q_noise_std else np.zeros((steps, n))
+    v_noise = rng.normal(0.0, v_noise_std, (steps, n)) if v_noise_std else np.zeros((steps, n))
+    x = np.empty((steps + 1, robot.nx))
+    x[0] = robot.state(ref[0, :n] if q0 is None else q0, ref[0, n:2 * n])
+    xc = np.zeros((steps + 1, 3 * n))
+    tau, diag = np.empty((steps, n)), np.empty((steps, 4 * n))
+    p = params.vector(robot.manifest["controller"]["params"])
+    arrays = [np.ascontiguousarray(a, dtype=float) for a in (f_add, loe, q_noise, v_noise)]
+    io = _ClosedLoopIO(steps, dt, float(friction), q_quantum, _c(x), _c(xc), _c(p), _c(ref),
+                       *(_c(a) for a in arrays), _c(x[1:]), _c(xc[1:]), _c(tau), _c(diag))
+    if robot.closed_loop(io):
+        raise RuntimeError(f"{robot.name}_closed_loop returned an error")
+    return SimulationResult(robot.name, robot.joint_names, dt, t, x, ref, xc, tau, f_add, loe, diag,
+                            tuple(faults), params)

@@ -1,0 +1,149 @@
+"""Reference trajectories q_d(t), qd_d(t), qdd_d(t) per joint, all analytic.
+
+Derivatives are closed-form (no numerical differentiation), so a controller's
+feed-forward terms are exact. Every class has `evaluate(t) -> (q, qd, qdd)`.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence, Union
+
+import numpy as np
+
+
+def _require(cls: str, field: str, ok: bool, requirement: str, value) -> None:
+    if not ok:
+        raise ValueError(f"{cls} {field!r}: {requirement}, got {value!r}")
+
+
+def _finite(obj, *fields: str) -> None:
+    for field in fields:
+        value = getattr(obj, field)
+        _require(type(obj).__name__, field, math.isfinite(value), "must be finite", value)
+
+
+def blend(u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Quintic (minimum-jerk) blend s(u) = 10u^3 - 15u^4 + 6u^5 and its first two
+    derivatives in u; u is clipped to [0, 1], where s' = s'' = 0 at both ends."""
+    u = np.clip(u, 0.0, 1.0)
+    s = u**3 * (10.0 + u * (-15.0 + 6.0 * u))
+    ds = 30.0 * u**2 * (1.0 - u) ** 2
+    dds = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u)
+    return s, ds, dds
+
+
+def _quintic(t, t0, duration, start, end):
+    """Rest-to-rest move start -> end over [t0, t0 + duration]; holds outside. The
+    (1 - s) start + s end form hits both end points exactly."""
+    s, ds, dds = blend((t - t0) / duration)
+    delta = end - start
+    return (1.0 - s) * start + s * end, delta * ds / duration, delta * dds / duration**2
+
+
+@dataclass(frozen=True)
+class Hold:
+    """Constant position."""
+
+    value: float
+
+    def __post_init__(self):
+        _finite(self, "value")
+
+    def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        t = np.asarray(t, dtype=float)
+        return np.full_like(t, self.value), np.zeros_like(t), np.zeros_like(t)
+
+
+@dataclass(frozen=True)
+class SmoothMove:
+    """Minimum-jerk move from start to target over [t0, t0 + duration], zero velocity and
+    acceleration at both ends; holds start before and target after."""
+
+    start: float
+    target: float
+    t0: float
+    duration: float
+
+    def __post_init__(self):
+        _finite(self, "start", "target", "t0", "duration")
+        _require("SmoothMove", "duration", self.duration > 0, "must be > 0", self.duration)
+
+    def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        t = np.asarray(t, dtype=float)
+        return _quintic(t, self.t0, self.duration, self.start, self.target)
+
+
+@dataclass(frozen=True)
+class Sinusoid:
+    """offset + amplitude * sin(2 pi f t + phase); with ramp > 0 the amplitude is faded in by
+    the quintic blend over [0, ramp] so the reference starts at rest (no step in qd or qdd)."""
+
+    offset: float
+    amplitude: float
+    frequency: float  # Hz
+    phase: float = 0.0
+    ramp: float = 0.0  # s
+
+    def __post_init__(self):
+        _finite(self, "offset", "amplitude", "frequency", "phase", "ramp")
+        _require("Sinusoid", "frequency", self.frequency >= 0, "must be >= 0", self.frequency)
+        _require("Sinusoid", "ramp", self.ramp >= 0, "must be >= 0", self.ramp)
+
+    def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        t = np.asarray(t, dtype=float)
+        w = 2.0 * math.pi * self.frequency
+        sin, cos = np.sin(w * t + self.phase), np.cos(w * t + self.phase)
+        if self.ramp > 0:
+            b, db, ddb = blend(t / self.ramp)
+            db, ddb = db / self.ramp, ddb / self.ramp**2
+        else:
+            b, db, ddb = 1.0, 0.0, 0.0
+        a = self.amplitude
+        q = self.offset + a * b * sin
+        qd = a * (db * sin + b * w * cos)  # product rule: (b sin)' = b' sin + b w cos
+        qdd = a * (ddb * sin + 2.0 * db * w * cos - b * w**2 * sin)
+        return q, qd, qdd
+
+
+@dataclass(frozen=True)
+class Waypoints:
+    """Consecutive minimum-jerk segments through (times[i], positions[i]), at rest at each
+    waypoint: C2, no overshoot; holds the first/last position outside the time range."""
+
+    times: tuple[float, ...]
+    positions: tuple[float, ...]
+
+    def __post_init__(self):
+        object.__setattr__(self, "times", tuple(float(x) for x in self.times))
+        object.__setattr__(self, "positions", tuple(float(x) for x in self.positions))
+        times = np.array(self.times)
+        _require("Waypoints", "times", times.size >= 2, "need at least 2 points", self.times)
+        _require("Waypoints", "times", bool(np.all(np.isfinite(times))), "must be finite", self.times)
+        _require("Waypoints", "times", bool(np.all(np.diff(times) > 0)),
+                 "must be strictly increasing", self.times)
+        _require("Waypoints", "positions", len(self.positions) == times.size,
+                 f"must have {times.size} entries like times", self.positions)
+        _require("Waypoints", "positions", bool(np.all(np.isfinite(self.positions))),
+                 "must be finite", self.positions)
+
+    def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        t = np.asarray(t, dtype=float)
+        times, positions = np.array(self.times), np.array(self.positions)
+        k = np.clip(np.searchsorted(times, t, side="right") - 1, 0, times.size - 2)
+        return _quintic(t, times[k], times[k + 1] - times[k], positions[k], positions[k + 1])
+
+
+JointReference = Union[Hold, SmoothMove, Sinusoid, Waypoints]
+
+
+def reference(joints: Sequence[JointReference], t: np.ndarray) -> np.ndarray:
+    """(N, 3n) array [q_d, qd_d, qdd_d] for n joints at times t (column blocks: first n
+    positions, then n velocities, then n accelerations)."""
+    t = np.atleast_1d(np.asarray(t, dtype=float))
+    if t.ndim != 1:
+        raise ValueError(f"t must be 1-D, got shape {t.shape}")
+    if not joints:
+        raise ValueError("reference: need at least one joint")
+    q, qd, qdd = zip(*(joint.evaluate(t) for joint in joints))
+    return np.hstack([np.stack(q, axis=1), np.stack(qd, axis=1), np.stack(qdd, axis=1)])
