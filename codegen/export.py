@@ -129,7 +129,7 @@ def to_casadi(prog: Program, prefix: str) -> ca.Function:
     in_names = [p.name for p in prog.inputs]
     for name, of, wrt, _, _ in prog.jacobians:
         jac = ca.jacobian(outputs[out_names.index(of)], inputs[in_names.index(wrt)])
-        outputs.append(ca.vec(jac.T))                                           # row-major
+        outputs.append(ca.densify(ca.vec(jac.T)))                 # dense, row-major
         out_names.append(name)
     return ca.Function(f"{prefix}_{prog.name}", inputs, outputs, in_names, out_names, {"cse": True})
 

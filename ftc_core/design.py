@@ -80,18 +80,41 @@ def decoupled_ss(params: ControllerParams, joint: int):
     return control.ss(a, b, np.array([[1.0, 0.0, 0.0]]), np.zeros((1, 1)))
 
 
-def discrete_spectral_radius(params: ControllerParams, dt: float) -> np.ndarray:
-    """Per joint, max |z| of the ZOH-discretised decoupled loop at period dt."""
+def sampled_data_loop(params: ControllerParams, joint: int, dt: float):
+    """The decoupled loop as the servo runs it, as a discrete control.ss: the joint (a double
+    integrator J e1'' = u + f after model cancellation) under a ZOH torque computed from
+    the sampled state, and f_hat integrated by forward Euler.  State [e1, e1', f_hat]."""
     import control
 
-    return np.array([np.max(np.abs(control.poles(control.c2d(decoupled_ss(params, i), dt))))
+    k1, k2, j = params.k1[joint], params.k2[joint], params.inertia[joint]
+    lam, g = params.lam[joint], params.gamma_f[joint] * params.adapt_f
+    plant = control.c2d(control.ss([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0 / j]], np.eye(2),
+                                   np.zeros((2, 1))), dt)
+    phi, gam = np.asarray(plant.A), np.asarray(plant.B)
+    # u = -lam e1 - J k2 (e1' + k1 e1) - J k1 e1' - f_hat ;  e2 = e1' + k1 e1
+    gain = np.array([-lam - j * k2 * k1, -j * (k1 + k2)])
+    a = np.zeros((3, 3))
+    a[:2, :2] = phi + gam @ gain[None, :]
+    a[:2, 2] = -gam[:, 0]
+    a[2, :] = [dt * g * k1, dt * g, 1.0]
+    b = np.vstack([gam, [[0.0]]])
+    return control.ss(a, b, np.array([[1.0, 0.0, 0.0]]), np.zeros((1, 1)), dt)
+
+
+def discrete_spectral_radius(params: ControllerParams, dt: float) -> np.ndarray:
+    """Per joint, max |z| of the sampled-data loop at period dt (< 1: stable)."""
+    import control
+
+    return np.array([np.max(np.abs(control.poles(sampled_data_loop(params, i, dt))))
                      for i in range(params.k1.size)])
 
 
 def linearize(robot, params: ControllerParams, ref_point, dt: float | None = None):
     """The coupled closed-loop error system at a reference point [q_d, qd_d, qdd_d] as
     control.ss: state [e1, e2, f_hat], input the additive fault torque, output e1.
-    With dt, returns (continuous, discrete ZOH at dt)."""
+    With dt, returns (continuous, its ZOH sampling at dt): the coupled continuous loop seen
+    at the servo instants.  The sampled-data effect of computing the torque once per
+    period is what sampled_data_loop / discrete_spectral_radius capture, per joint."""
     import control
 
     n = robot.n

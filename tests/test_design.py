@@ -1,0 +1,65 @@
+"""Gain design and linear analysis: the generated closed-loop Jacobians (python-control)
+against the analytic poles of the decoupled error system."""
+import control
+import numpy as np
+import pytest
+
+from codegen.robot_description import load_robot
+from conftest import PLANAR2_TOML
+from ftc_core.design import (adaptive_poles, discrete_spectral_radius, gains_for_bandwidth,
+                             linearize, nominal_poles)
+
+
+def test_bandwidth_design_places_a_triple_pole(robot):
+    params = gains_for_bandwidth(robot, 50.0, dt=1e-3)
+    poles = adaptive_poles(params.k1, params.k2, params.inertia, params.lam, params.gamma_f)
+    np.testing.assert_allclose(poles.real, -50.0, atol=0.2)       # a triple root: ~1e-2 spread
+    assert np.all(np.abs(poles.imag) < 0.2)
+    assert np.all(params.k1 > 0) and np.all(params.k2 > 0)
+
+
+def test_design_rejects_a_bandwidth_the_servo_period_cannot_hold(robot):
+    assert np.all(discrete_spectral_radius(gains_for_bandwidth(robot, 100.0), 1e-3) < 1)
+    with pytest.raises(ValueError, match="not stable at dt"):
+        gains_for_bandwidth(robot, 1500.0, dt=1e-3)
+
+
+def _diagonal_mass_pose():
+    """planar2 pose where M12 = m2 (lc2^2 + l1 lc2 cos q2) + I2 vanishes: M is diagonal."""
+    j1, j2 = load_robot(PLANAR2_TOML).joints
+    lc2 = -j2.com[0]
+    c2 = -(j2.mass * lc2**2 + j2.inertia[2]) / (j2.mass * j1.a * lc2)
+    return np.array([0.3, np.arccos(c2)])
+
+
+def test_generated_linearisation_equals_analytic_poles_where_m_is_diagonal(planar2):
+    q = _diagonal_mass_pose()
+    m = planar2.mass_matrix(q)
+    assert abs(m[0, 1]) < 1e-12
+    # distinct poles (a triple root is ill-conditioned: eigenvalues move by eps^(1/3))
+    params = gains_for_bandwidth(planar2, [40.0, 70.0], inertia=np.diag(m), lam=2.0).with_(
+        k1=[30.0, 50.0], k2=[60.0, 90.0], gamma_f=[20.0, 35.0])
+    sys = linearize(planar2, params, np.concatenate([q, np.zeros(4)]))
+    assert isinstance(sys, control.StateSpace) and sys.nstates == 6
+    expected = np.sort_complex(adaptive_poles(params.k1, params.k2, params.inertia, params.lam,
+                                              params.gamma_f).ravel())
+    np.testing.assert_allclose(np.sort_complex(control.poles(sys)), expected, atol=1e-6 * 70)
+    nominal = linearize(planar2, params.with_(adapt_f=False), np.concatenate([q, np.zeros(4)]))
+    analytic = np.concatenate([nominal_poles(params.k1, params.k2, params.inertia, params.lam).ravel(),
+                               np.zeros(2)])                     # f_hat frozen: two zero poles
+    np.testing.assert_allclose(np.sort_complex(control.poles(nominal)), np.sort_complex(analytic),
+                               atol=1e-6 * 70)
+
+
+def test_coupled_ed7220c_loop_is_stable_continuous_and_discrete(robot):
+    """At a moving reference point the coupled poles stay near the design and inside the
+    unit circle at 1 ms; the DC gain from an elbow fault torque to e1 is zero (adaptation)."""
+    params = gains_for_bandwidth(robot, 60.0, dt=1e-3)
+    ref = np.concatenate([[0.2, -0.6, 0.9, 0.3, 0.1], [0.3, -0.2, 0.4, 0.5, -0.3], np.zeros(5)])
+    cont, disc = linearize(robot, params, ref, dt=1e-3)
+    poles = control.poles(cont)
+    assert np.all(poles.real < 0)
+    assert np.all((np.abs(poles) > 20) & (np.abs(poles) < 200))
+    assert np.all(np.abs(control.poles(disc)) < 1)
+    assert disc.dt == 1e-3
+    np.testing.assert_allclose(control.dcgain(cont)[:, 2], 0.0, atol=1e-9)
