@@ -142,7 +142,7 @@ def controller_step(model: LagrangeModel) -> Program:
         a = prog.let(lugre.bristle_rate_coefficient(fp, v[i], gi), "a")
         zd = prog.let(v[i] - a * z_hat[i], "zd")
         f_model.append(lugre.friction_force(fp, v[i], z_hat[i], zd))
-        z_next.append(lugre.bristle_update(a, v[i], z_hat[i], dt))
+        z_next.append(lugre.bristle_update(fp, v[i], z_hat[i], gi, a, dt))
     friction_hat = g.friction_comp * sp.Matrix(f_model)
     tau_c = prog.let_matrix(backstepping_torque(
         m, model.coriolis_expr(v), model.gravity_expr(), friction_hat, f_hat,

@@ -21,7 +21,7 @@ import casadi as ca
 import sympy as sp
 from sympy.functions.elementary.piecewise import ExprCondPair
 
-from . import c_sim
+from . import c_math, c_sim
 from .program import Program
 
 _UNARY = {sp.sin: ca.sin, sp.cos: ca.cos, sp.exp: ca.exp, sp.Abs: ca.fabs,
@@ -196,7 +196,7 @@ def write_c(out_dir: Path, prefix: str, programs: list[Program], meta: dict) -> 
         h_code = (Path(tmp) / f"{prefix}.h").read_text()
     banner = _banner(meta)
     files = {
-        f"{prefix}.c": banner + "#include <math.h>\n\n" + c_code,
+        f"{prefix}.c": banner + c_math.prelude(prefix) + c_math.portable(c_code),
         f"{prefix}.h": banner + _header(prefix, h_code, meta, functions),
         f"{prefix}_sim.c": banner + c_sim.source(prefix, functions),
     }

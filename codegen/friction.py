@@ -37,12 +37,10 @@ def friction_force(p: Friction, v: sp.Expr, z: sp.Expr, zdot: sp.Expr) -> sp.Exp
     return exact(p.sigma0) * z + exact(p.sigma1) * zdot + exact(p.sigma2) * v
 
 
-def bristle_update(a: sp.Expr, v: sp.Expr, z: sp.Expr, h: sp.Expr) -> sp.Expr:
-    """Exact z(h) of z' = v - a z with v, a frozen: z e^{-ah} + v h (1 - e^{-ah})/(ah).
+def bristle_update(p: Friction, v: sp.Expr, z: sp.Expr, g: sp.Expr, a: sp.Expr, h: sp.Expr) -> sp.Expr:
+    """Exact z(h) of z' = v - a z with v (so a and g) frozen.
 
-    (1 - e^{-x})/x is taken from its series below x = 1e-4 (error < 2e-13)."""
-    x = a * h
-    decay = sp.exp(-x)
-    phi = sp.Piecewise((1 - x / 2 + x**2 / 6, x < sp.Rational(1, 10**4)),
-                       ((1 - decay) / sp.Max(x, sp.Rational(1, 10**4)), True))
-    return z * decay + v * h * phi
+    z(h) = z_ss + (z - z_ss) e^{-a h} with z_ss = v/a = sgn(v) g(v)/sigma0: no division by a,
+    so v = 0 needs no special case (sgn 0 = 0, e^0 = 1: z stays, as z' = v = 0 says)."""
+    steady = sp.sign(v) * g / exact(p.sigma0)
+    return steady + (z - steady) * sp.exp(-a * h)

@@ -33,7 +33,7 @@ def _bristle_half_step(prog: Program, model: LagrangeModel, qd, z, h) -> sp.Matr
         p = joint.friction
         g = prog.let(lugre.stribeck(p, qd[i]), "g")
         a = prog.let(lugre.bristle_rate_coefficient(p, qd[i], g), "a")
-        out.append(prog.let(lugre.bristle_update(a, qd[i], z[i], h), "z"))
+        out.append(prog.let(lugre.bristle_update(p, qd[i], z[i], g, a, h), "z"))
     return sp.Matrix(out)
 
 
