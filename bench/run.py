@@ -4,11 +4,14 @@
 
 Prints a markdown table and writes it as JSON to out/bench.json.  What is measured, how:
 
-1. C cost: callgrind instructions per call of <robot>_forward_dynamics, _plant_step,
-   _mass_matrix, _coriolis_matrix, _gravity.  bench/count_driver.c is built with
+1. C cost: callgrind instructions per call of <robot>_controller_step, _forward_dynamics,
+   _plant_step, _mass_matrix, _coriolis_matrix, _gravity.  bench/count_driver.c is built with
    `gcc -O2` (no -march=native) in a temporary folder and run under callgrind with 0 and
    with R calls; instructions per call = (Ir(R) - Ir(0)) / R (LD_BIND_NOW=1, so lazy
-   symbol binding is not charged to the calls).  Valgrind is apt-installed when missing
+   symbol binding is not charged to the calls).  The inputs are realistic: those the closed
+   loop of row 2 met at ticks t = 1, 2, ..., 9 s (the driver cycles over them; file format
+   in count_driver.c).  The same driver built with -DCLOSED_LOOP gives the instructions per
+   tick of <robot>_closed_loop on the row-2 case.  Valgrind is apt-installed when missing
    and we are root; otherwise those rows say "valgrind not available".  The prototype's
    figures from the issue are listed beside them, labelled "reference (not measured here)".
 2. Rollout: 10 s at 1 kHz with LuGre friction, `robot.rollout` (one C call, 10,000
@@ -16,6 +19,10 @@ Prints a markdown table and writes it as JSON to out/bench.json.  What is measur
    torques (gravity compensation + PD onto a per-joint cosine, see Motion) are recorded
    once in a closed-loop pass, then replayed open loop: open-loop "gravity at the start
    pose plus a sinusoid" sends this arm far outside its joint limits.
+   Closed loop: `simulate(...)` of 10 s at 1 kHz with friction, gains_for_bandwidth(60 rad/s),
+   the MOTION of tests/test_control.py, encoder quantum 1/48 degree, 2 mrad/s velocity noise;
+   best of 7 of the <robot>_closed_loop C call alone (robot.closed_loop wrapped by a timing
+   shim) and of the whole simulate(...) call, from the same 7 calls.
 3. Python overhead: us per single `robot.mass_matrix(q)` / `robot.forward_dynamics(...)`
    (best of loops of 20,000 calls) and per point of the batch forms (one C call for many
    points; the batch forward dynamics doubles as the raw-C time per call).
@@ -23,16 +30,22 @@ Prints a markdown table and writes it as JSON to out/bench.json.  What is measur
    model (s_i -> sin q_i, c_i -> cos q_i) and of the LuGre terms of codegen/friction.py,
    qdd = numpy.linalg.solve(M, tau - C qd - G - F); (b) scipy `solve_ivp` (RK45, rtol 1e-6,
    atol 1e-9) on that rhs over x = [q, qd, z] for the first 0.2 s of the same motion (the
-   feedback law evaluated continuously), its time extrapolated linearly to 10 s.
+   feedback law evaluated continuously), its time extrapolated linearly to 10 s; (c) the
+   row-2 closed loop as a Python loop of `robot.functions["controller_step"]` and
+   `robot.plant_step` calls on the same inputs, 1 s (best of 7) extrapolated to 10 s.
 5. Code generation: `python -m codegen --force --out <tmp>` from scratch and a no-op
    rerun into the same folder (which must report "up to date"), wall time of the process.
 
---quick cuts repeats and loop lengths (and the solve_ivp horizon to 0.05 s), not the
-10 s rollout itself.
+--quick cuts repeats and loop lengths (the solve_ivp horizon to 0.05 s, the callgrind
+closed loop to 1,000 ticks), not the 10 s rollout and closed loop themselves.
+The robot is loaded from a copy of generated/<robot> taken at the start, so every row
+measures the same generated C even if generated/ is rewritten during the run.
+See bench/README.md for a row-by-row description.
 """
 from __future__ import annotations
 
 import argparse
+import ctypes
 import json
 import os
 import platform
@@ -41,6 +54,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -51,10 +65,23 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 import ftc_core  # noqa: E402
+from ftc_core.design import gains_for_bandwidth  # noqa: E402
+from ftc_core.simulate import simulate  # noqa: E402
+from ftc_core.trajectory import Sinusoid  # noqa: E402
 
 DT = 1e-3
 SIM_SECONDS = 10.0
-CALLGRIND_FUNCTIONS = ("forward_dynamics", "plant_step", "mass_matrix", "coriolis_matrix", "gravity")
+CALLGRIND_FUNCTIONS = ("controller_step", "forward_dynamics", "plant_step", "mass_matrix",
+                       "coriolis_matrix", "gravity")
+INSTRUCTION_TARGETS = {"controller_step": 3000, "forward_dynamics": 2500}
+# The closed-loop case, as tests/test_control.py: 60 rad/s gains, quantised encoder, noisy velocity.
+BANDWIDTH = 60.0
+MOTION = [Sinusoid(0.0, 0.3, 0.2, ramp=1.0), Sinusoid(-0.5, 0.25, 0.25, ramp=1.0),
+          Sinusoid(0.8, 0.3, 0.3, ramp=1.0), Sinusoid(0.3, 0.3, 0.35, ramp=1.0),
+          Sinusoid(0.0, 0.5, 0.4, ramp=1.0)]
+SENSING = dict(q_quantum=np.radians(1 / 48), v_noise_std=0.002, seed=1)
+INPUT_TICKS = tuple(range(1000, 10_000, 1000))   # callgrind inputs: ticks at t = 1, 2, ..., 9 s
+PYTHON_LOOP_SECONDS = 1.0
 
 
 @dataclass
@@ -130,6 +157,122 @@ class Motion:
         return tau, traj
 
 
+# --- the closed-loop case (rows 1 inputs, 2 closed loop, 4 Python loop) ----------------------
+def closed_loop_references(robot) -> list:
+    """MOTION (tests/test_control.py) for a 5-joint arm, else slow sinusoids about mid-range."""
+    if robot.n == len(MOTION):
+        return MOTION
+    mid, span = (robot.limits.q_min + robot.limits.q_max) / 2, robot.limits.q_max - robot.limits.q_min
+    return [Sinusoid(m, 0.1 * s, 0.2 + 0.05 * i, ramp=1.0) for i, (m, s) in enumerate(zip(mid, span))]
+
+
+def copy_io_inputs(robot, io) -> dict:
+    """Copies of everything <robot>_closed_loop reads from its io struct (its arrays are freed
+    when simulate returns)."""
+    n, steps = robot.n, io.steps
+    ctrl = robot.manifest["controller"]
+
+    def array(address, *shape):
+        return np.ctypeslib.as_array(ctypes.cast(address, ctypes.POINTER(ctypes.c_double)), shape).copy()
+
+    return dict(steps=steps, dt=io.dt, friction=io.friction, q_quantum=io.q_quantum,
+                x0=array(io.x0, robot.nx), xc0=array(io.xc0, ctrl["state_size"]),
+                p=array(io.p, ctrl["param_count"]), ref=array(io.ref, steps, 3 * n),
+                **{name: array(getattr(io, name), steps, n) for name in ("f_add", "loe", "q_noise", "v_noise")})
+
+
+@contextmanager
+def timed_closed_loop(robot, capture: bool = False):
+    """robot.closed_loop wrapped by a shim (an instance attribute over the method): each C call's
+    wall time is appended to shim.seconds; with capture, shim.io = copy_io_inputs of the last
+    call (the copy is made after the clock stops, but inside the caller's simulate(...))."""
+    original = robot.closed_loop
+
+    def shim(io):
+        start = time.perf_counter()
+        status = original(io)
+        shim.seconds.append(time.perf_counter() - start)
+        if capture:
+            shim.io = copy_io_inputs(robot, io)
+        return status
+
+    shim.seconds, shim.io = [], None
+    robot.closed_loop = shim
+    try:
+        yield shim
+    finally:
+        del robot.closed_loop
+
+
+@dataclass
+class ClosedLoopCase:
+    """One 10 s closed-loop simulation: its arguments, its result and the C call's inputs."""
+
+    references: list
+    params: object            # ftc_core.controller.ControllerParams
+    result: object            # ftc_core.simulate.SimulationResult
+    io: dict                  # copy_io_inputs of its <robot>_closed_loop call
+
+    @classmethod
+    def run(cls, robot) -> "ClosedLoopCase":
+        references = closed_loop_references(robot)
+        params = gains_for_bandwidth(robot, BANDWIDTH, dt=DT)
+        with timed_closed_loop(robot, capture=True) as shim:
+            result = cls.simulate(robot, references, params)
+        return cls(references, params, result, shim.io)
+
+    @staticmethod
+    def simulate(robot, references, params):
+        return simulate(robot, references, SIM_SECONDS, params, dt=DT, **SENSING)
+
+
+def encoder(x_q: np.ndarray, noise: np.ndarray, quantum: float) -> np.ndarray:
+    """The measured position, as <robot>_closed_loop computes it."""
+    reading = x_q + noise
+    return quantum * np.floor(reading / quantum + 0.5) if quantum > 0 else reading
+
+
+def tick_inputs(robot, case: ClosedLoopCase, k: int) -> dict[str, list]:
+    """Each benchmarked function's inputs (manifest order) as the closed loop met them at tick k."""
+    n, io, res = robot.n, case.io, case.result
+    x = res.x[k]
+    q, qd, z = x[:n], x[n:2 * n], x[2 * n:]
+    applied = res.applied_torque[k]
+    dt, friction = [io["dt"]], [io["friction"]]
+    return {
+        "controller_step": [encoder(q, io["q_noise"][k], io["q_quantum"]), qd + io["v_noise"][k],
+                            io["ref"][k], res.xc[k], io["p"], dt],
+        "plant_step": [x, applied, dt, friction],
+        "forward_dynamics": [q, qd, applied, z, friction],
+        "mass_matrix": [q],
+        "coriolis_matrix": [q, qd],
+        "gravity": [q],
+    }
+
+
+def write_inputs(path: Path, robot, short: str, records: list[list]) -> Path:
+    """count_driver's input file: per record, every input's values in order, native doubles."""
+    shapes = [np.prod(i["shape"]) for i in robot.manifest["functions"][f"{robot.name}_{short}"]["inputs"]]
+    flat = []
+    for record in records:
+        values = [np.asarray(v, dtype=float).ravel() for v in record]
+        if [v.size for v in values] != shapes:
+            raise ValueError(f"{short}: input sizes {[v.size for v in values]}, manifest says {shapes}")
+        flat.extend(values)
+    np.concatenate(flat).tofile(path)
+    return path
+
+
+def write_closed_loop_case(path: Path, robot, io: dict) -> Path:
+    """count_driver's -DCLOSED_LOOP case file (layout in bench/count_driver.c)."""
+    ctrl = robot.manifest["controller"]
+    header = [io["steps"], robot.n, robot.nx, ctrl["state_size"], ctrl["diag_size"], ctrl["param_count"],
+              io["dt"], io["friction"], io["q_quantum"]]
+    names = ("x0", "xc0", "p", "ref", "f_add", "loe", "q_noise", "v_noise")
+    np.concatenate([np.array(header, dtype=float)] + [io[k].ravel() for k in names]).tofile(path)
+    return path
+
+
 # --- 1. callgrind -------------------------------------------------------------------------
 def ensure_valgrind() -> str | None:
     """Path of valgrind, apt-installing it when missing and allowed; None if unavailable."""
@@ -142,9 +285,9 @@ def ensure_valgrind() -> str | None:
     return shutil.which("valgrind")
 
 
-def callgrind_total(valgrind: str, exe: Path, reps: int) -> int:
+def callgrind_total(valgrind: str, exe: Path, reps: int, *args: str) -> int:
     out = exe.with_name(f"{exe.name}.{reps}.callgrind")
-    subprocess.run([valgrind, "--tool=callgrind", f"--callgrind-out-file={out}", str(exe), str(reps)],
+    subprocess.run([valgrind, "--tool=callgrind", f"--callgrind-out-file={out}", str(exe), str(reps), *args],
                    check=True, capture_output=True, env={**os.environ, "LD_BIND_NOW": "1"})
     for line in out.read_text().splitlines():
         if line.startswith("summary:"):
@@ -152,37 +295,74 @@ def callgrind_total(valgrind: str, exe: Path, reps: int) -> int:
     raise RuntimeError(f"no summary line in {out}")
 
 
-def instructions_per_call(valgrind: str, folder: Path, fn: str, reps: int, tmp: Path) -> float:
-    exe = tmp / fn
-    cmd = ["gcc", "-O2", f"-DFN={fn}", f'-DHEADER="{folder.name}.h"', f"-I{folder}",
-           str(REPO / "bench" / "count_driver.c"), str(folder / f"{folder.name}.c"), "-lm", "-o", str(exe)]
+def build_driver(folder: Path, exe: Path, *defines: str) -> Path:
+    """bench/count_driver.c with the generated C of `folder`, gcc -O2."""
+    cmd = ["gcc", "-O2", *(f"-D{d}" for d in defines), f'-DHEADER="{folder.name}.h"', f"-I{folder}",
+           str(REPO / "bench" / "count_driver.c"), *map(str, sorted(folder.glob("*.c"))), "-lm",
+           "-o", str(exe)]
     subprocess.run(cmd, check=True, capture_output=True)
-    return (callgrind_total(valgrind, exe, reps) - callgrind_total(valgrind, exe, 0)) / reps
+    return exe
 
 
-def measure_callgrind(robot, reps: int) -> tuple[list[Row], float | None]:
+def instructions_per_call(valgrind: str, folder: Path, fn: str, reps: int, tmp: Path,
+                          inputs: Path) -> float:
+    exe = build_driver(folder, tmp / fn, f"FN={fn}")
+    return (callgrind_total(valgrind, exe, reps, str(inputs))
+            - callgrind_total(valgrind, exe, 0, str(inputs))) / reps
+
+
+def measure_callgrind(robot, case: ClosedLoopCase, reps: int) -> tuple[list[Row], dict[str, float]]:
+    """Instructions per call on inputs met by the closed loop at INPUT_TICKS."""
     valgrind = ensure_valgrind()
-    rows, fd_instr = [], None
+    rows, instr = [], {}
     sx = {name: entry.get("sx_instructions") for name, entry in robot.manifest["functions"].items()}
+    points = [tick_inputs(robot, case, k) for k in INPUT_TICKS]
+    ticks = f"t = {INPUT_TICKS[0] * DT:g}..{INPUT_TICKS[-1] * DT:g} s"
     with tempfile.TemporaryDirectory(prefix="bench-cg-") as tmp:
         for short in CALLGRIND_FUNCTIONS:
             fn = f"{robot.name}_{short}"
-            target = "≤ 2,500" if short == "forward_dynamics" else "—"
+            limit = INSTRUCTION_TARGETS.get(short)
+            target = f"≤ {limit:,}" if limit else "—"
             quantity = f"`{fn}` instructions/call"
             if valgrind is None:
                 rows.append(Row("1 C cost", quantity, "valgrind not available", target))
                 continue
+            inputs = write_inputs(Path(tmp) / f"{short}.in", robot, short, [p[short] for p in points])
             try:
-                instr = instructions_per_call(valgrind, robot.folder, fn, reps, Path(tmp))
+                instr[short] = instructions_per_call(valgrind, robot.folder, fn, reps, Path(tmp), inputs)
             except (subprocess.CalledProcessError, RuntimeError) as exc:
                 rows.append(Row("1 C cost", quantity, "failed", target, str(exc).splitlines()[0]))
                 continue
-            notes = f"gcc -O2, callgrind, {reps} calls; {sx.get(fn)} CasADi SX ops"
-            if short == "forward_dynamics":
-                fd_instr = instr
-                notes += "; " + against(instr, 2500)
-            rows.append(Row("1 C cost", quantity, f"{instr:,.0f}", target, notes, instr, "instr"))
-    return rows, fd_instr
+            notes = (f"gcc -O2, callgrind, {reps} calls cycling over the closed loop's inputs at "
+                     f"{len(points)} ticks ({ticks}); {sx.get(fn)} CasADi SX ops")
+            if limit:
+                notes += "; " + against(instr[short], limit)
+            rows.append(Row("1 C cost", quantity, f"{instr[short]:,.0f}", target, notes, instr[short], "instr"))
+    return rows, instr
+
+
+def measure_closed_loop_callgrind(robot, case: ClosedLoopCase, ticks: int,
+                                  instr: dict[str, float]) -> tuple[Row, float | None]:
+    """Instructions per tick of <robot>_closed_loop over the first `ticks` ticks of the case."""
+    valgrind = ensure_valgrind()
+    fn = f"{robot.name}_closed_loop"
+    quantity = f"`{fn}` instructions/tick"
+    if valgrind is None:
+        return Row("1 C cost", quantity, "valgrind not available"), None
+    with tempfile.TemporaryDirectory(prefix="bench-cl-") as tmp:
+        case_file = write_closed_loop_case(Path(tmp) / "case.bin", robot, case.io)
+        try:
+            exe = build_driver(robot.folder, Path(tmp) / fn, "CLOSED_LOOP", f"ROBOT={robot.name}")
+            per_tick = (callgrind_total(valgrind, exe, ticks, str(case_file))
+                        - callgrind_total(valgrind, exe, 0, str(case_file))) / ticks
+        except (subprocess.CalledProcessError, RuntimeError) as exc:
+            return Row("1 C cost", quantity, "failed", "—", str(exc).splitlines()[0]), None
+    notes = f"gcc -O2, callgrind, the first {ticks:,} ticks of the row-2 simulation"
+    if "controller_step" in instr and "plant_step" in instr:
+        parts = instr["controller_step"] + instr["plant_step"]
+        notes += (f"; controller_step + plant_step rows: {parts:,.0f}, so sensing, fault "
+                  f"application and loop cost {per_tick - parts:,.0f}")
+    return Row("1 C cost", quantity, f"{per_tick:,.0f}", "—", notes, per_tick, "instr"), per_tick
 
 
 def reference_rows(fd_instr: float | None, fd_raw_us: float) -> list[Row]:
@@ -217,6 +397,42 @@ def measure_rollout(robot, motion: Motion, repeats: int) -> tuple[Row, float, np
     row = Row("2 rollout", f"10 s at 1 kHz with friction, one C call ({steps:,} steps)",
               f"{seconds * 1e3:.2f} ms", "≤ 10 ms", notes, seconds * 1e3, "ms")
     return row, seconds, traj
+
+
+def measure_closed_loop(robot, case: ClosedLoopCase, repeats: int) -> tuple[list[Row], float, float]:
+    """Best of `repeats` simulate(...) calls: the <robot>_closed_loop C call alone (timing shim)
+    and the whole call; returns the rows and both best times in seconds."""
+    whole = []
+    with timed_closed_loop(robot) as shim:
+        for _ in range(repeats):
+            start = time.perf_counter()
+            ClosedLoopCase.simulate(robot, case.references, case.params)
+            whole.append(time.perf_counter() - start)
+    c_s, whole_s = min(shim.seconds), min(whole)
+    steps = case.io["steps"]
+    res = case.result
+    settled = res.rms_error(1.0).max()
+    c_notes = f"best of {repeats}; {c_s / steps * 1e6:.2f} µs/tick; {against(c_s, 0.015)}"
+    whole_notes = (f"best of {repeats}, same calls; {against(whole_s, 0.015)}; Python set-up "
+                   f"(references, noise, arrays) ≈ {(whole_s - c_s) * 1e3:.2f} ms; the case: gains "
+                   f"{BANDWIDTH:g} rad/s, MOTION of tests/test_control.py (Sinusoid, ramp 1 s), "
+                   f"q_quantum 1/48°, v_noise 2 mrad/s; max RMS error after 1 s {settled:.1e} rad"
+                   f"{'' if not res.saturated.any() else ', SATURATED'}")
+    label = f"10 s closed loop at 1 kHz with friction ({steps:,} ticks)"
+    return [
+        Row("2 closed loop", f"{label}: the `{robot.name}_closed_loop` C call", f"{c_s * 1e3:.2f} ms",
+            "≤ 15 ms", c_notes, c_s * 1e3, "ms"),
+        Row("2 closed loop", f"{label}: whole `simulate(...)`", f"{whole_s * 1e3:.2f} ms", "≤ 15 ms",
+            whole_notes, whole_s * 1e3, "ms"),
+    ], c_s, whole_s
+
+
+def closed_loop_rate(tick_instr: float | None, c_s: float, steps: int) -> str:
+    """Note for the C-call row: the callgrind instructions per tick over its wall time."""
+    if not tick_instr:
+        return ""
+    return (f"; callgrind {tick_instr:,.0f} instr/tick (row 1) → "
+            f"{tick_instr * steps / c_s / 1e9:.2f} instr/ns at this wall time")
 
 
 # --- 3. Python call overhead --------------------------------------------------------------
@@ -331,6 +547,36 @@ def measure_solve_ivp(robot, motion: Motion, lam: LambdifiedModel, horizon: floa
                f"{extrapolated:.1f} s (extrapolated)", "—", notes, extrapolated, "s")
 
 
+def python_closed_loop(robot, io: dict, ticks: int) -> np.ndarray:
+    """The closed loop of <robot>_closed_loop as a Python loop of controller_step and
+    plant_step calls, on the same inputs; returns the states (ticks + 1, nx)."""
+    n = robot.n
+    controller_step = robot.functions["controller_step"]
+    dt, friction, quantum, p = io["dt"], io["friction"], io["q_quantum"], io["p"]
+    x, xc = io["x0"], io["xc0"]
+    traj = np.empty((ticks + 1, robot.nx))
+    traj[0] = x
+    for k in range(ticks):
+        q = encoder(x[:n], io["q_noise"][k], quantum)
+        tau, xc, _ = controller_step(q, x[n:2 * n] + io["v_noise"][k], io["ref"][k], xc, p, dt)
+        x = traj[k + 1] = robot.plant_step(x, (1 - io["loe"][k]) * tau + io["f_add"][k], dt, friction)
+    return traj
+
+
+def measure_python_loop(robot, case: ClosedLoopCase, repeats: int, c_s: float, whole_s: float) -> Row:
+    ticks = int(round(PYTHON_LOOP_SECONDS / DT))
+    traj = python_closed_loop(robot, case.io, ticks)
+    dx = np.abs(traj - case.result.x[:ticks + 1]).max()
+    seconds = best_time(lambda: python_closed_loop(robot, case.io, ticks), repeats)
+    extrapolated = seconds * SIM_SECONDS / PYTHON_LOOP_SECONDS
+    notes = (f"best of {repeats} runs of {PYTHON_LOOP_SECONDS:g} s ({seconds * 1e3:.0f} ms, "
+             f"{seconds / ticks * 1e6:.1f} µs/tick), extrapolated linearly; "
+             f"{extrapolated / whole_s:.0f}x the whole `simulate(...)`, {extrapolated / c_s:.0f}x its C call; "
+             f"same inputs as row 2, max |Δx| vs it {dx:.0e}")
+    return Row("4 alternatives", "Python loop of `controller_step` + `plant_step` calls, 10 s closed loop",
+               f"{extrapolated * 1e3:.0f} ms (extrapolated)", "—", notes, extrapolated * 1e3, "ms")
+
+
 # --- 5. code generation -------------------------------------------------------------------
 def run_codegen(args: list[str]) -> tuple[float, str]:
     start = time.perf_counter()
@@ -353,7 +599,7 @@ def measure_codegen(robot, robot_file: Path) -> list[Row]:
     return [
         Row("5 codegen", "`python -m codegen --force` from scratch", f"{full:.2f} s", "≤ 30 s",
             f"wall, subprocess; {against(full, 30)}; output {'identical to' if same else 'DIFFERS from'} "
-            f"generated/{robot.name}", full, "s"),
+            f"generated/{robot.name} as loaded at the start of the run", full, "s"),
         Row("5 codegen", "`python -m codegen` no-op rerun", f"{noop:.2f} s", "≤ 2 s",
             f"{up}; {against(noop, 2)}", noop, "s"),
     ]
@@ -389,6 +635,38 @@ def environment(robot, quick: bool) -> dict:
             "valgrind": vg_version, "numpy": np.__version__}
 
 
+def load_snapshot(name: str, into: Path):
+    """The robot loaded from a copy of generated/<name>: the library, the callgrind builds and
+    the codegen comparison all see the same sources, even if generated/ is rewritten mid-run."""
+    return ftc_core.load(shutil.copytree(REPO / "generated" / name, into / name))
+
+
+def measure_all(robot, robot_file: Path, quick: bool) -> list[Row]:
+    repeats = 3 if quick else 7
+    loop_repeats, calls = (1, 5_000) if quick else (3, 20_000)
+    motion = Motion(robot)
+    case = ClosedLoopCase.run(robot)
+
+    rollout_row, rollout_s, traj = measure_rollout(robot, motion, repeats)
+    closed_rows, closed_c_s, closed_whole_s = measure_closed_loop(robot, case, repeats)
+    overhead_rows, fd_py_us, fd_raw_us = measure_overhead(robot, motion, calls, loop_repeats)
+    cg_rows, instr = measure_callgrind(robot, case, 1_000 if quick else 10_000)
+    tick_row, tick_instr = measure_closed_loop_callgrind(robot, case, case.io["steps"] // (10 if quick else 1),
+                                                         instr)
+    closed_rows[0].notes += closed_loop_rate(tick_instr, closed_c_s, case.io["steps"])
+    start = time.perf_counter()
+    lam = LambdifiedModel(robot_file)
+    setup_s = time.perf_counter() - start
+    alt_rows = [
+        measure_lambdify(robot, motion, lam, calls // 10, loop_repeats, fd_py_us, fd_raw_us, setup_s),
+        measure_solve_ivp(robot, motion, lam, 0.05 if quick else 0.2, rollout_s, traj),
+        measure_python_loop(robot, case, repeats, closed_c_s, closed_whole_s),
+    ]
+    codegen_rows = measure_codegen(robot, robot_file)
+    return [*cg_rows, tick_row, *reference_rows(instr.get("forward_dynamics"), fd_raw_us), rollout_row,
+            *closed_rows, *overhead_rows, *alt_rows, *codegen_rows]
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--robot", default="ed7220c", help="robot name (generated/NAME, codegen/robots/NAME.toml)")
@@ -398,26 +676,11 @@ def main(argv: list[str] | None = None) -> int:
     if not robot_file.exists():
         print(f"error: no robot file {robot_file}", file=sys.stderr)
         return 2
-    robot = ftc_core.load(args.robot)
     quick = args.quick
-    repeats = 3 if quick else 7
-    loop_repeats, calls = (1, 5_000) if quick else (3, 20_000)
-    motion = Motion(robot)
-
-    rollout_row, rollout_s, traj = measure_rollout(robot, motion, repeats)
-    overhead_rows, fd_py_us, fd_raw_us = measure_overhead(robot, motion, calls, loop_repeats)
-    cg_rows, fd_instr = measure_callgrind(robot, 1_000 if quick else 10_000)
-    start = time.perf_counter()
-    lam = LambdifiedModel(robot_file)
-    setup_s = time.perf_counter() - start
-    alt_rows = [
-        measure_lambdify(robot, motion, lam, calls // 10, loop_repeats, fd_py_us, fd_raw_us, setup_s),
-        measure_solve_ivp(robot, motion, lam, 0.05 if quick else 0.2, rollout_s, traj),
-    ]
-    codegen_rows = measure_codegen(robot, robot_file)
-
-    rows = [*cg_rows, *reference_rows(fd_instr, fd_raw_us), rollout_row, *overhead_rows,
-            *alt_rows, *codegen_rows]
+    with tempfile.TemporaryDirectory(prefix="bench-snapshot-") as snapshot:
+        robot = load_snapshot(args.robot, Path(snapshot))
+        rows = measure_all(robot, robot_file, quick)
+        env = environment(robot, quick)
     table = markdown(rows)
     print(f"bench: {robot.name}{' (--quick)' if quick else ''}, {cpu()}, "
           f"python {platform.python_version()}\n")
@@ -425,7 +688,7 @@ def main(argv: list[str] | None = None) -> int:
     out = REPO / "out"
     out.mkdir(exist_ok=True)
     (out / "bench.json").write_text(json.dumps(
-        {"environment": environment(robot, quick), "rows": [asdict(r) for r in rows],
+        {"environment": env, "rows": [asdict(r) for r in rows],
          "markdown": table}, indent=2, ensure_ascii=False) + "\n")
     print(f"\nwritten: {(out / 'bench.json').relative_to(REPO)}", file=sys.stderr)
     return 0

@@ -1,15 +1,99 @@
-"""The maths prelude of the generated C: <math.h>, and (placeholder) float-build mapping.
+"""The maths prelude of the generated C, and the rewrite that makes a float build pure float.
 
-portable(c_code) may rewrite CasADi's maths calls so that a float build
-(casadi_real = float) calls only float functions; prelude(prefix) is what the .c file
-starts with.  For now: plain <math.h>, code unchanged.
+The build picks the precision with CasADi's own macro, the same one `<robot>.h` reads, so a
+firmware's sources and the library cannot disagree:
+
+    cc -c <robot>.c                         double (the default)
+    cc -c <robot>.c -Dcasadi_real=float     float: every maths call is the float function
+                                            (sinf, cosf, expf, fabsf, ...) and every constant
+                                            a float literal, so nothing is promoted to double
+
+portable(c_code) rewrites CasADi's code text.  It leaves comments, strings and preprocessor
+lines alone and rewrites only
+  - calls of C99 <math.h> functions, `sin(x)` -> `FTC_SIN(x)`, and
+  - floating literals, `2.` -> `FTC_R(2.)`, `-4.0899999999999999e-03` -> `-FTC_R(4.08...e-03)`,
+and prelude(prefix) defines those macros.  In a double build `FTC_SIN(x)` is `sin(x)` and
+`FTC_R(x)` is `x`: after preprocessing the code is token for token what CasADi wrote, so the
+double build compiles to the same instructions as before.  In a float build `FTC_SIN(x)` is
+`sinf(x)` and `FTC_R(x)` pastes the `f` suffix, so constants are rounded once, from decimal
+to float.  The prelude includes <math.h> and nothing else.
 """
 from __future__ import annotations
 
+import re
+
+# C99 <math.h> functions of one precision-generic name: name -> number of arguments.  CasADi
+# emits a subset (sin cos tan asin acos atan atan2 sinh cosh tanh asinh acosh atanh exp expm1
+# log log1p sqrt cbrt pow fabs floor ceil fmod fmin fmax erf copysign hypot ...); the rest
+# are here so that code written later cannot slip a double call through.
+MATH_FUNCTIONS = {  # name: arity (documentation only)
+    "sin": 1, "cos": 1, "tan": 1, "asin": 1, "acos": 1, "atan": 1, "atan2": 2,
+    "sinh": 1, "cosh": 1, "tanh": 1, "asinh": 1, "acosh": 1, "atanh": 1,
+    "exp": 1, "exp2": 1, "expm1": 1, "log": 1, "log2": 1, "log10": 1, "log1p": 1,
+    "sqrt": 1, "cbrt": 1, "hypot": 2, "pow": 2,
+    "fabs": 1, "floor": 1, "ceil": 1, "round": 1, "trunc": 1, "rint": 1, "nearbyint": 1,
+    "fmod": 2, "remainder": 2, "fmin": 2, "fmax": 2, "fdim": 2, "copysign": 2,
+    "erf": 1, "erfc": 1, "tgamma": 1, "lgamma": 1,
+}
+
+_CALL = "|".join(sorted(MATH_FUNCTIONS, key=lambda s: (-len(s), s)))
+_EXP = r"(?:[eE][+-]?\d+)"
+_TOKENS = re.compile(
+    r"(?P<keep>/\*.*?\*/"                              # block comment
+    r"|//[^\n]*"                                       # line comment
+    r'|"(?:\\.|[^"\\\n])*"'                            # string literal
+    r"|'(?:\\.|[^'\\\n])*'"                            # character literal
+    r"|^[ \t]*\#[^\n]*(?:\\\n[^\n]*)*)"                # preprocessor line (with continuations)
+    r"|(?P<number>(?<![\w.])(?:\d+\.\d*" + _EXP + r"?|\.\d+" + _EXP + r"?|\d+" + _EXP + r")(?![\w.]))"
+    r"|(?P<call>(?<![\w.])(?<!->)(?:" + _CALL + r")(?=\s*\())",
+    re.S | re.M)
+
+
+def macro(name: str) -> str:
+    """The prelude's macro for <math.h> function `name`: sin -> FTC_SIN."""
+    return "FTC_" + name.upper()
+
 
 def prelude(prefix: str) -> str:
-    return "#include <math.h>\n\n"
+    lines = [
+        "#include <math.h>",
+        "",
+        "/* ftc maths prelude (codegen/c_math.py).  Precision follows casadi_real, the macro",
+        f" * {prefix}.h reads too: build with -Dcasadi_real=float for a float build, in which every",
+        " * maths call is the float function (sinf, ...) and every constant a float literal, so",
+        " * nothing is promoted to double (-Wdouble-promotion clean).  Without it (double) the",
+        " * macros give back exactly the calls and constants CasADi wrote. */",
+        "#ifndef casadi_real",
+        "#define casadi_real double",
+        "#endif",
+        "#define FTC_CAT_(a, b) a ## b",
+        "#define FTC_CAT(a, b) FTC_CAT_(a, b)",
+        "#define FTC_REAL_IS_float 1",
+        "#define FTC_REAL_IS_double 0",
+        "#if FTC_CAT(FTC_REAL_IS_, casadi_real)",
+        "#define FTC_REAL_FLOAT 1",
+        "#define FTC_R(x) x ## f       /* 2. -> 2.f */",
+        "#define FTC_MATH(fn) fn ## f  /* sin -> sinf */",
+        "#else",
+        "#define FTC_REAL_FLOAT 0",
+        "#define FTC_R(x) x",
+        "#define FTC_MATH(fn) fn",
+        "/* any other casadi_real must be double-sized: a float spelt otherwise would get double maths */",
+        f"typedef char {prefix}_casadi_real_is_float_or_double[sizeof(casadi_real) == sizeof(double) ? 1 : -1];",
+        "#endif",
+    ]
+    lines += [f"#define {macro(f)} FTC_MATH({f})" for f in MATH_FUNCTIONS]
+    return "\n".join(lines) + "\n\n"
+
+
+def _rewrite(match: re.Match) -> str:
+    if match.group("number"):
+        return f"FTC_R({match.group('number')})"
+    if match.group("call"):
+        return macro(match.group("call"))
+    return match.group(0)
 
 
 def portable(c_code: str) -> str:
-    return c_code
+    """CasADi's C with maths calls and floating literals routed through the prelude's macros."""
+    return _TOKENS.sub(_rewrite, c_code)

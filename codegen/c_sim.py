@@ -29,15 +29,43 @@ CLOSED_LOOP_FIELDS = [  # (C type, name, meaning): the io struct, in order
 ]
 
 
+FTC_LOOP_FIELDS = [
+    ("casadi_int", "steps", "servo ticks to simulate"),
+    ("casadi_real", "dt", "servo period, s"),
+    ("casadi_real", "friction", "plant friction on (1) or off (0)"),
+    ("casadi_real", "q_quantum", "encoder resolution, rad (0: no quantisation)"),
+    ("const casadi_real*", "x0", "plant state [q, qd, z] at t = 0"),
+    ("const casadi_real*", "s0", "tick state at t = 0"),
+    ("const casadi_real*", "p", "tick parameters"),
+    ("const casadi_real*", "ref", "steps x [q_d, qd_d, qdd_d]"),
+    ("const casadi_real*", "f_add", "steps x NQ additive actuator-fault torque, N m"),
+    ("const casadi_real*", "loe", "steps x NQ loss of effectiveness rho"),
+    ("const casadi_real*", "noise", "steps x 2NQ encoder noise [primary, backup], rad"),
+    ("const casadi_real*", "gain", "steps x 2NQ encoder gain (1: healthy)"),
+    ("const casadi_real*", "offset", "steps x 2NQ encoder offset, rad"),
+    ("const casadi_real*", "stuck", "steps x 2NQ 1: the encoder repeats its last reading"),
+    ("const casadi_real*", "invalid", "steps x 2NQ 1: the encoder reads NaN"),
+    ("casadi_real*", "x", "out: steps x NX plant state after each tick"),
+    ("casadi_real*", "s", "out: steps x NS tick state after each tick"),
+    ("casadi_real*", "y", "out: steps x 2NQ encoder readings fed to the tick"),
+    ("casadi_real*", "tau", "out: steps x NQ commanded torque"),
+    ("casadi_real*", "diag", "out: steps x NDT tick diagnostics"),
+]
+
+
+def _struct(prefix: str, name: str, fields) -> list[str]:
+    return ["typedef struct {"] + [f"  {ctype} {f};  /* {doc} */" for ctype, f, doc in fields] + \
+        [f"}} {prefix}_{name}_io;", f"int {prefix}_{name}(const {prefix}_{name}_io* io, casadi_int* iw, casadi_real* w);"]
+
+
 def prototypes(prefix: str, functions: list[ca.Function]) -> list[str]:
     lines = [f"int {prefix}_plant_rollout(const casadi_real* x0, const casadi_real* tau, casadi_int steps,",
              "    casadi_real dt, casadi_real friction, casadi_real* x_traj, casadi_int* iw, casadi_real* w);"]
     names = {f.name() for f in functions}
     if f"{prefix}_controller_step" in names:
-        lines += ["typedef struct {"]
-        lines += [f"  {ctype} {name};  /* {doc} */" for ctype, name, doc in CLOSED_LOOP_FIELDS]
-        lines += [f"}} {prefix}_closed_loop_io;",
-                  f"int {prefix}_closed_loop(const {prefix}_closed_loop_io* io, casadi_int* iw, casadi_real* w);"]
+        lines += _struct(prefix, "closed_loop", CLOSED_LOOP_FIELDS)
+    if f"{prefix}_ftc_tick" in names:
+        lines += _struct(prefix, "ftc_loop", FTC_LOOP_FIELDS)
     lines += [f"int {f.name()}_batch(casadi_int count, const casadi_real** arg, casadi_real** res, "
               "casadi_int* iw, casadi_real* w);" for f in functions]
     return lines
@@ -99,6 +127,44 @@ def _closed_loop(prefix: str) -> list[str]:
         "}", ""]
 
 
+def _ftc_loop(prefix: str) -> list[str]:
+    up, tick, plant = prefix.upper(), f"{prefix}_ftc_tick", f"{prefix}_plant_step"
+    return [
+        "/* io->steps servo ticks with two encoders per joint: sensor model (noise, gain, offset,",
+        "   stuck, NaN, quantisation), ftc_tick, actuator faults, plant. */",
+        f"int {prefix}_ftc_loop(const {prefix}_ftc_loop_io* io, casadi_int* iw, casadi_real* w) {{",
+        f"  const casadi_real* targ[{tick}_SZ_ARG];",
+        f"  casadi_real* tres[{tick}_SZ_RES];",
+        f"  const casadi_real* parg[{plant}_SZ_ARG];",
+        f"  casadi_real* pres[{plant}_SZ_RES];",
+        f"  casadi_real applied[{up}_NQ];",
+        "  casadi_int k, i;",
+        "  for (k = 0; k < io->steps; ++k) {",
+        f"    const casadi_real* x = k ? io->x + (k - 1) * {up}_NX : io->x0;",
+        f"    const casadi_real* s = k ? io->s + (k - 1) * {up}_NS : io->s0;",
+        f"    casadi_real* y = io->y + k * 2 * {up}_NQ;",
+        f"    for (i = 0; i < 2 * {up}_NQ; ++i) {{",
+        f"      casadi_int at = k * 2 * {up}_NQ + i;",
+        f"      casadi_real reading = io->gain[at] * (x[i % {up}_NQ] + io->noise[at]) + io->offset[at];",
+        "      if (io->q_quantum > 0) reading = io->q_quantum * floor(reading / io->q_quantum + 0.5);",
+        f"      if (io->stuck[at] > 0.5) reading = k ? y[i - 2 * {up}_NQ] : x[i % {up}_NQ];",
+        "      y[i] = io->invalid[at] > 0.5 ? NAN : reading;",
+        "    }",
+        f"    targ[0] = y; targ[1] = io->ref + k * 3 * {up}_NQ; targ[2] = s; targ[3] = io->p;",
+        "    targ[4] = &io->dt;",
+        f"    tres[0] = io->tau + k * {up}_NQ; tres[1] = io->s + k * {up}_NS;",
+        f"    tres[2] = io->diag + k * {up}_NDT;",
+        f"    if ({tick}(targ, tres, iw, w, 0)) return 1;",
+        f"    for (i = 0; i < {up}_NQ; ++i)",
+        f"      applied[i] = (1 - io->loe[k * {up}_NQ + i]) * tres[0][i] + io->f_add[k * {up}_NQ + i];",
+        "    parg[0] = x; parg[1] = applied; parg[2] = &io->dt; parg[3] = &io->friction;",
+        f"    pres[0] = io->x + k * {up}_NX;",
+        f"    if ({plant}(parg, pres, iw, w, 0)) return 1;",
+        "  }",
+        "  return 0;",
+        "}", ""]
+
+
 def _batch(f: ca.Function) -> list[str]:
     name = f.name()
     lines = [f"/* {name} at count points: input i and output j hold count consecutive blocks. */",
@@ -120,6 +186,8 @@ def source(prefix: str, functions: list[ca.Function]) -> str:
     lines = [f'#include <math.h>', f'#include "{prefix}.h"', ""] + _rollout(prefix)
     if any(f.name() == f"{prefix}_controller_step" for f in functions):
         lines += _closed_loop(prefix)
+    if any(f.name() == f"{prefix}_ftc_tick" for f in functions):
+        lines += _ftc_loop(prefix)
     for f in functions:
         lines += _batch(f)
     return "\n".join(lines)

@@ -117,17 +117,22 @@ def _clamp(x, lo, hi):
     return sp.Min(sp.Max(x, lo), hi)
 
 
-def controller_step(model: LagrangeModel) -> Program:
+@dataclass
+class ControlTick:
+    """What one evaluation of the law leaves in a Program: named SymPy results."""
+
+    tau: sp.Matrix            # saturated command
+    xc_next: sp.Matrix        # [z_hat, f_hat, rho_hat] after dt
+    diag: sp.Matrix           # [e1, e2, tau_demand, saturated]
+    mass: sp.Matrix           # M(q), named: reusable by an observer at the same q
+    friction_hat: sp.Matrix   # LuGre model torque at (v, z_hat), before the on/off flag
+
+
+def control_law(prog: Program, model: LagrangeModel, q, v, ref, xc, g: Gains, dt) -> ControlTick:
+    """The discrete law at (q, v) into `prog`: backstepping torque, saturation, anti-windup,
+    adaptation with projection, exact LuGre observer update.  The trig symbols of q are
+    assigned here."""
     n = model.robot.n
-    prog = Program("controller_step", "One servo tick of adaptive backstepping with LuGre "
-                   "friction compensation, saturation and anti-windup")
-    q = prog.input("q", n, "rad", "measured joint positions")
-    v = prog.input("qd", n, "rad/s", "joint velocity (measured or estimated)")
-    ref = prog.input("ref", 3 * n, "rad, rad/s, rad/s^2", "reference [q_d, qd_d, qdd_d]")
-    xc = prog.input("xc", 3 * n, "rad, N m, 1", "controller state [z_hat, f_hat, rho_hat]")
-    p = prog.input("p", param_count(n), "mixed", "parameters (layout in the manifest)")
-    dt = prog.input("dt", 1, "s", "servo period")[0]
-    g = Gains.from_vector(p, n)
     q_d, qd_d, qdd_d = ref[:n, 0], ref[n:2 * n, 0], ref[2 * n:, 0]
     z_hat, f_hat, rho_hat = xc[:n, 0], xc[n:2 * n, 0], xc[2 * n:, 0]
     trig_assignments(prog, model, q)
@@ -141,14 +146,15 @@ def controller_step(model: LagrangeModel) -> Program:
         gi = prog.let(lugre.stribeck(fp, v[i]), "g")
         a = prog.let(lugre.bristle_rate_coefficient(fp, v[i], gi), "a")
         zd = prog.let(v[i] - a * z_hat[i], "zd")
-        f_model.append(lugre.friction_force(fp, v[i], z_hat[i], zd))
+        f_model.append(prog.let(lugre.friction_force(fp, v[i], z_hat[i], zd), "fh"))
         z_next.append(lugre.bristle_update(fp, v[i], z_hat[i], gi, a, dt))
-    friction_hat = g.friction_comp * sp.Matrix(f_model)
+    friction_model = sp.Matrix(f_model)
     tau_c = prog.let_matrix(backstepping_torque(
-        m, model.coriolis_expr(v), model.gravity_expr(), friction_hat, f_hat,
+        m, model.coriolis_expr(v), model.gravity_expr(), g.friction_comp * friction_model, f_hat,
         e1, e2, alpha1, alpha1_dot, g), "tc")
     tau_demand = prog.let_matrix(sp.Matrix([tau_c[i] / (1 - rho_hat[i]) for i in range(n)]), "td")
-    tau = sp.Matrix([_clamp(tau_demand[i], -g.tau_max[i], g.tau_max[i]) for i in range(n)])
+    tau = prog.let_matrix(sp.Matrix([_clamp(tau_demand[i], -g.tau_max[i], g.tau_max[i])
+                                     for i in range(n)]), "tau")
     saturated = sp.Matrix([prog.let(sp.Piecewise((1, sp.Abs(tau_demand[i]) > g.tau_max[i]), (0, True)), "sat")
                            for i in range(n)])
     free = [1 - saturated[i] for i in range(n)]          # anti-windup: adapt only when unsaturated
@@ -156,10 +162,24 @@ def controller_step(model: LagrangeModel) -> Program:
                      -g.f_max[i], g.f_max[i]) for i in range(n)]
     rho_next = [_clamp(rho_hat[i] - dt * g.adapt_rho * free[i] * g.gamma_rho[i] * tau_demand[i] * e2[i],
                        0, g.rho_max[i]) for i in range(n)]
-    prog.output("tau", tau, "N m", "saturated joint torque command")
-    prog.output("xc_next", sp.Matrix(z_next + f_next + rho_next), "rad, N m, 1", "controller state after dt")
-    prog.output("diag", sp.Matrix.vstack(e1, e2, tau_demand, saturated), "rad, rad/s, N m, 0/1",
-                "[e1, e2, unsaturated demand, saturated flag]")
+    return ControlTick(tau, sp.Matrix(z_next + f_next + rho_next),
+                       sp.Matrix.vstack(e1, e2, tau_demand, saturated), m, friction_model)
+
+
+def controller_step(model: LagrangeModel) -> Program:
+    n = model.robot.n
+    prog = Program("controller_step", "One servo tick of adaptive backstepping with LuGre "
+                   "friction compensation, saturation and anti-windup")
+    q = prog.input("q", n, "rad", "measured joint positions")
+    v = prog.input("qd", n, "rad/s", "joint velocity (measured or estimated)")
+    ref = prog.input("ref", 3 * n, "rad, rad/s, rad/s^2", "reference [q_d, qd_d, qdd_d]")
+    xc = prog.input("xc", 3 * n, "rad, N m, 1", "controller state [z_hat, f_hat, rho_hat]")
+    p = prog.input("p", param_count(n), "mixed", "parameters (layout in the manifest)")
+    dt = prog.input("dt", 1, "s", "servo period")[0]
+    out = control_law(prog, model, q, v, ref, xc, Gains.from_vector(p, n), dt)
+    prog.output("tau", out.tau, "N m", "saturated joint torque command")
+    prog.output("xc_next", out.xc_next, "rad, N m, 1", "controller state after dt")
+    prog.output("diag", out.diag, "rad, rad/s, N m, 0/1", "[e1, e2, unsaturated demand, saturated flag]")
     return prog
 
 

@@ -69,6 +69,10 @@ class SxTranslator:
             return _fold(args, lambda a, b: ca.if_else(a > b, a, b))
         if isinstance(node, sp.Min):
             return _fold(args, lambda a, b: ca.if_else(a < b, a, b))
+        if isinstance(node, sp.Piecewise) and len(node.args) == 2 and node.args[1].cond == sp.true \
+                and {node.args[0].expr, node.args[1].expr} == {sp.Integer(0), sp.Integer(1)}:
+            test = args[0][1]                      # a 0/1 flag is the comparison itself
+            return test if node.args[0].expr == 1 else 1 - test
         if isinstance(node, sp.Piecewise):          # args: (value, condition) pairs
             result = ca.SX.nan()
             for pair_sx, pair in reversed(list(zip(args, node.args))):
@@ -79,6 +83,16 @@ class SxTranslator:
             return ca.vertcat(args[0], args[1])
         if node == sp.true:
             return ca.SX(1)
+        if node == sp.false:
+            return ca.SX(0)
+        if isinstance(node, sp.ITE):
+            return ca.if_else(args[0], args[1], args[2])
+        if isinstance(node, sp.And):
+            return _fold(args, ca.logic_and)
+        if isinstance(node, sp.Or):
+            return _fold(args, ca.logic_or)
+        if isinstance(node, sp.Not):
+            return ca.logic_not(args[0])
         if isinstance(node, sp.StrictLessThan):
             return args[0] < args[1]
         if isinstance(node, sp.LessThan):
@@ -122,8 +136,13 @@ def to_casadi(prog: Program, prefix: str) -> ca.Function:
     for port, sx in zip(prog.inputs, inputs):
         env.update(zip(list(port.value), ca.vertsplit(sx)))
     tr = SxTranslator(env)
+    assigned = set()
     for sym, expr in prog.assignments:
-        tr.memo[sym] = tr(expr)
+        value = tr(expr)
+        if sym in assigned:       # reassigned (trig of a new pose): composite nodes mean anew
+            tr.memo = {k: v for k, v in tr.memo.items() if k.is_Symbol}
+        assigned.add(sym)
+        tr.memo[sym] = value
     outputs = [ca.vertcat(*[tr(e) for e in p.value]) for p in prog.outputs]  # row-major
     out_names = [p.name for p in prog.outputs]
     in_names = [p.name for p in prog.inputs]
@@ -163,6 +182,15 @@ def _header(prefix: str, casadi_header: str, meta: dict, functions: list[ca.Func
                   f"#define {up}_NP {ctrl['param_count']}  /* controller parameters; offsets: */"]
         lines += [f"#define {up}_P_{e['name'].upper()} {e['offset']}  /* {e['size']} x {e['unit']}: {e['doc']} */"
                   for e in ctrl["params"]]
+        tick = ctrl["tick"]
+        lines += [f"#define {up}_NS {tick['state_size']}  /* ftc_tick state; offsets: */"]
+        lines += [f"#define {up}_S_{e['name'].upper()} {e['offset']}  /* {e['size']} x {e['unit']} */"
+                  for e in tick["state"]]
+        lines += [f"#define {up}_NDT {tick['diag_size']}  /* ftc_tick diagnostics, {up}_NQ each: "
+                  f"{', '.join(tick['diag'])} */",
+                  f"#define {up}_NPT {tick['param_count']}  /* ftc_tick parameters: the controller's, then: */"]
+        lines += [f"#define {up}_PT_{e['name'].upper()} {e['offset']}  /* {e['size']} x {e['unit']}: {e['doc']} */"
+                  for e in tick["params"][len(ctrl["params"]):]]
     lines.append("/* work sizes large enough for every function of this file */")
     lines += [f"#define {up}_SZ_{k.upper()}_MAX {v}" for k, v in sizes.items()]
     lines += ["", casadi_header.strip(), "",

@@ -63,6 +63,11 @@ class LagrangeModel:
     def gravity_expr(self, horner: bool = True) -> sp.Matrix:
         return sp.Matrix([self.expr(g, horner) for g in self.gravity])
 
+    def gravity_jacobian_expr(self, horner: bool = True) -> sp.Matrix:
+        """dG_i/dq_j (symmetric: the Hessian of P)."""
+        n = self.robot.n
+        return sp.Matrix(n, n, lambda i, j: self.expr(self.trig.diff_q(self.gravity[i], j), horner))
+
     def potential_expr(self, horner: bool = True) -> sp.Expr:
         return self.expr(self.potential, horner)
 

@@ -85,16 +85,21 @@ def metadata(robot: RobotDescription) -> dict:
 
 
 def controller_metadata(n: int) -> dict:
+    from . import ftc_tick
     from .control_laws import param_count, param_layout
 
+    tick_params = ftc_tick.param_layout(n)
     return {"params": param_layout(n), "param_count": param_count(n),
             "state": "[z_hat, f_hat, rho_hat]", "state_size": 3 * n,
-            "diag": "[e1, e2, tau_demand, saturated]", "diag_size": 4 * n}
+            "diag": "[e1, e2, tau_demand, saturated]", "diag_size": 4 * n,
+            "tick": {"params": tick_params, "param_count": sum(e["size"] for e in tick_params),
+                     "state": ftc_tick.state_layout(n), "state_size": len(ftc_tick.STATE) * n + 1,
+                     "diag": ftc_tick.DIAG, "diag_size": len(ftc_tick.DIAG) * n}}
 
 
 def build_programs(robot: RobotDescription):
     """The derived model and laws as Programs, in the order they appear in the C file."""
-    from . import control_laws, dynamics, plant
+    from . import control_laws, dynamics, ftc_tick, plant
     from .lagrange import derive_lagrange
 
     model = derive_lagrange(robot)
@@ -109,6 +114,7 @@ def build_programs(robot: RobotDescription):
         plant.plant_step(model, PLANT_SUBSTEPS),
         control_laws.controller_step(model),
         control_laws.error_dynamics(model, fd),
+        ftc_tick.ftc_tick(model),
     ]
 
 

@@ -5,6 +5,8 @@ Derivation modules return SymPy objects; a Program orders them as assignments
 Naming intermediate results keeps trees small (M_ij, a factorisation, a friction
 state are computed once), and lets one program be inlined into another with fresh
 names (a plant step evaluates the forward dynamics at several stages).
+A symbol may be assigned again (the s_i = sin q_i, c_i = cos q_i of a second pose): as in
+C, an expression means what its symbols hold where it is used.
 The exporter (export.py) is the only place that turns a Program into CasADi and C.
 """
 from __future__ import annotations

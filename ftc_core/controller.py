@@ -62,3 +62,53 @@ class ControllerParams:
                 raise ValueError(f"controller parameter '{name}': must be >= 0, got {getattr(self, name)}")
         if np.any(self.rho_max >= 1):
             raise ValueError(f"controller parameter 'rho_max': must be < 1, got {self.rho_max}")
+
+
+TICK_JOINT_FIELDS = ("sto_lambda", "sto_alpha", "thr_residual", "thr_disagree", "thr_injection",
+                     "range_margin")
+
+
+@dataclass(frozen=True)
+class TickParams:
+    """Parameters of the firmware tick: the controller's, then observer and isolation ones.
+
+    Defaults (design.tick_params): STO gains from f+; thresholds 0.22 rad, the paper's
+    residual threshold for the shoulder, on every joint; the injection score scaled by
+    alpha / 2; 5 consecutive suspect ticks (5 ms) to declare an encoder failed."""
+
+    controller: ControllerParams
+    sto_lambda: np.ndarray
+    sto_alpha: np.ndarray
+    thr_residual: np.ndarray
+    thr_disagree: np.ndarray
+    thr_injection: np.ndarray
+    range_margin: np.ndarray
+    persistence: int = 5
+    injection_tau: float = 0.2
+    evidence_margin: float = 0.1
+    sensor_ftc: bool = True
+
+    def with_(self, **changes) -> "TickParams":
+        n = self.sto_lambda.size
+        fixed = {k: (np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy() if k in TICK_JOINT_FIELDS else v)
+                 for k, v in changes.items()}
+        return replace(self, **fixed)
+
+    def vector(self, layout: list[dict]) -> np.ndarray:
+        own = {e["name"] for e in layout} - set(JOINT_FIELDS) - set(FLAG_FIELDS)
+        base = [e for e in layout if e["name"] not in own]
+        p = np.empty(sum(e["size"] for e in layout))
+        p[:sum(e["size"] for e in base)] = self.controller.vector(base)
+        for entry in layout:
+            if entry["name"] in own:
+                value = np.asarray(getattr(self, entry["name"]), dtype=float).reshape(-1)
+                if value.size != entry["size"] or not np.all(np.isfinite(value)):
+                    raise ValueError(f"tick parameter '{entry['name']}': expected {entry['size']} finite "
+                                     f"values, got {value}")
+                p[entry["offset"]:entry["offset"] + entry["size"]] = value
+        for name in ("sto_lambda", "sto_alpha", "thr_residual", "thr_disagree", "thr_injection"):
+            if np.any(getattr(self, name) <= 0):
+                raise ValueError(f"tick parameter '{name}': must be > 0, got {getattr(self, name)}")
+        if self.persistence < 1 or self.injection_tau <= 0:
+            raise ValueError("tick parameters 'persistence' >= 1 and 'injection_tau' > 0 required")
+        return p

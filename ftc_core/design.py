@@ -123,3 +123,33 @@ def linearize(robot, params: ControllerParams, ref_point, dt: float | None = Non
     c = np.hstack([np.eye(n), np.zeros((n, 2 * n))])
     sys = control.ss(a, b, c, np.zeros((n, n)))
     return sys if dt is None else (sys, control.c2d(sys, dt))
+
+
+def unknown_input_bound(robot, disturbance=None, samples: int = 256, seed: int = 1) -> np.ndarray:
+    """f+ per joint, rad/s^2: the largest acceleration a torque disturbance d (per joint,
+    default 2 Fs + 10 % tau_max: friction-model error plus small unmodelled torques) can
+    cause, max over configurations of sum_j |M^-1_ij| d_j."""
+    fs = np.array([j["friction"]["fs"] for j in robot.manifest["joints"]])
+    d = 2 * fs + 0.1 * robot.limits.tau_max if disturbance is None else np.asarray(disturbance, float)
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(robot.limits.q_min, robot.limits.q_max, (samples, robot.n))
+    inv = np.linalg.inv(robot.mass_matrix(q))
+    return np.max(np.abs(inv) @ d, axis=0)
+
+
+def observer_gains(robot, f_plus=None) -> tuple[np.ndarray, np.ndarray]:
+    """Super-twisting gains lambda = 1.5 sqrt(f+), alpha = 1.1 f+ (Levant's rule, proven to
+    converge by Seeber & Horn 2017)."""
+    f_plus = unknown_input_bound(robot) if f_plus is None else np.asarray(f_plus, float)
+    return 1.5 * np.sqrt(f_plus), 1.1 * f_plus
+
+
+def tick_params(robot, controller: ControllerParams, threshold=0.22, **changes):
+    """Firmware-tick parameters around `controller`: STO gains from f+, thresholds."""
+    from .controller import TickParams
+
+    n = robot.n
+    lam, alpha = observer_gains(robot)
+    full = lambda v: np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy()
+    params = TickParams(controller, lam, alpha, full(threshold), full(threshold), alpha / 20, full(0.2))
+    return params.with_(**changes) if changes else params

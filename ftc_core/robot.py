@@ -51,6 +51,14 @@ class Robot:
             self._closed_loop = self._lib[f"{self.name}_closed_loop"]
             self._closed_loop.restype = ctypes.c_int
             self._closed_loop.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+        if hasattr(self._lib, f"{self.name}_ftc_loop"):
+            self._ftc_loop = self._lib[f"{self.name}_ftc_loop"]
+            self._ftc_loop.restype = ctypes.c_int
+            self._ftc_loop.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+
+    def ftc_loop(self, io) -> int:
+        """Run <robot>_ftc_loop on a filled io struct (see ftc_core.simulate.simulate_ftc)."""
+        return self._ftc_loop(ctypes.byref(io), self._rollout_iw.ctypes.data, self._rollout_w.ctypes.data)
 
     def closed_loop(self, io) -> int:
         """Run <robot>_closed_loop on a filled io struct (see ftc_core.simulate)."""

@@ -97,6 +97,10 @@ class SimulationResult:
         return out
 
 
+TICK_DIAG = ["Rp", "Rb", "etap", "etab", "D", "active", "failp", "failb", "unisolated", "e1", "e2",
+             "tau_demand", "saturated"]
+
+
 class _ClosedLoopIO(ctypes.Structure):
     _fields_ = [("steps", ctypes.c_int), ("dt", ctypes.c_double), ("friction", ctypes.c_double),
                 ("q_quantum", ctypes.c_double)] + \
@@ -138,3 +142,97 @@ def simulate(robot, references: Sequence, duration: float, params: ControllerPar
         raise RuntimeError(f"{robot.name}_closed_loop returned an error")
     return SimulationResult(robot.name, robot.joint_names, dt, t, x, ref, xc, tau, f_add, loe, diag,
                             tuple(faults), params)
+
+
+@dataclass
+class FtcResult(SimulationResult):
+    """A run of the firmware tick: adds the encoder readings and the tick's state and
+    diagnostics ([Rp, Rb, etap, etab, D, active, failp, failb, e1, e2, tau_demand, saturated])."""
+
+    y: np.ndarray = None        # (N, 2n) readings [primary, backup]
+    s: np.ndarray = None        # (N + 1, NS) tick state
+    state_layout: list = None
+    sensor_faults: tuple = ()
+
+    def diag_block(self, name: str) -> np.ndarray:
+        k = TICK_DIAG.index(name)
+        return self.diag[:, k * self.n:(k + 1) * self.n]
+
+    def state_block(self, name: str) -> np.ndarray:
+        entry = next(e for e in self.state_layout if e["name"] == name)
+        return self.s[:, entry["offset"]:entry["offset"] + entry["size"]]
+
+    @property
+    def saturated(self):
+        return self.diag_block("saturated") > 0.5
+
+    @property
+    def active_backup(self) -> np.ndarray:
+        """(N, n) True where the backup encoder feeds back."""
+        return self.diag_block("active") > 0.5
+
+    def isolation_time(self, joint: int, encoder: str = "primary") -> float:
+        """When the tick declared that encoder failed (inf: never)."""
+        failed = self.diag_block("failp" if encoder == "primary" else "failb")[:, joint] > 0.5
+        return float(self.t[np.argmax(failed)]) if failed.any() else np.inf
+
+    def velocity_estimate(self) -> np.ndarray:
+        """(N + 1, n) the velocity the controller used (active observer's)."""
+        qp, qb = self.state_block("q2p"), self.state_block("q2b")
+        active = np.vstack([np.zeros((1, self.n), bool), self.active_backup])
+        return np.where(active, qb, qp)
+
+
+class _FtcLoopIO(ctypes.Structure):
+    _fields_ = [("steps", ctypes.c_int), ("dt", ctypes.c_double), ("friction", ctypes.c_double),
+                ("q_quantum", ctypes.c_double)] + \
+               [(name, ctypes.c_void_p) for name in ("x0", "s0", "p", "ref", "f_add", "loe", "noise", "gain",
+                                                     "offset", "stuck", "invalid", "x", "s", "y", "tau", "diag")]
+
+
+def simulate_ftc(robot, references: Sequence, duration: float, params, *, dt: float = 1e-3,
+                 faults: Sequence[ActuatorFault] = (), sensor_faults: Sequence = (),
+                 friction: bool = True, q0=None, q_quantum: float = 0.0, noise_std=0.0,
+                 seed: int = 0) -> FtcResult:
+    """Simulate the firmware tick (two encoders per joint, observers, isolation, control)
+    in one C call.  noise_std: encoder noise, rad (scalar, or [primary, backup])."""
+    from .sensor_faults import sensor_arrays
+
+    if not (dt > 0 and np.isfinite(dt)):
+        raise ValueError(f"argument 'dt': must be > 0, got {dt}")
+    if not (duration >= dt and np.isfinite(duration)):
+        raise ValueError(f"argument 'duration': must be >= dt, got {duration}")
+    if len(references) != robot.n:
+        raise ValueError(f"argument 'references': {len(references)} given, robot has {robot.n} joints")
+    n, steps = robot.n, int(round(duration / dt))
+    tick = robot.manifest["controller"]["tick"]
+    t = dt * np.arange(steps + 1)
+    ref = np.ascontiguousarray(reference_array(references, t))
+    f_add, loe = fault_arrays(faults, t[:-1], n)
+    sensors = sensor_arrays(sensor_faults, t[:-1], n)
+    std = np.broadcast_to(np.asarray(noise_std, dtype=float), (2,))
+    rng = np.random.default_rng(seed)
+    noise = np.hstack([rng.normal(0.0, s, (steps, n)) if s else np.zeros((steps, n)) for s in std])
+    x = np.empty((steps + 1, robot.nx))
+    x[0] = robot.state(ref[0, :n] if q0 is None else q0, ref[0, n:2 * n])
+    s = np.zeros((steps + 1, tick["state_size"]))
+    layout = {e["name"]: e for e in tick["state"]}
+    for name in ("q1p", "q1b"):
+        s[0, layout[name]["offset"]:layout[name]["offset"] + n] = x[0, :n]
+    for name in ("q2p", "q2b"):
+        s[0, layout[name]["offset"]:layout[name]["offset"] + n] = x[0, n:2 * n]
+    for name in ("tfailp", "tfailb"):
+        s[0, layout[name]["offset"]:layout[name]["offset"] + n] = -1.0
+    y, tau = np.empty((steps, 2 * n)), np.empty((steps, n))
+    diag = np.empty((steps, tick["diag_size"]))
+    p = params.vector(tick["params"])
+    arrays = [np.ascontiguousarray(a, dtype=float) for a in
+              (f_add, loe, noise, sensors.gain, sensors.offset, sensors.stuck, sensors.invalid)]
+    io = _FtcLoopIO(steps, dt, float(friction), q_quantum, _c(x), _c(s), _c(p), _c(ref),
+                    *(_c(a) for a in arrays), _c(x[1:]), _c(s[1:]), _c(y), _c(tau), _c(diag))
+    if robot.ftc_loop(io):
+        raise RuntimeError(f"{robot.name}_ftc_loop returned an error")
+    zoff = layout["z_hat"]["offset"]
+    return FtcResult(robot.name, robot.joint_names, dt, t, x, ref, s[:, zoff:zoff + 3 * n], tau, f_add, loe,
+                     diag, tuple(faults), params.controller, y=y, s=s, state_layout=tick["state"],
+                     sensor_faults=tuple(sensor_faults))

@@ -59,7 +59,7 @@ def test_manifest_describes_every_function():
     assert manifest["source_sha256"] == hashlib.sha256(ED7220C_TOML.read_bytes()).hexdigest()
     names = {f"ed7220c_{x}" for x in ("mass_matrix", "coriolis_matrix", "gravity", "energy", "friction",
                                        "forward_dynamics", "plant_step", "controller_step",
-                                       "error_dynamics")}
+                                       "error_dynamics", "ftc_tick")}
     assert set(manifest["functions"]) == names
     header = (GEN / "ed7220c.h").read_text()
     for name, entry in manifest["functions"].items():

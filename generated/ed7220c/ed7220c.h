@@ -28,6 +28,38 @@
 #define ED7220C_P_FRICTION_COMP 50  /* 1 x 0/1: LuGre friction compensation on */
 #define ED7220C_P_ADAPT_F 51  /* 1 x 0/1: additive-fault adaptation on */
 #define ED7220C_P_ADAPT_RHO 52  /* 1 x 0/1: loss-of-effectiveness adaptation on */
+#define ED7220C_NS 91  /* ftc_tick state; offsets: */
+#define ED7220C_S_Q1P 0  /* 5 x rad */
+#define ED7220C_S_Q2P 5  /* 5 x rad/s */
+#define ED7220C_S_Q1B 10  /* 5 x rad */
+#define ED7220C_S_Q2B 15  /* 5 x rad/s */
+#define ED7220C_S_ETAP 20  /* 5 x rad/s^2 */
+#define ED7220C_S_ETAB 25  /* 5 x rad/s^2 */
+#define ED7220C_S_Z_HAT 30  /* 5 x rad */
+#define ED7220C_S_F_HAT 35  /* 5 x N m */
+#define ED7220C_S_RHO_HAT 40  /* 5 x 1 */
+#define ED7220C_S_CNTP 45  /* 5 x ticks */
+#define ED7220C_S_CNTB 50  /* 5 x ticks */
+#define ED7220C_S_FAILP 55  /* 5 x 0/1 */
+#define ED7220C_S_FAILB 60  /* 5 x 0/1 */
+#define ED7220C_S_ACTIVE 65  /* 5 x 0/1 */
+#define ED7220C_S_TFAILP 70  /* 5 x s */
+#define ED7220C_S_TFAILB 75  /* 5 x s */
+#define ED7220C_S_EVID 80  /* 5 x s */
+#define ED7220C_S_WATCH 85  /* 5 x s */
+#define ED7220C_S_TIME 90  /* 1 x s */
+#define ED7220C_NDT 65  /* ftc_tick diagnostics, ED7220C_NQ each: Rp, Rb, etap, etab, D, active, failp, failb, unisolated, e1, e2, tau_demand, saturated */
+#define ED7220C_NPT 87  /* ftc_tick parameters: the controller's, then: */
+#define ED7220C_PT_STO_LAMBDA 53  /* 5 x rad^0.5/s: STO position gain lambda */
+#define ED7220C_PT_STO_ALPHA 58  /* 5 x rad/s^2: STO velocity gain alpha (> the unknown-input bound f+) */
+#define ED7220C_PT_THR_RESIDUAL 63  /* 5 x rad: threshold on |R| = |y - q1_hat| per encoder */
+#define ED7220C_PT_THR_DISAGREE 68  /* 5 x rad: threshold on |y_primary - y_backup| */
+#define ED7220C_PT_THR_INJECTION 73  /* 5 x rad/s^2: scale of the injection residual in the isolation score */
+#define ED7220C_PT_RANGE_MARGIN 78  /* 5 x rad: readings outside [q_min - margin, q_max + margin] are invalid */
+#define ED7220C_PT_PERSISTENCE 83  /* 1 x ticks: consecutive suspect ticks before an encoder is declared failed */
+#define ED7220C_PT_INJECTION_TAU 84  /* 1 x s: time constant of the injection-residual filter */
+#define ED7220C_PT_EVIDENCE_MARGIN 85  /* 1 x 1: mean score difference needed to name the faulty encoder */
+#define ED7220C_PT_SENSOR_FTC 86  /* 1 x 0/1: isolation and switching on (off: the primary always feeds back) */
 /* work sizes large enough for every function of this file */
 #define ED7220C_SZ_ARG_MAX 6
 #define ED7220C_SZ_RES_MAX 3
@@ -215,6 +247,24 @@ int ed7220c_error_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, ca
 #define ed7220c_error_dynamics_SZ_RES 3
 #define ed7220c_error_dynamics_SZ_IW 0
 #define ed7220c_error_dynamics_SZ_W 0
+int ed7220c_ftc_tick(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int ed7220c_ftc_tick_checkout(void);
+void ed7220c_ftc_tick_release(int mem);
+void ed7220c_ftc_tick_incref(void);
+void ed7220c_ftc_tick_decref(void);
+casadi_int ed7220c_ftc_tick_n_in(void);
+casadi_int ed7220c_ftc_tick_n_out(void);
+casadi_real ed7220c_ftc_tick_default_in(casadi_int i);
+const char* ed7220c_ftc_tick_name_in(casadi_int i);
+const char* ed7220c_ftc_tick_name_out(casadi_int i);
+const casadi_int* ed7220c_ftc_tick_sparsity_in(casadi_int i);
+const casadi_int* ed7220c_ftc_tick_sparsity_out(casadi_int i);
+int ed7220c_ftc_tick_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int ed7220c_ftc_tick_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define ed7220c_ftc_tick_SZ_ARG 5
+#define ed7220c_ftc_tick_SZ_RES 3
+#define ed7220c_ftc_tick_SZ_IW 0
+#define ed7220c_ftc_tick_SZ_W 0
 void ed7220c_casadi_version(int* major, int* minor, int* patch);
 int ed7220c_casadi_int_size(void);
 int ed7220c_casadi_real_size(void);
@@ -246,6 +296,29 @@ typedef struct {
   casadi_real* diag;  /* out: steps x ND controller diagnostics */
 } ed7220c_closed_loop_io;
 int ed7220c_closed_loop(const ed7220c_closed_loop_io* io, casadi_int* iw, casadi_real* w);
+typedef struct {
+  casadi_int steps;  /* servo ticks to simulate */
+  casadi_real dt;  /* servo period, s */
+  casadi_real friction;  /* plant friction on (1) or off (0) */
+  casadi_real q_quantum;  /* encoder resolution, rad (0: no quantisation) */
+  const casadi_real* x0;  /* plant state [q, qd, z] at t = 0 */
+  const casadi_real* s0;  /* tick state at t = 0 */
+  const casadi_real* p;  /* tick parameters */
+  const casadi_real* ref;  /* steps x [q_d, qd_d, qdd_d] */
+  const casadi_real* f_add;  /* steps x NQ additive actuator-fault torque, N m */
+  const casadi_real* loe;  /* steps x NQ loss of effectiveness rho */
+  const casadi_real* noise;  /* steps x 2NQ encoder noise [primary, backup], rad */
+  const casadi_real* gain;  /* steps x 2NQ encoder gain (1: healthy) */
+  const casadi_real* offset;  /* steps x 2NQ encoder offset, rad */
+  const casadi_real* stuck;  /* steps x 2NQ 1: the encoder repeats its last reading */
+  const casadi_real* invalid;  /* steps x 2NQ 1: the encoder reads NaN */
+  casadi_real* x;  /* out: steps x NX plant state after each tick */
+  casadi_real* s;  /* out: steps x NS tick state after each tick */
+  casadi_real* y;  /* out: steps x 2NQ encoder readings fed to the tick */
+  casadi_real* tau;  /* out: steps x NQ commanded torque */
+  casadi_real* diag;  /* out: steps x NDT tick diagnostics */
+} ed7220c_ftc_loop_io;
+int ed7220c_ftc_loop(const ed7220c_ftc_loop_io* io, casadi_int* iw, casadi_real* w);
 int ed7220c_mass_matrix_batch(casadi_int count, const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w);
 int ed7220c_coriolis_matrix_batch(casadi_int count, const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w);
 int ed7220c_gravity_batch(casadi_int count, const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w);
@@ -255,6 +328,7 @@ int ed7220c_forward_dynamics_batch(casadi_int count, const casadi_real** arg, ca
 int ed7220c_plant_step_batch(casadi_int count, const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w);
 int ed7220c_controller_step_batch(casadi_int count, const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w);
 int ed7220c_error_dynamics_batch(casadi_int count, const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w);
+int ed7220c_ftc_tick_batch(casadi_int count, const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w);
 #ifdef __cplusplus
 }
 #endif

@@ -52,6 +52,40 @@ int ed7220c_closed_loop(const ed7220c_closed_loop_io* io, casadi_int* iw, casadi
   return 0;
 }
 
+/* io->steps servo ticks with two encoders per joint: sensor model (noise, gain, offset,
+   stuck, NaN, quantisation), ftc_tick, actuator faults, plant. */
+int ed7220c_ftc_loop(const ed7220c_ftc_loop_io* io, casadi_int* iw, casadi_real* w) {
+  const casadi_real* targ[ed7220c_ftc_tick_SZ_ARG];
+  casadi_real* tres[ed7220c_ftc_tick_SZ_RES];
+  const casadi_real* parg[ed7220c_plant_step_SZ_ARG];
+  casadi_real* pres[ed7220c_plant_step_SZ_RES];
+  casadi_real applied[ED7220C_NQ];
+  casadi_int k, i;
+  for (k = 0; k < io->steps; ++k) {
+    const casadi_real* x = k ? io->x + (k - 1) * ED7220C_NX : io->x0;
+    const casadi_real* s = k ? io->s + (k - 1) * ED7220C_NS : io->s0;
+    casadi_real* y = io->y + k * 2 * ED7220C_NQ;
+    for (i = 0; i < 2 * ED7220C_NQ; ++i) {
+      casadi_int at = k * 2 * ED7220C_NQ + i;
+      casadi_real reading = io->gain[at] * (x[i % ED7220C_NQ] + io->noise[at]) + io->offset[at];
+      if (io->q_quantum > 0) reading = io->q_quantum * floor(reading / io->q_quantum + 0.5);
+      if (io->stuck[at] > 0.5) reading = k ? y[i - 2 * ED7220C_NQ] : x[i % ED7220C_NQ];
+      y[i] = io->invalid[at] > 0.5 ? NAN : reading;
+    }
+    targ[0] = y; targ[1] = io->ref + k * 3 * ED7220C_NQ; targ[2] = s; targ[3] = io->p;
+    targ[4] = &io->dt;
+    tres[0] = io->tau + k * ED7220C_NQ; tres[1] = io->s + k * ED7220C_NS;
+    tres[2] = io->diag + k * ED7220C_NDT;
+    if (ed7220c_ftc_tick(targ, tres, iw, w, 0)) return 1;
+    for (i = 0; i < ED7220C_NQ; ++i)
+      applied[i] = (1 - io->loe[k * ED7220C_NQ + i]) * tres[0][i] + io->f_add[k * ED7220C_NQ + i];
+    parg[0] = x; parg[1] = applied; parg[2] = &io->dt; parg[3] = &io->friction;
+    pres[0] = io->x + k * ED7220C_NX;
+    if (ed7220c_plant_step(parg, pres, iw, w, 0)) return 1;
+  }
+  return 0;
+}
+
 /* ed7220c_mass_matrix at count points: input i and output j hold count consecutive blocks. */
 int ed7220c_mass_matrix_batch(casadi_int count, const casadi_real** arg, casadi_real** res,
     casadi_int* iw, casadi_real* w) {
@@ -216,6 +250,28 @@ int ed7220c_error_dynamics_batch(casadi_int count, const casadi_real** arg, casa
     r[1] = res[1] + k * 225;
     r[2] = res[2] + k * 75;
     if (ed7220c_error_dynamics(a, r, iw, w, 0)) return 1;
+  }
+  return 0;
+}
+
+/* ed7220c_ftc_tick at count points: input i and output j hold count consecutive blocks. */
+int ed7220c_ftc_tick_batch(casadi_int count, const casadi_real** arg, casadi_real** res,
+    casadi_int* iw, casadi_real* w) {
+  const casadi_real* a[ed7220c_ftc_tick_SZ_ARG];
+  casadi_real* r[ed7220c_ftc_tick_SZ_RES];
+  casadi_int k, i;
+  for (i = 0; i < ed7220c_ftc_tick_SZ_ARG; ++i) a[i] = 0;
+  for (i = 0; i < ed7220c_ftc_tick_SZ_RES; ++i) r[i] = 0;
+  for (k = 0; k < count; ++k) {
+    a[0] = arg[0] + k * 10;
+    a[1] = arg[1] + k * 15;
+    a[2] = arg[2] + k * 91;
+    a[3] = arg[3] + k * 87;
+    a[4] = arg[4] + k * 1;
+    r[0] = res[0] + k * 5;
+    r[1] = res[1] + k * 91;
+    r[2] = res[2] + k * 65;
+    if (ed7220c_ftc_tick(a, r, iw, w, 0)) return 1;
   }
   return 0;
 }
