@@ -201,7 +201,8 @@ def _header(prefix: str, casadi_header: str, meta: dict, functions: list[ca.Func
 
 
 def _port_entries(ports) -> list[dict]:
-    return [{"name": p.name, "shape": list(p.shape), "unit": p.unit, "doc": p.doc} for p in ports]
+    return [{"name": p.name, "shape": list(p.shape), "unit": p.unit, "doc": p.doc,
+             **({"nonfinite_ok": True} if p.nonfinite_ok else {})} for p in ports]
 
 
 def _output_entries(prog: Program) -> list[dict]:

@@ -101,7 +101,8 @@ def ftc_tick(model: LagrangeModel) -> Program:
     n, robot = model.robot.n, model.robot
     prog = Program("ftc_tick", "One servo tick: encoder validation, two super-twisting observers, "
                    "residuals, isolation and switching, adaptive backstepping")
-    y = prog.input("y", 2 * n, "rad", "encoder readings [primary, backup] (NaN/Inf allowed)")
+    y = prog.input("y", 2 * n, "rad", "encoder readings [primary, backup] (NaN/Inf allowed)",
+                   nonfinite_ok=True)
     ref = prog.input("ref", 3 * n, "rad, rad/s, rad/s^2", "reference [q_d, qd_d, qdd_d]")
     s = prog.input("s", len(STATE) * n + 1, "mixed", "tick state (layout in the manifest)")
     layout = param_layout(n)
@@ -116,7 +117,7 @@ def ftc_tick(model: LagrangeModel) -> Program:
 
     cols = {k: [] for k in ("valid_p", "valid_b", "yp", "yb", "Rp", "Rb", "D", "frz_p", "frz_b", "cnt_p",
                             "cnt_b", "fail_p", "fail_b", "new_p", "new_b", "active", "qfb", "vfb",
-                            "evid", "watch", "unisolated")}
+                            "evid", "watch", "unisolated", "switch")}
     for i, joint in enumerate(robot.joints):
         lo, hi = exact(joint.q_min) - par["range_margin"][i], exact(joint.q_max) + par["range_margin"][i]
         enc = {}
@@ -160,7 +161,10 @@ def ftc_tick(model: LagrangeModel) -> Program:
         q1_act = _select(active, st["q1b"][i], st["q1p"][i])
         hold = prog.let(_select(active, enc["b"]["freeze"], enc["p"]["freeze"]), "hold")
         cols["qfb"].append(prog.let(_select(hold, q1_act, y_act), "qfb"))
-        cols["vfb"].append(prog.let(_select(active, st["q2b"][i], st["q2p"][i]), "vfb"))
+        # the velocity of the observer that was active: on the switching tick it carries on,
+        # and the new active observer is re-seeded with it (no step in the torque)
+        cols["vfb"].append(prog.let(_select(st["active"][i], st["q2b"][i], st["q2p"][i]), "vfb"))
+        cols["switch"].append(active - st["active"][i])
         for key, value in (("valid_p", enc["p"]["valid"]), ("valid_b", enc["b"]["valid"]),
                            ("yp", enc["p"]["y"]), ("yb", enc["b"]["y"]), ("Rp", enc["p"]["R"]),
                            ("Rb", enc["b"]["R"]), ("D", disagree), ("frz_p", enc["p"]["freeze"]),
@@ -210,7 +214,7 @@ def ftc_tick(model: LagrangeModel) -> Program:
         nxt["q1p"][i] = _select(c["fail_p"][i] * act, q1b, q1p)
         nxt["q2p"][i] = _select(c["fail_p"][i] * act, q2b, q2p)
         nxt["q1b"][i] = _select(c["fail_b"][i] * (1 - act), q1p, q1b)
-        nxt["q2b"][i] = _select(c["fail_b"][i] * (1 - act), q2p, q2b)
+        nxt["q2b"][i] = _select(c["fail_b"][i] * (1 - act), q2p, _select(c["switch"][i], q2p, q2b))
     nxt["z_hat"], nxt["f_hat"], nxt["rho_hat"] = (list(law.xc_next[k * n:(k + 1) * n, 0]) for k in range(3))
     s_next = sp.Matrix([v for k, _ in STATE for v in nxt[k]] + [st["time"][0] + dt])
     prog.output("tau", law.tau, "N m", "saturated joint torque command (finite for any reading)")

@@ -24,6 +24,7 @@ class Port:
     value: sp.Matrix          # inputs: a column of Symbols; outputs: a Matrix of expressions
     unit: str
     doc: str
+    nonfinite_ok: bool = False  # an input the function must accept NaN/Inf in (sensor readings)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -41,11 +42,11 @@ class Program:
     jacobians: list[tuple[str, str, str, str, str]] = field(default_factory=list)
     _counter: int = 0
 
-    def input(self, name: str, size: int, unit: str, doc: str) -> sp.Matrix:
+    def input(self, name: str, size: int, unit: str, doc: str, nonfinite_ok: bool = False) -> sp.Matrix:
         """Declare an input column; returns its symbols."""
         syms = sp.Matrix(sp.symbols(f"{name}_0:{size}", real=True)) if size > 1 else \
             sp.Matrix([sp.Symbol(f"{name}_0", real=True)])
-        self.inputs.append(Port(name, syms, unit, doc))
+        self.inputs.append(Port(name, syms, unit, doc, nonfinite_ok))
         return syms
 
     def let(self, expr, hint: str = "t") -> sp.Expr:

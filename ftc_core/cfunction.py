@@ -25,7 +25,8 @@ def _shape(entry: dict) -> tuple[int, ...]:
     return (rows,) if cols == 1 else (rows, cols)
 
 
-def check_input(name: str, value, shape: tuple[int, ...], batch: bool = False) -> np.ndarray:
+def check_input(name: str, value, shape: tuple[int, ...], batch: bool = False,
+                finite: bool = True) -> np.ndarray:
     """value as float64 of `shape` (or (k, *shape) when batch), all finite, else ValueError."""
     try:
         arr = np.asarray(value, dtype=np.float64)
@@ -36,7 +37,7 @@ def check_input(name: str, value, shape: tuple[int, ...], batch: bool = False) -
     want = ("k",) + shape if batch else shape
     if arr.shape[batch:] != shape or arr.ndim != len(want):
         raise ValueError(f"argument '{name}': expected shape {want}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if finite and not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr))[0]
         index = tuple(int(i) for i in bad)
         raise ValueError(f"argument '{name}': non-finite value {arr[index]} at index {index}")
@@ -48,6 +49,7 @@ class CFunction:
         self.name = name
         self.doc = entry["doc"]
         self.inputs = [(p["name"], _shape(p)) for p in entry["inputs"]]
+        self._finite = [not p.get("nonfinite_ok", False) for p in entry["inputs"]]
         self.outputs = [(p["name"], _shape(p)) for p in entry["outputs"]]
         work = entry["work"]
         self._fn = _F((name, lib))
@@ -82,8 +84,8 @@ class CFunction:
                 check_input(name, value, shape)
                 raise
         if not math.isfinite(self._inbuf.sum()):     # NaN/Inf anywhere makes the sum non-finite
-            for (name, shape), value in zip(self.inputs, args):
-                check_input(name, value, shape)
+            for (name, shape), value, finite in zip(self.inputs, args, self._finite):
+                check_input(name, value, shape, finite=finite)
         if self._fn(self._arg, self._res, self._iw_p, self._w_p, 0):
             raise RuntimeError(f"{self.name} returned an error")
         outs = [buf.reshape(shape).copy() for buf, (_, shape) in zip(self._out, self.outputs)]
@@ -93,11 +95,11 @@ class CFunction:
         """k points in one C call; inputs of shape (k, ...), scalars may be shared."""
         count = np.asarray(args[0]).shape[0]
         ins = []
-        for (name, shape), value in zip(self.inputs, args):
+        for (name, shape), value, finite in zip(self.inputs, args, self._finite):
             arr = np.asarray(value, dtype=np.float64)
             if arr.ndim == len(shape) - (shape == (1,)) :
                 arr = np.broadcast_to(arr.reshape(shape), (count,) + shape)
-            arr = check_input(name, arr, shape, batch=True)
+            arr = check_input(name, arr, shape, batch=True, finite=finite)
             if arr.shape[0] != count:
                 raise ValueError(f"argument '{name}': batch of {arr.shape[0]}, expected {count}")
             ins.append(np.ascontiguousarray(arr))
