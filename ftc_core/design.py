@@ -153,3 +153,18 @@ def tick_params(robot, controller: ControllerParams, threshold=0.22, **changes):
     full = lambda v: np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy()
     params = TickParams(controller, lam, alpha, full(threshold), full(threshold), alpha / 20, full(0.2))
     return params.with_(**changes) if changes else params
+
+
+def pole_report(params: ControllerParams, dt: float | None = None) -> list[dict]:
+    """Per joint: the decoupled adaptive loop's poles with natural frequency and damping
+    (python-control's damp), and with dt the sampled-data loop's pole radius."""
+    import control
+
+    report = []
+    for i in range(params.k1.size):
+        wn, zeta, poles = control.damp(decoupled_ss(params, i), doprint=False)
+        entry = {"joint": i, "poles": poles, "wn_rad_s": wn, "damping": zeta}
+        if dt is not None:
+            entry["discrete_radius"] = float(np.max(np.abs(control.poles(sampled_data_loop(params, i, dt)))))
+        report.append(entry)
+    return report

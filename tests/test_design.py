@@ -63,3 +63,15 @@ def test_coupled_ed7220c_loop_is_stable_continuous_and_discrete(robot):
     assert np.all(np.abs(control.poles(disc)) < 1)
     assert disc.dt == 1e-3
     np.testing.assert_allclose(control.dcgain(cont)[:, 2], 0.0, atol=1e-9)
+
+
+def test_pole_report_gives_frequency_damping_and_discrete_radius(robot):
+    from ftc_core.design import pole_report
+
+    params = gains_for_bandwidth(robot, 50.0, dt=1e-3).with_(k1=40.0)     # off the triple root
+    for entry in pole_report(params, dt=1e-3):
+        poles = entry["poles"]
+        np.testing.assert_allclose(entry["wn_rad_s"], np.abs(poles), rtol=1e-9)
+        np.testing.assert_allclose(entry["damping"], -poles.real / np.abs(poles), rtol=1e-9)
+        assert np.all(entry["damping"] > 0.9)                  # nearly critically damped
+        assert 0.9 < entry["discrete_radius"] < 1.0
