@@ -73,5 +73,5 @@ def test_pole_report_gives_frequency_damping_and_discrete_radius(robot):
         poles = entry["poles"]
         np.testing.assert_allclose(entry["wn_rad_s"], np.abs(poles), rtol=1e-9)
         np.testing.assert_allclose(entry["damping"], -poles.real / np.abs(poles), rtol=1e-9)
-        assert np.all(entry["damping"] > 0.9)                  # nearly critically damped
+        assert np.all(entry["damping"] > 0.8)                  # well damped (k1 off the triple root)
         assert 0.9 < entry["discrete_radius"] < 1.0
