@@ -9,19 +9,27 @@
  *   k uses record k % P.  bench/run.py writes records taken from ticks of a closed-loop
  *   simulation.  Without INPUTS: one record of arbitrary values spanning 0.05 .. 2.25
  *   (near-zero angles would take libm's cheapest sin/cos path and undercount by ~5%).
- *   Either way call k adds 1e-7 to one of the first entries of input 0 (the state), so
- *   nothing is hoisted out of the loop.
+ *   Either way call k adds 1e-7 to one of the first entries of input 0 (the state, or for
+ *   ftc_tick the primary encoder readings), so nothing is hoisted out of the loop.
  *
  * The closed loop (-DCLOSED_LOOP -DROBOT=<robot>, compiled with <robot>.c and <robot>_sim.c):
  *   driver TICKS CASE      runs <robot>_closed_loop for TICKS ticks of the case file, doubles
  *   [steps, nq, nx, nc, nd, np, dt, friction, q_quantum], x0 (nx), xc0 (nc), p (np),
- *   ref (steps x 3nq), f_add, loe, q_noise, v_noise (steps x nq each); TICKS <= steps. */
+ *   ref (steps x 3nq), f_add, loe, q_noise, v_noise (steps x nq each); TICKS <= steps.
+ *
+ * The full-FTC loop (-DFTC_LOOP -DROBOT=<robot>, compiled with <robot>.c and <robot>_sim.c):
+ *   driver TICKS CASE      runs <robot>_ftc_loop (encoder model, <robot>_ftc_tick, actuator
+ *   faults, <robot>_plant_step) for TICKS ticks of the case file, doubles
+ *   [steps, nq, nx, ns, nd, np, dt, friction, q_quantum], x0 (nx), s0 (ns), p (np),
+ *   ref (steps x 3nq), f_add, loe (steps x nq each), noise, gain, offset, stuck, invalid
+ *   (steps x 2nq each); TICKS <= steps. */
 #include <stdio.h>
 #include <stdlib.h>
 #include HEADER
 
 #define CAT2(a, b) a##b
 #define CAT(a, b) CAT2(a, b)
+#define BIGGER(a, b) ((a) > (b) ? (a) : (b))
 
 static casadi_real* read_doubles(const char* path, long* count) {
   FILE* f = fopen(path, "rb");
@@ -48,7 +56,7 @@ static void require(int ok, const char* what) {
   if (!ok) { fprintf(stderr, "count_driver: %s\n", what); exit(2); }
 }
 
-#ifndef CLOSED_LOOP
+#if !defined(CLOSED_LOOP) && !defined(FTC_LOOP)
 #define SZ(what) CAT(FN, what)
 #define MAX_OUT 256
 
@@ -97,11 +105,10 @@ int main(int argc, char** argv) {
   return sink == 12345.678;
 }
 
-#else /* CLOSED_LOOP */
+#elif defined(CLOSED_LOOP)
 #define FN CAT(ROBOT, _closed_loop)
 #define CTRL(what) CAT(CAT(ROBOT, _controller_step), what)
 #define PLANT(what) CAT(CAT(ROBOT, _plant_step), what)
-#define BIGGER(a, b) ((a) > (b) ? (a) : (b))
 
 int main(int argc, char** argv) {
   static casadi_int iw[BIGGER(CTRL(_SZ_IW), PLANT(_SZ_IW)) + 1];
@@ -132,6 +139,51 @@ int main(int argc, char** argv) {
   io.v_noise = p;
   io.x = malloc((steps + 1) * nx * sizeof(casadi_real));
   io.xc = malloc((steps + 1) * nc * sizeof(casadi_real));
+  io.tau = malloc((steps + 1) * nq * sizeof(casadi_real));
+  io.diag = malloc((steps + 1) * nd * sizeof(casadi_real));
+  status = FN(&io, iw, w);
+  return status != 0 || io.x[0] == 12345.678;
+}
+
+#else /* FTC_LOOP */
+#define FN CAT(ROBOT, _ftc_loop)
+#define TICK(what) CAT(CAT(ROBOT, _ftc_tick), what)
+#define PLANT(what) CAT(CAT(ROBOT, _plant_step), what)
+
+int main(int argc, char** argv) {
+  static casadi_int iw[BIGGER(TICK(_SZ_IW), PLANT(_SZ_IW)) + 1];
+  static casadi_real w[BIGGER(TICK(_SZ_W), PLANT(_SZ_W)) + 1];
+  CAT(FN, _io) io;
+  long ticks = argc > 1 ? atol(argv[1]) : 0, count, steps, nq, nx, ns, nd, np;
+  casadi_real* d;
+  const casadi_real* p;
+  int status;
+  require(argc > 2, "usage: driver TICKS CASE");
+  d = read_doubles(argv[2], &count);
+  require(count >= 9, "case file too short");
+  steps = (long)d[0]; nq = (long)d[1]; nx = (long)d[2]; ns = (long)d[3]; nd = (long)d[4]; np = (long)d[5];
+  require(2 * nq == nnz(TICK(_sparsity_in)(0)) && ns == nnz(TICK(_sparsity_in)(2)) &&
+          np == nnz(TICK(_sparsity_in)(3)) && nd == nnz(TICK(_sparsity_out)(2)) &&
+          nx == nnz(PLANT(_sparsity_in)(0)), "case sizes do not match the generated functions");
+  require(count == 9 + nx + ns + np + steps * 3 * nq + 2 * steps * nq + 5 * steps * 2 * nq,
+          "case file has the wrong length");
+  require(0 <= ticks && ticks <= steps, "TICKS must be in 0 .. steps");
+  io.steps = ticks; io.dt = d[6]; io.friction = d[7]; io.q_quantum = d[8];
+  p = d + 9;
+  io.x0 = p; p += nx;
+  io.s0 = p; p += ns;
+  io.p = p; p += np;
+  io.ref = p; p += steps * 3 * nq;
+  io.f_add = p; p += steps * nq;
+  io.loe = p; p += steps * nq;
+  io.noise = p; p += steps * 2 * nq;
+  io.gain = p; p += steps * 2 * nq;
+  io.offset = p; p += steps * 2 * nq;
+  io.stuck = p; p += steps * 2 * nq;
+  io.invalid = p;
+  io.x = malloc((steps + 1) * nx * sizeof(casadi_real));
+  io.s = malloc((steps + 1) * ns * sizeof(casadi_real));
+  io.y = malloc((steps + 1) * 2 * nq * sizeof(casadi_real));
   io.tau = malloc((steps + 1) * nq * sizeof(casadi_real));
   io.diag = malloc((steps + 1) * nd * sizeof(casadi_real));
   status = FN(&io, iw, w);

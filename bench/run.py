@@ -11,7 +11,12 @@ Prints a markdown table and writes it as JSON to out/bench.json.  What is measur
    symbol binding is not charged to the calls).  The inputs are realistic: those the closed
    loop of row 2 met at ticks t = 1, 2, ..., 9 s (the driver cycles over them; file format
    in count_driver.c).  The same driver built with -DCLOSED_LOOP gives the instructions per
-   tick of <robot>_closed_loop on the row-2 case.  Valgrind is apt-installed when missing
+   tick of <robot>_closed_loop on the row-2 case.  <robot>_ftc_tick (the firmware tick: two
+   encoders per joint, observers, isolation, control) is counted the same way on the inputs
+   the row-2 full-FTC loop met at the same ticks (readings res.y[k], reference res.ref[k],
+   tick state res.s[k], p, dt; checked to reproduce the loop's tau and s_next exactly), and
+   the driver built with -DFTC_LOOP gives the instructions per tick of <robot>_ftc_loop on
+   that case.  Valgrind is apt-installed when missing
    and we are root; otherwise those rows say "valgrind not available".  The prototype's
    figures from the issue are listed beside them, labelled "reference (not measured here)".
 2. Rollout: 10 s at 1 kHz with LuGre friction, `robot.rollout` (one C call, 10,000
@@ -23,6 +28,11 @@ Prints a markdown table and writes it as JSON to out/bench.json.  What is measur
    the MOTION of tests/test_control.py, encoder quantum 1/48 degree, 2 mrad/s velocity noise;
    best of 7 of the <robot>_closed_loop C call alone (robot.closed_loop wrapped by a timing
    shim) and of the whole simulate(...) call, from the same 7 calls.
+   Full-FTC loop: `simulate_ftc(...)` of 10 s at 1 kHz with friction, tick_params around the
+   same gains, MOTION and SENSING of tests/test_sensor_ftc.py (two encoders per joint, 1/48
+   degree, 1e-4 rad noise each, seed 3) and one sensor fault (shoulder primary +0.3 rad offset
+   at 5 s); best of 7 of the <robot>_ftc_loop C call alone (robot.ftc_loop shimmed the same
+   way) and of the whole simulate_ftc(...) call.
 3. Python overhead: us per single `robot.mass_matrix(q)` / `robot.forward_dynamics(...)`
    (best of loops of 20,000 calls) and per point of the batch forms (one C call for many
    points; the batch forward dynamics doubles as the raw-C time per call).
@@ -37,7 +47,7 @@ Prints a markdown table and writes it as JSON to out/bench.json.  What is measur
    rerun into the same folder (which must report "up to date"), wall time of the process.
 
 --quick cuts repeats and loop lengths (the solve_ivp horizon to 0.05 s, the callgrind
-closed loop to 1,000 ticks), not the 10 s rollout and closed loop themselves.
+closed loop and FTC loop to 1,000 ticks), not the 10 s rollout and loops themselves.
 The robot is loaded from a copy of generated/<robot> taken at the start, so every row
 measures the same generated C even if generated/ is rewritten during the run.
 See bench/README.md for a row-by-row description.
@@ -65,21 +75,27 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 import ftc_core  # noqa: E402
-from ftc_core.design import gains_for_bandwidth  # noqa: E402
-from ftc_core.simulate import simulate  # noqa: E402
+from ftc_core.design import gains_for_bandwidth, tick_params  # noqa: E402
+from ftc_core.sensor_faults import SensorFault  # noqa: E402
+from ftc_core.simulate import simulate, simulate_ftc  # noqa: E402
 from ftc_core.trajectory import Sinusoid  # noqa: E402
 
 DT = 1e-3
 SIM_SECONDS = 10.0
 CALLGRIND_FUNCTIONS = ("controller_step", "forward_dynamics", "plant_step", "mass_matrix",
                        "coriolis_matrix", "gravity")
-INSTRUCTION_TARGETS = {"controller_step": 3000, "forward_dynamics": 2500}
+INSTRUCTION_TARGETS = {"controller_step": 3000, "forward_dynamics": 2500, "ftc_tick": 4000}
 # The closed-loop case, as tests/test_control.py: 60 rad/s gains, quantised encoder, noisy velocity.
 BANDWIDTH = 60.0
 MOTION = [Sinusoid(0.0, 0.3, 0.2, ramp=1.0), Sinusoid(-0.5, 0.25, 0.25, ramp=1.0),
           Sinusoid(0.8, 0.3, 0.3, ramp=1.0), Sinusoid(0.3, 0.3, 0.35, ramp=1.0),
           Sinusoid(0.0, 0.5, 0.4, ramp=1.0)]
 SENSING = dict(q_quantum=np.radians(1 / 48), v_noise_std=0.002, seed=1)
+# The full-FTC case, as tests/test_sensor_ftc.py (its MOTION is the one above): two encoders per
+# joint, each quantised at 1/48 degree with 1e-4 rad noise of its own, velocity from the observers;
+# tick_params around the 60 rad/s gains; plus one sensor fault, the shoulder primary's +0.3 rad offset at 5 s.
+FTC_SENSING = dict(q_quantum=np.radians(1 / 48), noise_std=1e-4, seed=3)
+FTC_SENSOR_FAULT = dict(joint=1, encoder="primary", kind="offset", t0=5.0, magnitude=0.3)
 INPUT_TICKS = tuple(range(1000, 10_000, 1000))   # callgrind inputs: ticks at t = 1, 2, ..., 9 s
 PYTHON_LOOP_SECONDS = 1.0
 
@@ -166,42 +182,64 @@ def closed_loop_references(robot) -> list:
     return [Sinusoid(m, 0.1 * s, 0.2 + 0.05 * i, ramp=1.0) for i, (m, s) in enumerate(zip(mid, span))]
 
 
+def c_array(address: int, *shape: int) -> np.ndarray:
+    """A copy of the doubles at `address` (an io struct's pointer field)."""
+    return np.ctypeslib.as_array(ctypes.cast(address, ctypes.POINTER(ctypes.c_double)), shape).copy()
+
+
 def copy_io_inputs(robot, io) -> dict:
     """Copies of everything <robot>_closed_loop reads from its io struct (its arrays are freed
     when simulate returns)."""
     n, steps = robot.n, io.steps
     ctrl = robot.manifest["controller"]
-
-    def array(address, *shape):
-        return np.ctypeslib.as_array(ctypes.cast(address, ctypes.POINTER(ctypes.c_double)), shape).copy()
-
     return dict(steps=steps, dt=io.dt, friction=io.friction, q_quantum=io.q_quantum,
-                x0=array(io.x0, robot.nx), xc0=array(io.xc0, ctrl["state_size"]),
-                p=array(io.p, ctrl["param_count"]), ref=array(io.ref, steps, 3 * n),
-                **{name: array(getattr(io, name), steps, n) for name in ("f_add", "loe", "q_noise", "v_noise")})
+                x0=c_array(io.x0, robot.nx), xc0=c_array(io.xc0, ctrl["state_size"]),
+                p=c_array(io.p, ctrl["param_count"]), ref=c_array(io.ref, steps, 3 * n),
+                **{name: c_array(getattr(io, name), steps, n) for name in ("f_add", "loe", "q_noise", "v_noise")})
+
+
+FTC_PER_JOINT = ("f_add", "loe")                                    # steps x n
+FTC_PER_ENCODER = ("noise", "gain", "offset", "stuck", "invalid")   # steps x 2n
+
+
+def copy_ftc_io_inputs(robot, io) -> dict:
+    """Copies of everything <robot>_ftc_loop reads from its io struct (simulate_ftc frees them)."""
+    n, steps = robot.n, io.steps
+    tick = robot.manifest["controller"]["tick"]
+    return dict(steps=steps, dt=io.dt, friction=io.friction, q_quantum=io.q_quantum,
+                x0=c_array(io.x0, robot.nx), s0=c_array(io.s0, tick["state_size"]),
+                p=c_array(io.p, tick["param_count"]), ref=c_array(io.ref, steps, 3 * n),
+                **{name: c_array(getattr(io, name), steps, n) for name in FTC_PER_JOINT},
+                **{name: c_array(getattr(io, name), steps, 2 * n) for name in FTC_PER_ENCODER})
 
 
 @contextmanager
-def timed_closed_loop(robot, capture: bool = False):
-    """robot.closed_loop wrapped by a shim (an instance attribute over the method): each C call's
-    wall time is appended to shim.seconds; with capture, shim.io = copy_io_inputs of the last
-    call (the copy is made after the clock stops, but inside the caller's simulate(...))."""
-    original = robot.closed_loop
+def timed_c_call(robot, method: str, copy=None):
+    """robot.<method> (closed_loop or ftc_loop) wrapped by a shim (an instance attribute over the
+    method): each C call's wall time is appended to shim.seconds; with copy, shim.io =
+    copy(robot, io) of the last call (made after the clock stops, but inside the caller's
+    simulate(...), while the io arrays are alive)."""
+    original = getattr(robot, method)
 
     def shim(io):
         start = time.perf_counter()
         status = original(io)
         shim.seconds.append(time.perf_counter() - start)
-        if capture:
-            shim.io = copy_io_inputs(robot, io)
+        if copy is not None:
+            shim.io = copy(robot, io)
         return status
 
     shim.seconds, shim.io = [], None
-    robot.closed_loop = shim
+    setattr(robot, method, shim)
     try:
         yield shim
     finally:
-        del robot.closed_loop
+        delattr(robot, method)
+
+
+def timed_closed_loop(robot, capture: bool = False):
+    """timed_c_call of robot.closed_loop; with capture, shim.io = copy_io_inputs of the last call."""
+    return timed_c_call(robot, "closed_loop", copy_io_inputs if capture else None)
 
 
 @dataclass
@@ -224,6 +262,48 @@ class ClosedLoopCase:
     @staticmethod
     def simulate(robot, references, params):
         return simulate(robot, references, SIM_SECONDS, params, dt=DT, **SENSING)
+
+
+def has_ftc(robot) -> bool:
+    """The generated C has the firmware tick and its loop."""
+    return "tick" in robot.manifest["controller"] and hasattr(robot, "_ftc_loop")
+
+
+def ftc_sensor_faults(robot) -> tuple:
+    """FTC_SENSOR_FAULT, on the last joint if the robot has fewer than two."""
+    return (SensorFault(**{**FTC_SENSOR_FAULT, "joint": min(FTC_SENSOR_FAULT["joint"], robot.n - 1)}),)
+
+
+@dataclass
+class FtcCase:
+    """One 10 s full-FTC simulation (simulate_ftc): arguments, result, the C call's inputs."""
+
+    references: list
+    params: object            # ftc_core.controller.TickParams
+    sensor_faults: tuple
+    result: object            # ftc_core.simulate.FtcResult
+    io: dict                  # copy_ftc_io_inputs of its <robot>_ftc_loop call
+
+    @classmethod
+    def run(cls, robot) -> "FtcCase":
+        references = closed_loop_references(robot)
+        params = tick_params(robot, gains_for_bandwidth(robot, BANDWIDTH, dt=DT))
+        faults = ftc_sensor_faults(robot)
+        with timed_c_call(robot, "ftc_loop", copy_ftc_io_inputs) as shim:
+            result = cls.simulate(robot, references, params, faults)
+        return cls(references, params, faults, result, shim.io)
+
+    @staticmethod
+    def simulate(robot, references, params, sensor_faults):
+        return simulate_ftc(robot, references, SIM_SECONDS, params, dt=DT, sensor_faults=sensor_faults,
+                            **FTC_SENSING)
+
+
+def ftc_tick_inputs(case: FtcCase, k: int) -> list:
+    """<robot>_ftc_tick's inputs (manifest order: y, ref, s, p, dt) as the FTC loop met them at
+    tick k: the readings it was fed, the reference, the tick state before the tick."""
+    res, io = case.result, case.io
+    return [res.y[k], res.ref[k], res.s[k], io["p"], [io["dt"]]]
 
 
 def encoder(x_q: np.ndarray, noise: np.ndarray, quantum: float) -> np.ndarray:
@@ -273,6 +353,16 @@ def write_closed_loop_case(path: Path, robot, io: dict) -> Path:
     return path
 
 
+def write_ftc_loop_case(path: Path, robot, io: dict) -> Path:
+    """count_driver's -DFTC_LOOP case file (layout in bench/count_driver.c)."""
+    tick = robot.manifest["controller"]["tick"]
+    header = [io["steps"], robot.n, robot.nx, tick["state_size"], tick["diag_size"], tick["param_count"],
+              io["dt"], io["friction"], io["q_quantum"]]
+    names = ("x0", "s0", "p", "ref", *FTC_PER_JOINT, *FTC_PER_ENCODER)
+    np.concatenate([np.array(header, dtype=float)] + [io[k].ravel() for k in names]).tofile(path)
+    return path
+
+
 # --- 1. callgrind -------------------------------------------------------------------------
 def ensure_valgrind() -> str | None:
     """Path of valgrind, apt-installing it when missing and allowed; None if unavailable."""
@@ -311,34 +401,69 @@ def instructions_per_call(valgrind: str, folder: Path, fn: str, reps: int, tmp: 
             - callgrind_total(valgrind, exe, 0, str(inputs))) / reps
 
 
+def function_row(valgrind: str | None, robot, short: str, records: list[list], reps: int, tmp: Path,
+                 source: str, extra: str = "") -> tuple[Row, float | None]:
+    """The 'instructions/call' row of <robot>_<short> on `records` (input lists, manifest order);
+    source says where they come from, extra is appended to the notes."""
+    fn = f"{robot.name}_{short}"
+    limit = INSTRUCTION_TARGETS.get(short)
+    target = f"≤ {limit:,}" if limit else "—"
+    quantity = f"`{fn}` instructions/call"
+    if valgrind is None:
+        return Row("1 C cost", quantity, "valgrind not available", target), None
+    inputs = write_inputs(tmp / f"{short}.in", robot, short, records)
+    try:
+        count = instructions_per_call(valgrind, robot.folder, fn, reps, tmp, inputs)
+    except (subprocess.CalledProcessError, RuntimeError) as exc:
+        return Row("1 C cost", quantity, "failed", target, str(exc).splitlines()[0]), None
+    sx = robot.manifest["functions"][fn].get("sx_instructions")
+    notes = f"gcc -O2, callgrind, {reps} calls cycling over {source}; {sx} CasADi SX ops"
+    if limit:
+        notes += "; " + against(count, limit)
+    return Row("1 C cost", quantity, f"{count:,.0f}", target, notes + extra, count, "instr"), count
+
+
+def input_ticks_label() -> str:
+    return f"{len(INPUT_TICKS)} ticks (t = {INPUT_TICKS[0] * DT:g}..{INPUT_TICKS[-1] * DT:g} s)"
+
+
 def measure_callgrind(robot, case: ClosedLoopCase, reps: int) -> tuple[list[Row], dict[str, float]]:
     """Instructions per call on inputs met by the closed loop at INPUT_TICKS."""
     valgrind = ensure_valgrind()
     rows, instr = [], {}
-    sx = {name: entry.get("sx_instructions") for name, entry in robot.manifest["functions"].items()}
     points = [tick_inputs(robot, case, k) for k in INPUT_TICKS]
-    ticks = f"t = {INPUT_TICKS[0] * DT:g}..{INPUT_TICKS[-1] * DT:g} s"
     with tempfile.TemporaryDirectory(prefix="bench-cg-") as tmp:
         for short in CALLGRIND_FUNCTIONS:
-            fn = f"{robot.name}_{short}"
-            limit = INSTRUCTION_TARGETS.get(short)
-            target = f"≤ {limit:,}" if limit else "—"
-            quantity = f"`{fn}` instructions/call"
-            if valgrind is None:
-                rows.append(Row("1 C cost", quantity, "valgrind not available", target))
-                continue
-            inputs = write_inputs(Path(tmp) / f"{short}.in", robot, short, [p[short] for p in points])
-            try:
-                instr[short] = instructions_per_call(valgrind, robot.folder, fn, reps, Path(tmp), inputs)
-            except (subprocess.CalledProcessError, RuntimeError) as exc:
-                rows.append(Row("1 C cost", quantity, "failed", target, str(exc).splitlines()[0]))
-                continue
-            notes = (f"gcc -O2, callgrind, {reps} calls cycling over the closed loop's inputs at "
-                     f"{len(points)} ticks ({ticks}); {sx.get(fn)} CasADi SX ops")
-            if limit:
-                notes += "; " + against(instr[short], limit)
-            rows.append(Row("1 C cost", quantity, f"{instr[short]:,.0f}", target, notes, instr[short], "instr"))
+            row, count = function_row(valgrind, robot, short, [p[short] for p in points], reps, Path(tmp),
+                                      f"the closed loop's inputs at {input_ticks_label()}")
+            rows.append(row)
+            if count is not None:
+                instr[short] = count
     return rows, instr
+
+
+def measure_ftc_tick_callgrind(robot, case: FtcCase, reps: int) -> tuple[Row, float | None]:
+    """Instructions per call of <robot>_ftc_tick on inputs met by the FTC loop at INPUT_TICKS."""
+    records = [ftc_tick_inputs(case, k) for k in INPUT_TICKS]
+    res, fault = case.result, case.sensor_faults[0]
+    replay = 0.0                     # the records reproduce the loop's ticks (through the Python wrapper)
+    for k, record in zip(INPUT_TICKS, records):
+        tau, s_next, _ = robot.functions["ftc_tick"](*record[:-1], case.io["dt"])
+        replay = max(replay, np.abs(tau - res.tau[k]).max(), np.abs(s_next - res.s[k + 1]).max())
+    after = sum(k * DT >= fault.t0 for k in INPUT_TICKS)
+    source = (f"the FTC loop's inputs at {input_ticks_label()}; {after} of them after the joint-{fault.joint} "
+              f"{fault.encoder} {fault.kind} fault at {fault.t0:g} s")
+    extra = f"; records replay the loop's ticks (max |Δtau, Δs_next| {replay:.0e})"
+    with tempfile.TemporaryDirectory(prefix="bench-cg-ftc-") as tmp:
+        return function_row(ensure_valgrind(), robot, "ftc_tick", records, reps, Path(tmp), source, extra)
+
+
+def loop_instructions_per_tick(valgrind: str, robot, define: str, case_file: Path, ticks: int,
+                               tmp: Path) -> float:
+    """(Ir(ticks) - Ir(0)) / ticks of count_driver built with -D<define> on case_file."""
+    exe = build_driver(robot.folder, tmp / define.lower(), define, f"ROBOT={robot.name}")
+    return (callgrind_total(valgrind, exe, ticks, str(case_file))
+            - callgrind_total(valgrind, exe, 0, str(case_file))) / ticks
 
 
 def measure_closed_loop_callgrind(robot, case: ClosedLoopCase, ticks: int,
@@ -352,9 +477,7 @@ def measure_closed_loop_callgrind(robot, case: ClosedLoopCase, ticks: int,
     with tempfile.TemporaryDirectory(prefix="bench-cl-") as tmp:
         case_file = write_closed_loop_case(Path(tmp) / "case.bin", robot, case.io)
         try:
-            exe = build_driver(robot.folder, Path(tmp) / fn, "CLOSED_LOOP", f"ROBOT={robot.name}")
-            per_tick = (callgrind_total(valgrind, exe, ticks, str(case_file))
-                        - callgrind_total(valgrind, exe, 0, str(case_file))) / ticks
+            per_tick = loop_instructions_per_tick(valgrind, robot, "CLOSED_LOOP", case_file, ticks, Path(tmp))
         except (subprocess.CalledProcessError, RuntimeError) as exc:
             return Row("1 C cost", quantity, "failed", "—", str(exc).splitlines()[0]), None
     notes = f"gcc -O2, callgrind, the first {ticks:,} ticks of the row-2 simulation"
@@ -362,6 +485,30 @@ def measure_closed_loop_callgrind(robot, case: ClosedLoopCase, ticks: int,
         parts = instr["controller_step"] + instr["plant_step"]
         notes += (f"; controller_step + plant_step rows: {parts:,.0f}, so sensing, fault "
                   f"application and loop cost {per_tick - parts:,.0f}")
+    return Row("1 C cost", quantity, f"{per_tick:,.0f}", "—", notes, per_tick, "instr"), per_tick
+
+
+def measure_ftc_loop_callgrind(robot, case: FtcCase, ticks: int, tick_instr: float | None,
+                               instr: dict[str, float]) -> tuple[Row, float | None]:
+    """Instructions per tick of <robot>_ftc_loop over the first `ticks` ticks of the FTC case."""
+    valgrind = ensure_valgrind()
+    fn = f"{robot.name}_ftc_loop"
+    quantity = f"`{fn}` instructions/tick"
+    if valgrind is None:
+        return Row("1 C cost", quantity, "valgrind not available"), None
+    with tempfile.TemporaryDirectory(prefix="bench-ftc-") as tmp:
+        case_file = write_ftc_loop_case(Path(tmp) / "case.bin", robot, case.io)
+        try:
+            per_tick = loop_instructions_per_tick(valgrind, robot, "FTC_LOOP", case_file, ticks, Path(tmp))
+        except (subprocess.CalledProcessError, RuntimeError) as exc:
+            return Row("1 C cost", quantity, "failed", "—", str(exc).splitlines()[0]), None
+    fault = case.sensor_faults[0]
+    notes = (f"gcc -O2, callgrind, the first {ticks:,} ticks of the row-2 full-FTC simulation"
+             f"{' (the sensor fault at ' + format(fault.t0, 'g') + ' s included)' if ticks * DT > fault.t0 else ''}")
+    if tick_instr is not None and "plant_step" in instr:
+        parts = tick_instr + instr["plant_step"]
+        notes += (f"; ftc_tick + plant_step rows: {parts:,.0f}, so the encoder model (gain, noise, offset, "
+                  f"quantisation, stuck, NaN), actuator faults and loop cost {per_tick - parts:,.0f}")
     return Row("1 C cost", quantity, f"{per_tick:,.0f}", "—", notes, per_tick, "instr"), per_tick
 
 
@@ -423,6 +570,51 @@ def measure_closed_loop(robot, case: ClosedLoopCase, repeats: int) -> tuple[list
         Row("2 closed loop", f"{label}: the `{robot.name}_closed_loop` C call", f"{c_s * 1e3:.2f} ms",
             "≤ 15 ms", c_notes, c_s * 1e3, "ms"),
         Row("2 closed loop", f"{label}: whole `simulate(...)`", f"{whole_s * 1e3:.2f} ms", "≤ 15 ms",
+            whole_notes, whole_s * 1e3, "ms"),
+    ], c_s, whole_s
+
+
+def ftc_outcome(robot, case: FtcCase) -> str:
+    """What the FTC case did: when the faulty encoder was isolated, any other alarm, tracking."""
+    res, fault = case.result, case.sensor_faults[0]
+    j, own = fault.joint, "failp" if fault.encoder == "primary" else "failb"
+    isolated = res.isolation_time(j, fault.encoder)
+    others = [f"{k}[{i}]" for k in ("failp", "failb", "unisolated") for i in range(robot.n)
+              if (k, i) != (own, j) and res.diag_block(k)[:, i].max() > 0.5]
+    switched = np.abs(np.diff(res.active_backup[:, j].astype(int))).sum()
+    after = res.rms_error(isolated + 0.5)[j] if np.isfinite(isolated) else np.nan
+    return (f"joint-{j} {fault.encoder} {fault.kind} {fault.magnitude:g} rad at {fault.t0:g} s isolated at "
+            f"{isolated:.3f} s ({(isolated - fault.t0) * 1e3:.0f} ms), {switched} switch(es) of the active "
+            f"encoder, other alarms: {', '.join(others) or 'none'}; max RMS error after 1 s "
+            f"{res.rms_error(1.0).max():.1e} rad, joint {j} from 0.5 s after isolation {after:.1e} rad"
+            f"{'' if not res.saturated.any() else ', SATURATED'}")
+
+
+def measure_ftc_loop(robot, case: FtcCase, repeats: int, closed_c_s: float,
+                     closed_whole_s: float) -> tuple[list[Row], float, float]:
+    """Best of `repeats` simulate_ftc(...) calls: the <robot>_ftc_loop C call alone (timing shim)
+    and the whole call; returns the rows and both best times in seconds."""
+    whole = []
+    with timed_c_call(robot, "ftc_loop") as shim:
+        for _ in range(repeats):
+            start = time.perf_counter()
+            FtcCase.simulate(robot, case.references, case.params, case.sensor_faults)
+            whole.append(time.perf_counter() - start)
+    c_s, whole_s = min(shim.seconds), min(whole)
+    steps = case.io["steps"]
+    c_notes = (f"best of {repeats}; {c_s / steps * 1e6:.2f} µs/tick; {c_s / closed_c_s:.2f}x the "
+               f"`{robot.name}_closed_loop` C call above")
+    whole_notes = (f"best of {repeats}, same calls; {whole_s / closed_whole_s:.2f}x the whole `simulate(...)` above; "
+                   f"Python set-up (references, sensor-fault arrays, noise, state, arrays) ≈ "
+                   f"{(whole_s - c_s) * 1e3:.2f} ms; the case: `tick_params` around gains {BANDWIDTH:g} rad/s, "
+                   f"MOTION and SENSING of tests/test_sensor_ftc.py (two encoders per joint, q_quantum 1/48°, "
+                   f"noise 1e-4 rad each, seed {FTC_SENSING['seed']}); {ftc_outcome(robot, case)}")
+    label = (f"10 s full FTC at 1 kHz with friction, two encoders/joint + 1 sensor fault "
+             f"({steps:,} ticks)")
+    return [
+        Row("2 FTC loop", f"{label}: the `{robot.name}_ftc_loop` C call", f"{c_s * 1e3:.2f} ms", "—",
+            c_notes, c_s * 1e3, "ms"),
+        Row("2 FTC loop", f"{label}: whole `simulate_ftc(...)`", f"{whole_s * 1e3:.2f} ms", "—",
             whole_notes, whole_s * 1e3, "ms"),
     ], c_s, whole_s
 
@@ -646,14 +838,25 @@ def measure_all(robot, robot_file: Path, quick: bool) -> list[Row]:
     loop_repeats, calls = (1, 5_000) if quick else (3, 20_000)
     motion = Motion(robot)
     case = ClosedLoopCase.run(robot)
+    ftc_case = FtcCase.run(robot) if has_ftc(robot) else None
 
     rollout_row, rollout_s, traj = measure_rollout(robot, motion, repeats)
     closed_rows, closed_c_s, closed_whole_s = measure_closed_loop(robot, case, repeats)
+    ftc_rows, ftc_c_s = [], None
+    if ftc_case:
+        ftc_rows, ftc_c_s, _ = measure_ftc_loop(robot, ftc_case, repeats, closed_c_s, closed_whole_s)
     overhead_rows, fd_py_us, fd_raw_us = measure_overhead(robot, motion, calls, loop_repeats)
     cg_rows, instr = measure_callgrind(robot, case, 1_000 if quick else 10_000)
     tick_row, tick_instr = measure_closed_loop_callgrind(robot, case, case.io["steps"] // (10 if quick else 1),
                                                          instr)
     closed_rows[0].notes += closed_loop_rate(tick_instr, closed_c_s, case.io["steps"])
+    ftc_cg_rows = []
+    if ftc_case:
+        ftc_tick_row, ftc_tick_instr = measure_ftc_tick_callgrind(robot, ftc_case, 1_000 if quick else 10_000)
+        ftc_loop_row, ftc_loop_instr = measure_ftc_loop_callgrind(
+            robot, ftc_case, ftc_case.io["steps"] // (10 if quick else 1), ftc_tick_instr, instr)
+        ftc_rows[0].notes += closed_loop_rate(ftc_loop_instr, ftc_c_s, ftc_case.io["steps"])
+        ftc_cg_rows = [ftc_tick_row, ftc_loop_row]
     start = time.perf_counter()
     lam = LambdifiedModel(robot_file)
     setup_s = time.perf_counter() - start
@@ -663,8 +866,8 @@ def measure_all(robot, robot_file: Path, quick: bool) -> list[Row]:
         measure_python_loop(robot, case, repeats, closed_c_s, closed_whole_s),
     ]
     codegen_rows = measure_codegen(robot, robot_file)
-    return [*cg_rows, tick_row, *reference_rows(instr.get("forward_dynamics"), fd_raw_us), rollout_row,
-            *closed_rows, *overhead_rows, *alt_rows, *codegen_rows]
+    return [*cg_rows, tick_row, *ftc_cg_rows, *reference_rows(instr.get("forward_dynamics"), fd_raw_us),
+            rollout_row, *closed_rows, *ftc_rows, *overhead_rows, *alt_rows, *codegen_rows]
 
 
 def main(argv: list[str] | None = None) -> int:
