@@ -55,7 +55,6 @@ STATE = [  # (name, unit): n values each, then the clock
 ]
 DIAG = ["Rp", "Rb", "etap", "etab", "D", "active", "failp", "failb", "unisolated", "e1", "e2",
         "tau_demand", "saturated"]
-READING_LIMIT = 1e3        # |y| beyond this is not a joint angle (rad)
 
 
 def param_layout(n: int) -> list[dict]:
@@ -122,7 +121,8 @@ def ftc_tick(model: LagrangeModel) -> Program:
         lo, hi = exact(joint.q_min) - par["range_margin"][i], exact(joint.q_max) + par["range_margin"][i]
         enc = {}
         for tag, raw, q1 in (("p", y[i], st["q1p"][i]), ("b", y[n + i], st["q1b"][i])):
-            valid = prog.let(_flag(sp.Abs(raw) <= READING_LIMIT) * _flag(raw >= lo) * _flag(raw <= hi), "ok")
+            # NaN fails both comparisons and +-Inf one of them: the range check is the validity check
+            valid = prog.let(_flag(raw >= lo) * _flag(raw <= hi), "ok")
             safe = prog.let(_guard(valid, raw, q1), "ys")
             enc[tag] = {"valid": valid, "y": safe, "R": prog.let(safe - q1, "R")}
         eta = {"p": st["etap"][i], "b": st["etab"][i]}
