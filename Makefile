@@ -32,3 +32,6 @@ demo: $(STAMP)
 
 clean:
 	rm -rf out build .pytest_cache
+
+# examples/firmware: host SIL, float build, sanitizers, Cortex-M4F ELF, qemu (see its README)
+include mk/firmware.mk

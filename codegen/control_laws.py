@@ -160,7 +160,9 @@ def control_law(prog: Program, model: LagrangeModel, q, v, ref, xc, g: Gains, dt
     free = [1 - saturated[i] for i in range(n)]          # anti-windup: adapt only when unsaturated
     f_next = [_clamp(f_hat[i] + dt * g.adapt_f * free[i] * (g.gamma_f[i] * e2[i] - g.leak_f[i] * f_hat[i]),
                      -g.f_max[i], g.f_max[i]) for i in range(n)]
-    rho_next = [_clamp(rho_hat[i] - dt * g.adapt_rho * free[i] * g.gamma_rho[i] * tau_demand[i] * e2[i],
+    # the saturated tau equals the demand wherever adaptation runs (free = 1), and stays finite
+    # where the demand overflows (0 * inf would be NaN)
+    rho_next = [_clamp(rho_hat[i] - dt * g.adapt_rho * free[i] * g.gamma_rho[i] * tau[i] * e2[i],
                        0, g.rho_max[i]) for i in range(n)]
     return ControlTick(tau, sp.Matrix(z_next + f_next + rho_next),
                        sp.Matrix.vstack(e1, e2, tau_demand, saturated), m, friction_model)

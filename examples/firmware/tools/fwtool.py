@@ -1,0 +1,384 @@
+"""Scenario files, compiled-in parameters and the size/stack/time report of the servo firmware.
+
+    fwtool.py scenario OUT.txt [--duration S] [--no-fault] [--law controller_step|ftc_tick]
+        the default scenario (below) as a scenario file for the host build (host/sim_plant.h)
+    fwtool.py compare OUT.txt HOST.csv [--duration S] [--no-fault] [--law ...]
+        runs ftc_core.simulate (simulate_ftc) on the same scenario, prints the largest difference
+    fwtool.py header OUT.h
+        ftc_params.h for the target build: the parameter vector of each law (default gains),
+        the set-point generator's sinusoids and the fault, as float/double initialisers
+    fwtool.py report --elf F --su DIR --tick NAME [--tick NAME] [--qemu-log F] [--mhz 168] [--cpi 2]
+        text/data/bss, stack usage, instruction counts and the time estimate (stdlib only)
+
+The default scenario: the ED-7220C tracking a smooth multi-joint sinusoid (amplitudes faded in
+over 0.5 s), an abrupt +5 N m elbow actuator fault at 2 s, default gains
+gains_for_bandwidth(robot, 60, dt=1e-3), no encoder quantisation, no noise.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[3]
+ROBOT = "ed7220c"
+DT = 1e-3
+BANDWIDTH = 60.0
+# per joint: offset rad, amplitude rad, frequency Hz (peak speed below qd_max)
+SINUSOIDS = [(0.0, 0.5, 0.25), (-0.6, 0.4, 0.3), (0.8, 0.5, 0.2), (1.0, 0.6, 0.35), (0.0, 1.0, 0.25)]
+RAMP = 0.5
+FAULT = {"joint": 2, "kind": "abrupt", "t0": 2.0, "magnitude": 5.0}
+
+
+LAWS = ("controller_step", "ftc_tick")   # the generated function the firmware calls
+
+
+def scenario(duration: float = 3.0, fault: bool = True, law: str = "controller_step"):
+    """(robot, references, faults, params) of the default scenario; params for `law`
+    (ftc_tick: design.tick_params on the same controller gains)."""
+    sys.path.insert(0, str(ROOT))
+    import ftc_core
+    from ftc_core.design import gains_for_bandwidth
+    from ftc_core.faults import ActuatorFault
+    from ftc_core.trajectory import Sinusoid
+
+    robot = ftc_core.load(ROBOT)
+    refs = [Sinusoid(o, a, f, ramp=RAMP) for o, a, f in SINUSOIDS]
+    faults = [ActuatorFault(**FAULT)] if fault else []
+    params = gains_for_bandwidth(robot, BANDWIDTH, dt=DT)
+    if law == "ftc_tick":
+        from ftc_core.design import tick_params
+        params = tick_params(robot, params)
+    return robot, refs, faults, params
+
+
+def layout(robot, law: str = "controller_step") -> list:
+    """The manifest's parameter layout of `law`."""
+    ctrl = robot.manifest["controller"]
+    return ctrl["tick"]["params"] if law == "ftc_tick" else ctrl["params"]
+
+
+def simulate(duration: float = 3.0, fault: bool = True, law: str = "controller_step"):
+    """ftc_core.simulate (ftc_tick: simulate_ftc) of the default scenario: (robot, params, result)."""
+    from ftc_core import simulate as sim
+
+    robot, refs, faults, params = scenario(duration, fault, law)
+    run = sim.simulate_ftc if law == "ftc_tick" else sim.simulate
+    return robot, params, run(robot, refs, duration, params, dt=DT, faults=faults, q_quantum=0.0)
+
+
+def _record(key: str, values) -> str:
+    values = [float(v) for v in values]
+    return f"{key} {len(values)} " + " ".join(repr(v) for v in values) + "\n"
+
+
+def write_scenario(path: Path, robot, params, result, friction: bool = True, q_noise=None,
+                   v_noise=None, law: str = "controller_step") -> None:
+    """The scenario file of a finished ftc_core.simulate run (same inputs, tick by tick)."""
+    steps = result.tau.shape[0]
+    p = params.vector(layout(robot, law))
+    text = ["ftc-scenario 1\n", _record("nq", [robot.n]), _record("steps", [steps]),
+            _record("dt", [result.dt]), _record("friction", [1.0 if friction else 0.0]),
+            _record("q_quantum", [0.0]), _record("x0", result.x[0]), _record("p", p),
+            _record("ref", result.ref[:steps].ravel()), _record("f_add", result.fault_torque.ravel()),
+            _record("loe", result.loe.ravel())]
+    if q_noise is not None:
+        text.append(_record("q_noise", q_noise.ravel()))
+    if v_noise is not None:
+        text.append(_record("v_noise", v_noise.ravel()))
+    Path(path).write_text("".join(text))
+
+
+def read_csv(path: Path):
+    """The host program's CSV as {column block: array}: t, x, tau, s, diag."""
+    import numpy as np
+
+    lines = Path(path).read_text().splitlines()
+    header = lines[0].split(",")
+    data = np.array([[float(v) for v in line.split(",")] for line in lines[1:]])
+    blocks = {}
+    for name in ("t", "x", "tau", "s", "diag"):
+        cols = [i for i, h in enumerate(header) if re.fullmatch(rf"{name}\d*", h)]
+        blocks[name] = data[:, cols[0]] if name == "t" else data[:, cols]
+    return blocks
+
+
+def compare(result, csv: Path, law: str = "controller_step") -> dict:
+    """Largest absolute differences between a host run and the Python simulation."""
+    import numpy as np
+
+    host = read_csv(csv)
+    state = result.s[1:] if law == "ftc_tick" else result.xc[1:]
+    steps = result.tau.shape[0]
+    if host["x"].shape[0] != steps:
+        raise ValueError(f"{csv}: {host['x'].shape[0]} rows, expected {steps}")
+    return {"x": float(np.max(np.abs(host["x"] - result.x[1:]))),
+            "tau": float(np.max(np.abs(host["tau"] - result.tau))),
+            "state": float(np.max(np.abs(host["s"] - state))),
+            "diag": float(np.max(np.abs(host["diag"] - result.diag)))}
+
+
+def _c_list(values) -> str:
+    return "{" + ", ".join(f"FTC_REAL({float(v)!r})" for v in values) + "}"
+
+
+def params_header(path: Path) -> None:
+    robot, _, _, params = scenario()
+    vectors = {"CONTROLLER_STEP": params.vector(layout(robot))}
+    if "tick" in robot.manifest["controller"]:
+        _, _, _, tick = scenario(law="ftc_tick")
+        vectors["FTC_TICK"] = tick.vector(layout(robot, "ftc_tick"))
+    o, a, f = zip(*SINUSOIDS)
+    lines = [f"#define FTC_PARAMS_P_{name} {_c_list(v)}" for name, v in vectors.items()]
+    p_lines = "\n".join(lines)
+    text = f"""/* Compiled-in configuration of the target build, written by examples/firmware/tools/fwtool.py
+ * (default gains: gains_for_bandwidth({ROBOT}, {BANDWIDTH}, dt={DT}); tick: design.tick_params on
+ * them).  Do not edit. */
+#ifndef FTC_PARAMS_H
+#define FTC_PARAMS_H
+#include "ftc_robot.h"
+/* parameter vectors, manifest layout, one per control law */
+{p_lines}
+#ifdef FTC_APP_FTC_TICK
+#define FTC_PARAMS_P FTC_PARAMS_P_FTC_TICK
+#else
+#define FTC_PARAMS_P FTC_PARAMS_P_CONTROLLER_STEP
+#endif
+#define FTC_PARAMS_DT FTC_REAL({DT!r})
+/* set-point generator: offset + amplitude * b(t / ramp) * sin(2 pi f t), rad, Hz */
+#define FTC_PARAMS_REF_OFFSET {_c_list(o)}
+#define FTC_PARAMS_REF_AMPLITUDE {_c_list(a)}
+#define FTC_PARAMS_REF_FREQUENCY {_c_list(f)}
+#define FTC_PARAMS_REF_RAMP FTC_REAL({RAMP!r})
+/* actuator fault injected by the target's plant model: joint, start s, N m */
+#define FTC_PARAMS_FAULT_JOINT {FAULT['joint']}
+#define FTC_PARAMS_FAULT_T0 FTC_REAL({FAULT['t0']!r})
+#define FTC_PARAMS_FAULT_TORQUE FTC_REAL({FAULT['magnitude']!r})
+#endif
+"""
+    Path(path).write_text(text)
+
+
+# ---- report (stdlib only) --------------------------------------------------------------------
+def _tool(prefix: str, name: str) -> str:
+    exe = shutil.which(prefix + name)
+    if not exe:
+        raise SystemExit(f"fwtool: {prefix + name} not found")
+    return exe
+
+
+def _symbols(nm: str, elf: Path) -> dict:
+    """name -> (address, size) of the functions in elf."""
+    out = subprocess.run([nm, "-S", "--defined-only", str(elf)], capture_output=True, text=True,
+                         check=True).stdout
+    syms = {}
+    for line in out.splitlines():
+        parts = line.split()
+        if len(parts) == 4 and parts[2] in "tT":
+            syms[parts[3]] = (int(parts[0], 16) & ~1, int(parts[1], 16))
+    return syms
+
+
+def _disassembly(objdump: str, elf: Path) -> dict:
+    """function name -> list of (mnemonic, operands) from objdump -d."""
+    out = subprocess.run([objdump, "-d", "--no-show-raw-insn", str(elf)], capture_output=True,
+                         text=True, check=True).stdout
+    funcs, current = {}, None
+    for line in out.splitlines():
+        head = re.match(r"^[0-9a-f]+ <([^>]+)>:$", line)
+        if head:
+            current = funcs.setdefault(head.group(1), [])
+            continue
+        ins = re.match(r"^\s+[0-9a-f]+:\s+(\S+)\s*(.*)$", line)
+        if ins and current is not None and not ins.group(1).startswith("."):
+            current.append((ins.group(1), ins.group(2)))
+    return funcs
+
+
+def _callees(insns) -> set:
+    return {m.group(1) for mn, ops in insns if mn.startswith(("bl", "b.w", "b"))
+            for m in [re.search(r"<([^>+]+)>", ops)] if m and mn in ("bl", "blx", "b", "b.w")}
+
+
+def _call_graph(funcs: dict, root: str) -> list:
+    seen, todo = [], [root]
+    while todo:
+        f = todo.pop()
+        if f in seen or f not in funcs:
+            continue
+        seen.append(f)
+        todo.extend(sorted(_callees(funcs[f]) - {f}))
+    return seen
+
+
+def _stack(su_dir: Path) -> dict:
+    """function -> (bytes, kind) from the -fstack-usage files."""
+    out = {}
+    dirs = su_dir if isinstance(su_dir, (list, tuple)) else [su_dir]
+    for su in sorted({f for d in dirs for f in Path(d).rglob("*.su")}):
+        for line in su.read_text().splitlines():
+            loc, size, kind = line.rsplit("\t", 2)
+            out[loc.rsplit(":", 1)[-1]] = (int(size), kind)
+    return out
+
+
+def _worst_stack(funcs: dict, stack: dict, root: str, memo=None) -> tuple[int, list]:
+    """Deepest static frame sum along the call graph from root (functions without .su: 0)."""
+    memo = {} if memo is None else memo
+    if root in memo:
+        return memo[root]
+    memo[root] = (0, [root])   # recursion guard
+    own = stack.get(root, (0, ""))[0]
+    best = (0, [])
+    for callee in sorted(_callees(funcs.get(root, [])) - {root}):
+        depth = _worst_stack(funcs, stack, callee, memo)
+        if depth[0] > best[0]:
+            best = depth
+    memo[root] = (own + best[0], [root] + best[1])
+    return memo[root]
+
+
+def _cycles(mnemonic: str, operands: str) -> float:
+    """Cortex-M4F cycles of one instruction, zero wait states (Cortex-M4 TRM, FPv4-SP timing
+    tables): loads/stores 2 (1 + N for lists), VDIV/VSQRT 14, VMLA-class 3, calls 4, other
+    branches 2 (taken 2-4, not taken 1), integer divide 7, everything else 1."""
+    m = mnemonic.split(".")[0]
+    m = re.sub(r"(eq|ne|cs|cc|mi|pl|vs|vc|hi|ls|ge|lt|gt|le|al)$", "", m) if len(m) > 3 else m
+    regs = operands.count(",") + 1 if "{" in operands else 1
+    if m in ("vdiv", "vsqrt"):
+        return 14.0
+    if m in ("vmla", "vmls", "vnmla", "vnmls", "vfma", "vfms", "vfnma", "vfnms"):
+        return 3.0
+    if m in ("vldm", "vstm", "vpush", "vpop", "ldm", "stm", "push", "pop", "ldmia", "stmia", "stmdb"):
+        return 1.0 + regs
+    if m.startswith(("vldr", "vstr", "ldr", "str")):
+        return 2.0
+    if m in ("bl", "blx"):
+        return 4.0
+    if m in ("b", "bx", "cbz", "cbnz") or re.fullmatch(r"b(eq|ne|cs|cc|mi|pl|vs|vc|hi|ls|ge|lt|gt|le)", mnemonic.split(".")[0]):
+        return 2.0
+    if m in ("sdiv", "udiv"):
+        return 7.0
+    return 1.0
+
+
+def _measured(log: Path) -> dict:
+    """key=value lines of the target's semihosting output."""
+    out = {}
+    for line in Path(log).read_text().splitlines():
+        m = re.match(r"^(\w+)=(-?\d+)$", line.strip())
+        if m:
+            out[m.group(1)] = int(m.group(2))
+    return out
+
+
+def report(args) -> None:
+    prefix = args.prefix
+    size_out = subprocess.run([_tool(prefix, "size"), str(args.elf)], capture_output=True, text=True,
+                              check=True).stdout.split("\n")[1].split()
+    text, data, bss = (int(v) for v in size_out[:3])
+    syms = _symbols(_tool(prefix, "nm"), args.elf)
+    funcs = _disassembly(_tool(prefix, "objdump"), args.elf)
+    stack = _stack(args.su)
+    rows = {"elf": str(args.elf), "text": text, "data": data, "bss": bss, "functions": {}}
+    print(f"ARM ELF {args.elf}: text {text} B, data {data} B, bss {bss} B (arm-none-eabi-size; "
+          f"whole program: app, board HAL with its stand-in plant model, library, newlib)")
+    for tick in args.tick:
+        graph = _call_graph(funcs, tick)
+        own = stack.get(tick, (None, "?"))
+        worst, path = _worst_stack(funcs, stack, tick)
+        entry = {"bytes": syms.get(tick, (0, 0))[1], "static_instructions": len(funcs.get(tick, [])),
+                 "vdiv_vsqrt": sum(mn in ("vdiv.f32", "vsqrt.f32") for mn, _ in funcs.get(tick, [])),
+                 "call_graph": graph, "call_graph_bytes": sum(syms.get(f, (0, 0))[1] for f in graph),
+                 "call_graph_static_instructions": sum(len(funcs[f]) for f in graph),
+                 "stack_bytes": own[0], "stack_kind": own[1], "worst_stack_static": worst,
+                 "worst_stack_path": path}
+        body = funcs.get(tick, [])
+        entry["cpi_model"] = sum(_cycles(mn, ops) for mn, ops in body) / max(1, len(body))
+        rows["functions"][tick] = entry
+        print(f"{tick}: {entry['bytes']} B text, {entry['static_instructions']} instructions "
+              f"(objdump -d), {entry['vdiv_vsqrt']} vdiv/vsqrt; stack frame {own[0]} B ({own[1]}, -fstack-usage)")
+        print(f"  with callees ({', '.join(graph[1:]) or 'none'}): {entry['call_graph_bytes']} B = "
+              f"{entry['call_graph_bytes'] / 1024:.1f} KiB text (target <= 32 KiB), "
+              f"{entry['call_graph_static_instructions']} instructions; deepest static stack {worst} B "
+              f"({' > '.join(path)}; newlib callees have no .su and count 0)")
+        print(f"  cycle model over its own instructions (Cortex-M4 TRM cycles, zero wait states): "
+              f"CPI {entry['cpi_model']:.2f}")
+    if args.qemu_log and Path(args.qemu_log).exists():
+        m = _measured(args.qemu_log)
+        rows["qemu"] = m
+        if "stack_used" in m:
+            print(f"stack measured in qemu: {m['stack_used']} B of the {m.get('stack_size', 0)} B stack ever "
+                  f"written (painted stack; whole program incl. newlib and interrupts; target <= 4096 B)")
+        if m.get("ticks") and m.get("calib_counts"):
+            per_count = m["calib_insns"] / m["calib_counts"]   # instructions per SysTick count
+            rows["instructions_per_systick_count"] = per_count
+            for key, label in (("law", f"law call ({args.tick[0]})"),
+                               ("tick", "whole tick (sensors, set-point generator, law, torque)")):
+                mean = m[f"{key}_counts"] / m["ticks"] * per_count
+                peak = m[f"{key}_counts_max"] * per_count
+                us = mean * args.cpi / args.mhz
+                rows[f"{key}_instructions_mean"] = mean
+                rows[f"{key}_instructions_max"] = peak
+                rows[f"{key}_estimate_us"] = us
+                print(f"{label}: {mean:.0f} instructions executed per tick (mean of {m['ticks']} ticks, "
+                      f"max {peak:.0f}; qemu -icount, SysTick calibrated at {per_count:.1f} instructions/count)")
+                model = rows["functions"][args.tick[0]]["cpi_model"]
+                print(f"  estimated {us:.1f} us per tick at {args.mhz:g} MHz = instructions x CPI {args.cpi:g} "
+                      f"(max {peak * args.cpi / args.mhz:.1f} us; target <= 50 us); with the zero-wait-state "
+                      f"cycle model's CPI {model:.2f}: {mean * model / args.mhz:.1f} us")
+    else:
+        first = rows["functions"][args.tick[0]]
+        us = first["call_graph_static_instructions"] * args.cpi / args.mhz
+        print(f"no qemu run: static estimate {first['call_graph_static_instructions']} instructions x CPI "
+              f"{args.cpi:g} / {args.mhz:g} MHz = {us:.1f} us (straight-line code, each callee once)")
+        rows["law_estimate_us"] = us
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=2) + "\n")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    for name in ("scenario", "compare"):
+        s = sub.add_parser(name)
+        s.add_argument("out")
+        if name == "compare":
+            s.add_argument("csv")
+        s.add_argument("--duration", type=float, default=3.0)
+        s.add_argument("--no-fault", action="store_true")
+        s.add_argument("--law", choices=LAWS, default="controller_step")
+    h = sub.add_parser("header")
+    h.add_argument("out")
+    r = sub.add_parser("report")
+    r.add_argument("--elf", type=Path, required=True)
+    r.add_argument("--su", type=Path, action="append", required=True)
+    r.add_argument("--tick", action="append", required=True)
+    r.add_argument("--qemu-log", type=Path)
+    r.add_argument("--prefix", default="arm-none-eabi-")
+    r.add_argument("--mhz", type=float, default=168.0)
+    r.add_argument("--cpi", type=float, default=2.0)
+    r.add_argument("--json", type=Path)
+    args = ap.parse_args(argv)
+    if args.cmd == "scenario":
+        robot, params, result = simulate(args.duration, not args.no_fault, args.law)
+        write_scenario(Path(args.out), robot, params, result, law=args.law)
+    elif args.cmd == "compare":
+        _, _, result = simulate(args.duration, not args.no_fault, args.law)
+        diff = compare(result, Path(args.csv), args.law)
+        print("host build vs ftc_core.simulate, largest |difference|: " +
+              ", ".join(f"{k} {v:.3g}" for k, v in diff.items()))
+        return 0 if max(diff.values()) <= 1e-12 else 1
+    elif args.cmd == "header":
+        params_header(Path(args.out))
+    else:
+        report(args)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,327 @@
+"""The servo firmware of examples/firmware, built by mk/firmware.mk into a temporary folder.
+
+- Host build (software in the loop): the firmware loop against the generated plant step
+  equals ftc_core.simulate of the same scenario to 1e-12 (double, no noise, no quantisation).
+- Float build (casadi_real = float): pure float maths (nm, -Wdouble-promotion -Werror), one
+  controller step close to double, and a 10 s closed loop (float firmware, double plant)
+  tracking within 10 % of double.
+- Sanitizers: ASan + UBSan builds fed random and extreme inputs report nothing; controller
+  outputs are finite for finite inputs.
+- Cortex-M4F: the ELF links, its objects have no double maths, size and stack are within
+  budget, and it runs on qemu's mps2-an386 tracking like the double simulation.
+  Skipped, with the reason, only when the cross toolchain or qemu cannot be installed.
+"""
+from __future__ import annotations
+
+import ctypes
+import importlib.util
+import json
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from codegen import c_math
+from conftest import ROOT
+
+FW = ROOT / "examples" / "firmware"
+GEN = ROOT / "generated" / "ed7220c"
+MK = ROOT / "mk" / "firmware.mk"
+
+_spec = importlib.util.spec_from_file_location("fwtool", FW / "tools" / "fwtool.py")
+fwtool = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(fwtool)
+
+
+def make(build: Path, *targets, check=True, timeout=600):
+    cmd = ["make", "-f", str(MK), "-j2", "--no-print-directory", f"FW_BUILD={build}",
+           f"FW_PY={sys.executable}", "STAMP=", *targets]
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+    if check and proc.returncode != 0:
+        raise AssertionError(f"{' '.join(cmd)} failed:\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}")
+    return proc
+
+
+HAS_TICK = "ed7220c_ftc_tick" in json.loads((GEN / "manifest.json").read_text())["functions"]
+# the control law the firmware calls: controller_step (default) and, once generated, ftc_tick
+LAWS = ["controller_step", pytest.param("ftc_tick", marks=pytest.mark.skipif(
+    not HAS_TICK, reason="generated/ed7220c has no ed7220c_ftc_tick yet"))]
+HOST = {"controller_step": ("host/ftc_host", "hostf/ftc_host_float"),
+        "ftc_tick": ("tick/ftc_host_tick", "tickf/ftc_host_tick_float")}
+ARM_DIR = {"controller_step": "arm", "ftc_tick": "arm-ftc_tick"}
+
+
+@pytest.fixture(scope="module")
+def build(tmp_path_factory):
+    """Host, float and sanitizer builds (one make -j2)."""
+    out = tmp_path_factory.mktemp("firmware")
+    make(out, "firmware-host", f"{out}/san/ftc_fuzz", f"{out}/sanf/ftc_fuzz_float")
+    return out
+
+
+@pytest.fixture(scope="module")
+def arm(build):
+    """The Cortex-M4F ELFs; skips when the cross toolchain is missing and cannot be installed."""
+    proc = make(build, "firmware-toolchain", check=False)
+    if proc.returncode != 0:
+        pytest.skip("no arm-none-eabi-gcc + newlib and no way to install them: "
+                    + (proc.stdout + proc.stderr).strip().splitlines()[-1])
+    make(build, "firmware-arm")
+    if HAS_TICK:
+        make(build, "firmware-arm", "FW_LAW_KIND=ftc_tick")
+    return build
+
+
+_runs = {}
+
+
+def default_run(law: str, duration: float = 3.0):
+    """ftc_core.simulate (simulate_ftc) of the default scenario (elbow fault at 2 s), cached."""
+    if (law, duration) not in _runs:
+        _runs[law, duration] = fwtool.simulate(duration, law=law)
+    return _runs[law, duration]
+
+
+def run_host(exe: Path, scenario: Path, csv: Path):
+    proc = subprocess.run([str(exe), str(scenario), str(csv)], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return fwtool.read_csv(csv), proc.stdout
+
+
+# ---- host software in the loop ---------------------------------------------------------------
+@pytest.mark.parametrize("law", LAWS)
+def test_host_build_equals_python_simulation(build, law, tmp_path):
+    robot, params, result = default_run(law)
+    assert result.t[-1] == pytest.approx(3.0) and result.fault_torque[2000:, 2].min() == 5.0
+    scenario = tmp_path / "scenario.txt"
+    fwtool.write_scenario(scenario, robot, params, result, law=law)   # parameters, reference, faults
+    host, out = run_host(build / HOST[law][0], scenario, tmp_path / "host.csv")
+    assert "ticks 3000 faults 0 casadi_real double" in out
+    assert host["x"].shape == (3000, robot.nx)
+    np.testing.assert_allclose(host["t"], result.t[1:], rtol=0, atol=1e-12)
+    state = result.s[1:] if law == "ftc_tick" else result.xc[1:]
+    for name, ours, theirs in (("x", host["x"], result.x[1:]), ("tau", host["tau"], result.tau),
+                               ("state", host["s"], state), ("diag", host["diag"], result.diag)):
+        assert ours.shape == theirs.shape and np.max(np.abs(ours - theirs)) <= 1e-12, name
+    # the scenario is not trivial: the fault moves the elbow and the adaptation answers it
+    assert np.abs(result.error[2000:2100, 2]).max() > 1e-3
+    assert 2.5 < result.f_hat[-1, 2] < 7.5          # the +5 N m fault is estimated
+
+
+# ---- float build -----------------------------------------------------------------------------
+def test_prelude_maps_maths_and_literals_by_casadi_real():
+    code = "a=-4.0899999999999999e-03;\nb=(2.*a);\nc=casadi_fabs(sin(b));\n/* 3.5 sin( */ d=fmax(1e-05,.5);\n"
+    out = c_math.portable(code)
+    assert out == ("a=-FTC_R(4.0899999999999999e-03);\nb=(FTC_R(2.)*a);\nc=casadi_fabs(FTC_SIN(b));\n"
+                   "/* 3.5 sin( */ d=FTC_FMAX(FTC_R(1e-05),FTC_R(.5));\n")
+    prelude = c_math.prelude("r")
+    assert re.findall(r"#\s*include\s*\S+", prelude) == ["#include <math.h>"]
+    expected = {"double": "a=-4.0899999999999999e-03;b=(2.*a);c=casadi_fabs(sin(b));d=fmax(1e-05,.5);",
+                "float": "a=-4.0899999999999999e-03f;b=(2.f*a);c=casadi_fabs(sinf(b));d=fmaxf(1e-05f,.5f);"}
+    for real, text in expected.items():
+        flags = [] if real == "double" else ["-Dcasadi_real=float"]
+        pre = subprocess.run(["cc", "-E", "-P", *flags, "-x", "c", "-"], input=prelude + out,
+                             capture_output=True, text=True, check=True).stdout
+        assert re.sub(r"\s+", "", pre[pre.index("a=-"):]) == text, pre[pre.index("a=-"):]
+
+
+def test_float_library_calls_only_float_maths(build):
+    obj = build / "hostf" / "lib" / "ed7220c.o"      # compiled -Wdouble-promotion -Werror -pedantic
+    undefined = subprocess.run(["nm", "-u", str(obj)], capture_output=True, text=True,
+                               check=True).stdout.split()
+    maths = {u for u in undefined if u != "U"}
+    assert maths and all(m.endswith("f") for m in maths), maths     # sinf, cosf, expf, sqrtf, ...
+    double_obj = build / "host" / "lib" / "ed7220c.o"
+    double_maths = set(subprocess.run(["nm", "-u", str(double_obj)], capture_output=True, text=True,
+                                      check=True).stdout.split()) - {"U"}
+    assert {"sin", "cos", "exp"} <= double_maths
+
+
+def _float_step(build: Path, tmp_path: Path, robot):
+    lib_path = tmp_path / "libed7220c_float.so"
+    subprocess.run(["cc", "-shared", "-o", str(lib_path), str(build / "hostf" / "lib" / "ed7220c.o"), "-lm"],
+                   check=True)
+    lib = ctypes.CDLL(str(lib_path))
+    entry = robot.manifest["functions"]["ed7220c_controller_step"]
+    fn = lib.ed7220c_controller_step
+    work = entry["work"]
+    w = np.zeros(work["w"] + 1, dtype=np.float32)
+    iw = np.zeros(work["iw"] + 1, dtype=np.int32)
+
+    def step(*inputs):
+        ins = [np.ascontiguousarray(a, dtype=np.float32) for a in inputs]
+        outs = [np.full(int(np.prod(o["shape"])), np.nan, dtype=np.float32) for o in entry["outputs"]]
+        arg = (ctypes.c_void_p * work["arg"])(*[a.ctypes.data for a in ins])
+        res = (ctypes.c_void_p * work["res"])(*[a.ctypes.data for a in outs])
+        assert fn(arg, res, iw.ctypes.data, w.ctypes.data, 0) == 0
+        return [o.astype(float) for o in outs]
+    return step
+
+
+def test_float_controller_step_is_close_to_double(build, tmp_path):
+    robot, params, _ = default_run("controller_step")
+    step = _float_step(build, tmp_path, robot)
+    p = params.vector(robot.manifest["controller"]["params"])
+    rng = np.random.default_rng(7)
+    n, lim, k = robot.n, robot.limits, 400
+    q = rng.uniform(lim.q_min, lim.q_max, (k, n))
+    qd = rng.uniform(-1, 1, (k, n)) * lim.qd_max
+    ref = np.hstack([q - rng.normal(0, 1e-3, (k, n)), qd - rng.normal(0, 1e-2, (k, n)),
+                     rng.uniform(-5, 5, (k, n))])
+    xc = np.hstack([rng.uniform(-1e-3, 1e-3, (k, n)), rng.uniform(-0.5, 0.5, (k, n)) * params.f_max,
+                    np.zeros((k, n))])
+    tau_d, xc_d, _ = robot.functions["controller_step"](q, qd, ref, xc, np.tile(p, (k, 1)), np.full((k, 1), 1e-3))
+    dtau, dxc = np.zeros((k, n)), np.zeros((k, 3 * n))
+    for i in range(k):
+        tau_f, xc_f, _ = step(q[i], qd[i], ref[i], xc[i], p, [1e-3])
+        dtau[i], dxc[i] = np.abs(tau_f - tau_d[i]), np.abs(xc_f - xc_d[i])
+    # measured: |d tau| <= 2e-5 tau_max (mostly q rounded to float, times the ~2000 N m/rad gain)
+    assert np.all(dtau <= 1e-4 * lim.tau_max), dtau.max(axis=0)
+    assert np.all(dxc[:, :n] <= 1e-8)                            # z_hat, rad (scale 1e-3)
+    assert np.all(dxc[:, n:2 * n] <= 1e-5 * params.f_max)        # f_hat, N m
+    assert np.all(dxc[:, 2 * n:] <= 1e-6)                        # rho_hat
+
+
+@pytest.mark.parametrize("law", LAWS)
+def test_float_closed_loop_tracks_like_double_for_10_s(build, law, tmp_path):
+    """Float firmware (casadi_real = float) against the double plant, 10 s, fault at 2 s."""
+    robot, params, result = default_run(law, 10.0)
+    scenario = tmp_path / "scenario10.txt"
+    fwtool.write_scenario(scenario, robot, params, result, law=law)
+    host, out = run_host(build / HOST[law][1], scenario, tmp_path / "float.csv")
+    assert "ticks 10000 faults 0 casadi_real float" in out
+    error_f = host["x"][:, :robot.n] - result.ref[1:, :robot.n]
+    error_d = result.x[1:, :robot.n] - result.ref[1:, :robot.n]
+    rms_f, rms_d = np.sqrt(np.mean(error_f**2, axis=0)), np.sqrt(np.mean(error_d**2, axis=0))
+    assert np.all(np.abs(rms_f - rms_d) <= 0.1 * rms_d), (rms_f, rms_d)
+    assert np.all(np.abs(error_f).max(axis=0) <= 1.1 * np.abs(error_d).max(axis=0))
+    assert np.all(np.abs(host["tau"]) <= robot.limits.tau_max * (1 + 1e-6))
+
+
+def test_cmake_snippet_adds_the_library_in_one_line(tmp_path, robot):
+    if shutil.which("cmake") is None:
+        pytest.skip("cmake not installed")
+    (tmp_path / "main.c").write_text(r"""
+#include <stdio.h>
+#include "ed7220c.h"
+int main(void) {
+  static casadi_real w[ED7220C_SZ_W_MAX + 1];
+  const casadi_real q[5] = {0.1f, -0.5f, 0.7f, 0.2f, -0.3f}, qd[5] = {0}, tau[5] = {1, 2, 3, 0.5f, 0.1f};
+  const casadi_real z[5] = {0}, on = 1;
+  casadi_real qdd[5];
+  const casadi_real* arg[ED7220C_SZ_ARG_MAX] = {q, qd, tau, z, &on};
+  casadi_real* res[ED7220C_SZ_RES_MAX] = {qdd};
+  if (ed7220c_forward_dynamics(arg, res, 0, w, 0)) return 1;
+  printf("%d %.9g\n", (int)sizeof(casadi_real), (double)qdd[2]);
+  return 0;
+}
+""")
+    (tmp_path / "CMakeLists.txt").write_text(f"""
+cmake_minimum_required(VERSION 3.13)
+project(ftc_cmake_check C)
+include({FW / 'ftc.cmake'})
+ftc_add_robot(ed7220c {GEN} FLOAT)
+add_executable(app main.c)
+target_link_libraries(app PRIVATE ed7220c)
+""")
+    for args in (["cmake", "-S", str(tmp_path), "-B", str(tmp_path / "b"), "-DCMAKE_BUILD_TYPE=Release"],
+                 ["cmake", "--build", str(tmp_path / "b")]):
+        proc = subprocess.run(args, capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+    size, qdd = subprocess.run([str(tmp_path / "b" / "app")], capture_output=True, text=True,
+                               check=True).stdout.split()
+    expected = robot.forward_dynamics([0.1, -0.5, 0.7, 0.2, -0.3], np.zeros(5), [1, 2, 3, 0.5, 0.1], np.zeros(5))[2]
+    assert size == "4" and float(qdd) == pytest.approx(expected, rel=1e-4)
+
+
+# ---- sanitizers ------------------------------------------------------------------------------
+@pytest.mark.parametrize("exe", ["san/ftc_fuzz", "sanf/ftc_fuzz_float"])
+def test_sanitizers_report_nothing_on_random_and_extreme_inputs(build, exe):
+    path = build / exe
+    symbols = subprocess.run(["nm", str(path)], capture_output=True, text=True, check=True).stdout
+    assert "__asan_init" in symbols and "__ubsan_handle" in symbols      # really instrumented
+    proc = subprocess.run([str(path), "30000", "12345"], capture_output=True, text=True, timeout=120)
+    text = proc.stdout + proc.stderr
+    assert proc.returncode == 0, text
+    assert "fuzz: ok" in proc.stdout and "runtime error" not in text and "Sanitizer" not in text
+    lines = [line for line in proc.stdout.splitlines() if line.startswith("fuzz: ")]
+    for fn in ["controller_step", "plant_step"] + (["ftc_tick"] if HAS_TICK else []):
+        assert any(line.startswith(f"fuzz: {fn}: 30000 iterations") and ", 0 failures" in line
+                   for line in lines), (fn, lines)
+
+
+# ---- Cortex-M4F --------------------------------------------------------------------------------
+DOUBLE_SYMBOL = re.compile(r"^(%s|sincos|__aeabi_d\w*|__aeabi_f2d|__aeabi_u?[il]2d)$" % "|".join(c_math.MATH_FUNCTIONS))
+
+
+@pytest.mark.parametrize("law", LAWS)
+def test_arm_build_has_no_double_maths(arm, law):
+    objects = sorted((arm / ARM_DIR[law]).rglob("*.o")) + sorted((arm / "arm" / "lib").glob("*.o"))
+    objects.append(arm / ARM_DIR[law] / "ftc_fw.elf")
+    assert len(objects) >= 7
+    for obj in objects:
+        names = subprocess.run(["arm-none-eabi-nm", str(obj)], capture_output=True, text=True,
+                               check=True).stdout.split()
+        assert not [s for s in names if DOUBLE_SYMBOL.match(s)], obj
+    lib = subprocess.run(["arm-none-eabi-nm", "-u", str(arm / "arm" / "lib" / "ed7220c.o")],
+                         capture_output=True, text=True, check=True).stdout.split()
+    assert {"sinf", "cosf", "expf"} <= set(lib)
+    head = subprocess.run(["arm-none-eabi-readelf", "-h", "-A", str(objects[-1])],
+                          capture_output=True, text=True, check=True).stdout
+    for tag in ("Machine:                           ARM", "Tag_CPU_arch: v7E-M", "Tag_CPU_arch_profile: Microcontroller",
+                "Tag_ABI_HardFP_use: SP only", "Tag_ABI_VFP_args: VFP registers"):
+        assert tag in head, tag
+
+
+def _qemu(arm, law):
+    proc = make(arm, "firmware-qemu-install", check=False)
+    if proc.returncode != 0:
+        pytest.skip("qemu-system-arm missing and not installable: " + (proc.stdout + proc.stderr).strip())
+    folder = arm / ARM_DIR[law]
+    cmd = ["qemu-system-arm", "-machine", "mps2-an386", "-cpu", "cortex-m4", "-nographic", "-monitor", "none",
+           "-serial", "none", "-semihosting-config", "enable=on,target=native",
+           "-icount", "shift=0,align=off,sleep=off", "-kernel", str(folder / "ftc_fw.elf")]
+    run = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+    log = run.stdout + run.stderr
+    (folder / "qemu.log").write_text(log)
+    return run.returncode, log
+
+
+@pytest.mark.parametrize("law", LAWS)
+def test_qemu_runs_the_firmware_and_it_tracks_like_the_double_simulation(arm, law):
+    status, log = _qemu(arm, law)
+    assert status == 0 and "ftc: ok" in log, log
+    values = {k: int(v) for k, v in re.findall(r"^(\w+)=(-?\d+)$", log, re.M)}
+    assert values["ticks"] == 3000 and values["overruns"] == 0 and values["servo_faults"] == 0
+    assert values["nonfinite"] == 0
+    _, _, result = default_run(law)
+    rms_d = np.sqrt(np.mean(result.error[1:] ** 2, axis=0))
+    rms_arm = np.array([values[f"rms_nrad_j{j}"] for j in range(result.n)]) * 1e-9
+    assert np.all(np.abs(rms_arm - rms_d) <= 0.1 * rms_d), (rms_arm, rms_d)
+
+
+@pytest.mark.parametrize("law", LAWS)
+def test_arm_size_and_stack_within_budget(arm, law):
+    """Budgets of the law call on the Cortex-M4F: text (with callees) <= 32 KiB, stack <= 4 KiB.
+    The time estimate is reported (make firmware-report), not tested."""
+    folder = arm / ARM_DIR[law]
+    if not (folder / "qemu.log").exists():
+        _qemu(arm, law)
+    out = folder / "report.json"
+    fn = f"ed7220c_{law}"
+    proc = subprocess.run([sys.executable, str(FW / "tools" / "fwtool.py"), "report", "--elf",
+                           str(folder / "ftc_fw.elf"), "--su", str(folder), "--su", str(arm / "arm" / "lib"),
+                           "--tick", fn, "--tick", "ftc_app_tick", "--qemu-log",
+                           str(folder / "qemu.log"), "--json", str(out)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(out.read_text())
+    law = report["functions"][fn]
+    assert 0 < law["call_graph_bytes"] <= 32 * 1024
+    assert 0 < law["stack_bytes"] <= 4096 and law["stack_kind"] == "static"
+    assert 0 < report["qemu"]["stack_used"] <= 4096
+    assert law["static_instructions"] > 1000 and report["law_instructions_mean"] > 1000
+    assert report["data"] + report["bss"] <= 128 * 1024 and report["text"] <= 1024 * 1024
