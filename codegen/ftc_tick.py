@@ -129,18 +129,20 @@ def ftc_tick(model: LagrangeModel) -> Program:
         disagree = prog.let(enc["p"]["y"] - enc["b"]["y"], "D")
         dis = prog.let(_flag(sp.Abs(disagree) > par["thr_disagree"][i]) * enc["p"]["valid"] * enc["b"]["valid"],
                        "dis")
-        score = {t: sp.Abs(enc[t]["R"]) / par["thr_residual"][i] + sp.Abs(eta[t]) / par["thr_injection"][i]
-                 for t in ("p", "b")}
-        # evidence: the mean score difference (primary minus backup) since the encoders began
-        # to disagree (|D| > thr_disagree / 4); at |D| > thr_disagree it names the encoder,
-        # or nobody if it is within +-evidence_margin (reported as unisolated)
+        # score difference primary - backup, |R|/thr_residual + |eta|/thr_injection each
+        # (two divisions, not four: a VDIV is 14 cycles on a Cortex-M4F)
+        score_diff = ((sp.Abs(enc["p"]["R"]) - sp.Abs(enc["b"]["R"])) / par["thr_residual"][i]
+                      + (sp.Abs(eta["p"]) - sp.Abs(eta["b"])) / par["thr_injection"][i])
+        # evidence: the mean score difference since the encoders began to disagree
+        # (|D| > thr_disagree / 4); at |D| > thr_disagree it names the encoder, or nobody if
+        # the mean is within +-evidence_margin (reported as unisolated)
         watching = prog.let(_flag(sp.Abs(disagree) > par["thr_disagree"][i] / 4)
                             * enc["p"]["valid"] * enc["b"]["valid"], "w")
-        evidence = prog.let(watching * (st["evid"][i] + dt * (score["p"] - score["b"])), "ev")
+        evidence = prog.let(watching * (st["evid"][i] + dt * score_diff), "ev")
         watched = prog.let(watching * (st["watch"][i] + dt), "wt")
-        mean = prog.let(evidence / sp.Max(watched, dt), "mev")
-        blame = {"p": prog.let(dis * _flag(mean > par["evidence_margin"]), "bp"),
-                 "b": prog.let(dis * _flag(mean < -par["evidence_margin"]), "bb")}
+        bar = prog.let(par["evidence_margin"] * sp.Max(watched, dt), "bar")   # mean > margin
+        blame = {"p": prog.let(dis * _flag(evidence > bar), "bp"),
+                 "b": prog.let(dis * _flag(evidence < -bar), "bb")}
         cols["evid"].append(evidence)
         cols["watch"].append(watched)
         cols["unisolated"].append(dis * (1 - blame["p"]) * (1 - blame["b"]))
