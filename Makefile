@@ -5,7 +5,7 @@ PYTHON := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 ROBOT ?=
 
-.PHONY: test codegen codegen-check bench demo clean venv
+.PHONY: test codegen codegen-check bench demo results clean venv
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -27,8 +27,13 @@ codegen-check: $(STAMP)
 bench: $(STAMP)
 	$(PYTHON) bench/run.py
 
+# the README's main command: every paper scenario -> out/report.html, results.md, plots
 demo: $(STAMP)
-	$(PYTHON) -m ftc_core.demo --out out
+	$(VENV)/bin/ftc report --out out
+
+# the same, and the README's results table rewritten from it
+results: $(STAMP)
+	$(VENV)/bin/ftc report --out out --readme README.md
 
 clean:
 	rm -rf out build .pytest_cache

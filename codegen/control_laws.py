@@ -46,16 +46,19 @@ FLAG_PARAMS = [
 ]
 
 
+def append_layout(layout: list[dict], n: int, joint_params, flag_params) -> list[dict]:
+    """Append per-joint (n values) then scalar parameters after those already in layout."""
+    offset = layout[-1]["offset"] + layout[-1]["size"] if layout else 0
+    for group, size in ((joint_params, n), (flag_params, 1)):
+        for name, unit, doc in group:
+            layout.append({"name": name, "offset": offset, "size": size, "unit": unit, "doc": doc})
+            offset += size
+    return layout
+
+
 def param_layout(n: int) -> list[dict]:
     """Offsets of every parameter in the controller's parameter vector."""
-    layout, offset = [], 0
-    for name, unit, doc in JOINT_PARAMS:
-        layout.append({"name": name, "offset": offset, "size": n, "unit": unit, "doc": doc})
-        offset += n
-    for name, unit, doc in FLAG_PARAMS:
-        layout.append({"name": name, "offset": offset, "size": 1, "unit": unit, "doc": doc})
-        offset += 1
-    return layout
+    return append_layout([], n, JOINT_PARAMS, FLAG_PARAMS)
 
 
 def param_count(n: int) -> int:

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import sympy as sp
 
-from .control_laws import Gains, control_law, param_layout as controller_layout
+from .control_laws import Gains, append_layout, control_law, param_layout as controller_layout
 from .dynamics import bias, ldl_factor, ldl_substitute
 from .lagrange import LagrangeModel
 from .program import Program
@@ -58,15 +58,8 @@ DIAG = ["Rp", "Rb", "etap", "etab", "D", "active", "failp", "failb", "unisolated
 
 
 def param_layout(n: int) -> list[dict]:
-    layout = controller_layout(n)
-    offset = layout[-1]["offset"] + layout[-1]["size"]
-    for name, unit, doc in TICK_JOINT_PARAMS:
-        layout.append({"name": name, "offset": offset, "size": n, "unit": unit, "doc": doc})
-        offset += n
-    for name, unit, doc in TICK_FLAG_PARAMS:
-        layout.append({"name": name, "offset": offset, "size": 1, "unit": unit, "doc": doc})
-        offset += 1
-    return layout
+    """The controller's parameters, then the observer and isolation ones."""
+    return append_layout(controller_layout(n), n, TICK_JOINT_PARAMS, TICK_FLAG_PARAMS)
 
 
 def state_layout(n: int) -> list[dict]:
@@ -141,8 +134,10 @@ def ftc_tick(model: LagrangeModel) -> Program:
         evidence = prog.let(watching * (st["evid"][i] + dt * score_diff), "ev")
         watched = prog.let(watching * (st["watch"][i] + dt), "wt")
         bar = prog.let(par["evidence_margin"] * sp.Max(watched, dt), "bar")   # mean > margin
-        blame = {"p": prog.let(dis * _flag(evidence > bar), "bp"),
-                 "b": prog.let(dis * _flag(evidence < -bar), "bb")}
+        # once one encoder has failed, disagreeing with it says nothing about the other
+        healthy_pair = (1 - st["failp"][i]) * (1 - st["failb"][i])
+        blame = {"p": prog.let(dis * healthy_pair * _flag(evidence > bar), "bp"),
+                 "b": prog.let(dis * healthy_pair * _flag(evidence < -bar), "bb")}
         cols["evid"].append(evidence)
         cols["watch"].append(watched)
         cols["unisolated"].append(dis * (1 - blame["p"]) * (1 - blame["b"]))
@@ -184,8 +179,16 @@ def ftc_tick(model: LagrangeModel) -> Program:
     # to its own reading to first order, M^-1 dG/dq (q_fb - y_other), so that each observer
     # judges its own encoder against the model
     factor = ldl_factor(prog, law.mass)
-    rhs = prog.let_matrix(law.tau - bias(prog, model, c["vfb"]) - law.friction_hat, "ra")
+    # the torque the joint gets, as the law estimates it: (1 - rho_hat) tau + f_hat; friction
+    # modelled exactly when the law compensates it (friction_comp: the tick's friction model)
+    applied = sp.Matrix([(1 - st["rho_hat"][i]) * law.tau[i] + st["f_hat"][i] for i in range(n)])
+    rhs = prog.let_matrix(applied - bias(prog, model, c["vfb"]) - g.friction_comp * law.friction_hat, "ra")
     acc_act = ldl_substitute(prog, factor, rhs)
+    # what the adaptive estimates add to the model, M^-1 (applied - tau): added back into the
+    # injection residual, which thus measures the mismatch of the bare model.  f_hat learns any
+    # persistent mismatch, a drifting encoder's included; a residual net of it would hide the
+    # drift, while an actuator fault, common to both observers, cancels in their difference.
+    adapt_acc = ldl_substitute(prog, factor, prog.let_matrix(applied - law.tau, "rf"))
     y_other = sp.Matrix([_select(c["active"][i], c["yp"][i], c["yb"][i]) for i in range(n)])
     shift = prog.let_matrix(model.gravity_jacobian_expr() * (c["qfb"] - y_other), "dg")
     acc_oth = prog.let_matrix(acc_act + ldl_substitute(prog, factor, shift), "ao")
@@ -202,7 +205,7 @@ def ftc_tick(model: LagrangeModel) -> Program:
             corr2 = on * par["sto_alpha"][i] * sgn
             nxt["q1" + t].append(q1 + dt * (q2 + on * par["sto_lambda"][i] * sp.sqrt(sp.Abs(e)) * sgn))
             nxt["q2" + t].append(q2 + dt * (a + corr2))
-            nxt["eta" + t].append(st["eta" + t][i] + eta_k * (corr2 - st["eta" + t][i]))
+            nxt["eta" + t].append(st["eta" + t][i] + eta_k * (corr2 + on * adapt_acc[i] - st["eta" + t][i]))
             nxt["cnt" + t].append(c["cnt_" + t][i])
             nxt["fail" + t].append(c["fail_" + t][i])
             nxt["tfail" + t].append(_select(c["new_" + t][i], st["time"][0], st["tfail" + t][i]))

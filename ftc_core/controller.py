@@ -14,6 +14,13 @@ JOINT_FIELDS = ("k1", "k2", "inertia", "lam", "gamma_f", "leak_f", "f_max", "gam
 FLAG_FIELDS = ("friction_comp", "adapt_f", "adapt_rho")
 
 
+def _with(params, joint_fields, n: int, changes: dict):
+    """replace() with per-joint fields given as scalars or sequences broadcast to n values."""
+    fixed = {k: (np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy() if k in joint_fields else v)
+             for k, v in changes.items()}
+    return replace(params, **fixed)
+
+
 @dataclass(frozen=True)
 class ControllerParams:
     """Per-joint arrays (see the manifest's controller.params for units) and on/off flags."""
@@ -34,10 +41,7 @@ class ControllerParams:
 
     def with_(self, **changes) -> "ControllerParams":
         """A copy with some fields changed (scalars broadcast to every joint)."""
-        n = self.k1.size
-        fixed = {k: (np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy() if k in JOINT_FIELDS else v)
-                 for k, v in changes.items()}
-        return replace(self, **fixed)
+        return _with(self, JOINT_FIELDS, self.k1.size, changes)
 
     def vector(self, layout: list[dict]) -> np.ndarray:
         """Pack into the generated controller's parameter vector, checking every value."""
@@ -89,10 +93,8 @@ class TickParams:
     sensor_ftc: bool = True
 
     def with_(self, **changes) -> "TickParams":
-        n = self.sto_lambda.size
-        fixed = {k: (np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy() if k in TICK_JOINT_FIELDS else v)
-                 for k, v in changes.items()}
-        return replace(self, **fixed)
+        """A copy with some fields changed (scalars broadcast to every joint)."""
+        return _with(self, TICK_JOINT_FIELDS, self.sto_lambda.size, changes)
 
     def vector(self, layout: list[dict]) -> np.ndarray:
         own = {e["name"] for e in layout} - set(JOINT_FIELDS) - set(FLAG_FIELDS)

@@ -112,17 +112,21 @@ def _c(arr: np.ndarray) -> int:
     return arr.ctypes.data
 
 
-def simulate(robot, references: Sequence, duration: float, params: ControllerParams, *,
-             dt: float = 1e-3, faults: Sequence[ActuatorFault] = (), friction: bool = True,
-             q0=None, q_quantum: float = 0.0, q_noise_std: float = 0.0, v_noise_std: float = 0.0,
-             seed: int = 0) -> SimulationResult:
-    """Simulate `duration` s at period dt; references: one trajectory object per joint."""
+def _check_run(robot, references, duration: float, dt: float) -> None:
     if not (dt > 0 and np.isfinite(dt)):
         raise ValueError(f"argument 'dt': must be > 0, got {dt}")
     if not (duration >= dt and np.isfinite(duration)):
         raise ValueError(f"argument 'duration': must be >= dt, got {duration}")
     if len(references) != robot.n:
         raise ValueError(f"argument 'references': {len(references)} given, robot has {robot.n} joints")
+
+
+def simulate(robot, references: Sequence, duration: float, params: ControllerParams, *,
+             dt: float = 1e-3, faults: Sequence[ActuatorFault] = (), friction: bool = True,
+             q0=None, q_quantum: float = 0.0, q_noise_std: float = 0.0, v_noise_std: float = 0.0,
+             seed: int = 0) -> SimulationResult:
+    """Simulate `duration` s at period dt; references: one trajectory object per joint."""
+    _check_run(robot, references, duration, dt)
     n, steps = robot.n, int(round(duration / dt))
     t = dt * np.arange(steps + 1)
     ref = np.ascontiguousarray(reference_array(references, t))
@@ -198,12 +202,7 @@ def simulate_ftc(robot, references: Sequence, duration: float, params, *, dt: fl
     in one C call.  noise_std: encoder noise, rad (scalar, or [primary, backup])."""
     from .sensor_faults import sensor_arrays
 
-    if not (dt > 0 and np.isfinite(dt)):
-        raise ValueError(f"argument 'dt': must be > 0, got {dt}")
-    if not (duration >= dt and np.isfinite(duration)):
-        raise ValueError(f"argument 'duration': must be >= dt, got {duration}")
-    if len(references) != robot.n:
-        raise ValueError(f"argument 'references': {len(references)} given, robot has {robot.n} joints")
+    _check_run(robot, references, duration, dt)
     n, steps = robot.n, int(round(duration / dt))
     tick = robot.manifest["controller"]["tick"]
     t = dt * np.arange(steps + 1)

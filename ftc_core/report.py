@@ -1,0 +1,284 @@
+"""Artifacts of a run and the report over every paper scenario.
+
+write_run: one scenario -> DIR/metrics.json, DIR/<plot>.png + DIR/<plot>.csv (and, for
+`ftc run`, DIR/traces.csv).  write_report: every built-in scenario into DIR/<name>/, then
+DIR/report.html (self-contained: figures inline as base64 PNG), DIR/results.md (the
+markdown results table for the README) and DIR/metrics.json (all scenarios).
+"""
+from __future__ import annotations
+
+import base64
+import html
+import json
+import re
+import time
+from pathlib import Path
+from typing import Callable
+
+from . import metrics as metrics_mod
+from . import plots, scenario as scenario_mod
+
+MM = {"rms_error_before", "max_error_before", "rms_error_after", "max_error_after", "rms_error_settled",
+      "recovery_band"}
+MS = {"recovery_time", "detection_delay", "isolation_delay", "saturation_time", "suspect_time"}
+NM = {"fault_estimate_rms_error", "peak_torque", "rms_torque"}
+
+
+def fmt(metric: str, value, ratio: bool = False) -> str:
+    """A metric value for people: mrad, ms, N m, or a ratio; '—' for null."""
+    if value is None:
+        return "never" if metric in MS else "—"
+    if isinstance(value, bool) or isinstance(value, str):
+        return str(value).lower() if isinstance(value, bool) else value
+    if ratio:
+        return f"{value:.3g}×"
+    if metric in MM:
+        return f"{1e3 * value:.3g} mrad"
+    if metric in MS:
+        return f"{1e3 * value:.4g} ms"
+    if metric in NM:
+        return f"{value:.3g} N m"
+    return f"{value:g}"
+
+
+def write_run(sc, out: Path, progress: Callable[[str], None] | None = None, traces: bool = True) -> dict:
+    """Simulate one scenario and write its artifacts into out; returns its metrics."""
+    out.mkdir(parents=True, exist_ok=True)
+    runs = scenario_mod.run(sc, progress)
+    result = metrics_mod.compute(sc, runs)
+    start = time.perf_counter()
+    result["plots"] = [p.name for p in plots.write_plots(sc, runs, out)]
+    if traces:
+        plots.write_csv(out / "traces.csv", runs[0].result.t[:-1], plots.trace_columns(sc, runs))
+    (out / "metrics.json").write_text(json.dumps(result, indent=2, allow_nan=False) + "\n")
+    if progress:
+        elapsed = time.perf_counter() - start
+        progress(f"[{sc.name}] wrote {out}: metrics.json, {len(result['plots'])} plots ({elapsed:.1f} s)")
+    return result
+
+
+def status(claim: dict) -> str:
+    """'holds', 'FAILS', 'known issue' (fails, as its known_issue says) or 'skipped'."""
+    if claim["passed"] is None:
+        return "skipped"
+    if claim["passed"]:
+        return "holds"
+    return "known issue" if claim.get("known_issue") else "FAILS"
+
+
+def claims_summary(result: dict) -> tuple[int, int, int]:
+    """(holding, known issues, checked) claims of one scenario's metrics."""
+    states = [status(c) for c in result["claims"]]
+    return states.count("holds"), states.count("known issue"), len(states) - states.count("skipped")
+
+
+def _claims_cell(result: dict) -> str:
+    held, known, total = claims_summary(result)
+    return f"{held}/{total}" + (f" ({known} known issue{'s' * (known > 1)})" if known else "")
+
+
+# --- the results table (results.md, and at the top of report.html) ------------------------------
+
+RESULT_HEADERS = ["Figure", "Joint", "Setting", "Fault",
+                  "RMS error after the fault [mrad]: fault-free / FTC / no FTC", "FTC recovery [ms]",
+                  "FTC isolation [ms]", "FTC peak τ [N m]", "Claims hold"]
+RESULT_NOTE = ("Errors: the true joint angle minus the reference, over the run from the first fault on. "
+               "Recovery: back within 2× the pre-fault max error after every switch of the fault "
+               "('never': not by the end of the run). Isolation: from the sensor fault to the latch of "
+               "the faulty encoder. '—': not applicable. Setting 'firmware tick': `<robot>_ftc_tick`, "
+               "two encoders and observer velocity; 'measured velocity': the control law fed the "
+               "measured state, no observer (the paper's actuator FTC).")
+VARIANT_COLUMNS = [("rms_error_before", "RMS e before"), ("rms_error_after", "RMS e after"),
+                   ("max_error_after", "max e after"), ("recovery_time", "recovery"),
+                   ("isolation_delay", "isolation"), ("false_alarms", "false alarms"),
+                   ("peak_torque", "peak τ"), ("rms_torque", "RMS τ")]
+ROLE = re.compile(r"^(fault-free|no ftc|ftc)(?: \((.+)\))?$")
+
+
+def value(variant: dict, joint: str, metric: str, units: bool = True) -> str:
+    """One metric of a variant's joint, formatted; '—' where it does not apply (a sensor delay
+    on a joint without a sensor fault, a recovery without a fault)."""
+    m = variant["joints"][joint]
+    if metric in ("detection_delay", "isolation_delay") and joint not in variant["fault_joints"]["sensor"]:
+        return "—"
+    if metric == "recovery_time" and variant["split_time"] is None:
+        return "—"
+    text = fmt(metric, m[metric])
+    return text if units else re.sub(r" (mrad|ms|N m)$", "", text)
+
+
+def _groups(result: dict) -> list[tuple[str, dict]]:
+    """Variants by setting: labels 'ftc', 'no ftc', 'fault-free', optionally with ' (setting)';
+    any other label is its own setting, in the role 'ftc'."""
+    groups: dict = {}
+    for label, v in result["variants"].items():
+        match = ROLE.match(label)
+        role, key = (match.group(1), match.group(2) or "") if match else ("ftc", label)
+        groups.setdefault(key, {})[role] = v
+    return [(key or ("firmware tick" if roles.get("ftc", {}).get("loop", "tick") == "tick"
+                     else "measured velocity"), roles) for key, roles in groups.items()]
+
+
+def result_rows(results: list[dict]) -> list[list[str]]:
+    """Per figure, focus joint and setting: the post-fault error fault-free / with FTC /
+    without, and FTC's recovery, isolation and peak torque (rows of RESULT_HEADERS)."""
+    rows = []
+    for r in results:
+        claims = _claims_cell(r)
+        first = True
+        for joint in r["focus"]:
+            for setting, roles in _groups(r):
+                ftc = roles.get("ftc")
+                if ftc is None:
+                    continue
+                faulted = ftc["fault_joints"]["actuator"] + ftc["fault_joints"]["sensor"]
+                if faulted and joint not in faulted:        # another joint's fault: not this row
+                    continue
+                errors = " / ".join(value(roles[role], joint, "rms_error_after", False) if role in roles
+                                    else "—" for role in ("fault-free", "ftc", "no ftc"))
+                rows.append([r["paper"].get("figure", r["scenario"]) if first else "", joint, setting,
+                             "; ".join(ftc["faults"]) or "none", errors]
+                            + [value(ftc, joint, k, False) for k in ("recovery_time", "isolation_delay",
+                                                                      "peak_torque")]
+                            + [claims if first else ""])
+                first = False
+    return rows
+
+
+def results_markdown(results: list[dict]) -> str:
+    """results.md for the README: the results table, then where we differ from the paper and
+    why, then the claims that fail today.  Generated from the metrics, never typed."""
+    lines = ["| " + " | ".join(RESULT_HEADERS) + " |", "|---|---|---|---|---:|---:|---:|---:|:---:|"]
+    lines += ["| " + " | ".join(row) + " |" for row in result_rows(results)]
+    lines += ["", f"Generated by `ftc report` (every variant, claim and plot: `report.html`). {RESULT_NOTE}"]
+    diffs = [(r["paper"].get("figure", r["scenario"]), r["paper"]["differences"]) for r in results
+             if r["paper"].get("differences")]
+    if diffs:
+        lines += ["", "Where we differ from the paper, and why:", ""]
+        lines += [f"- **{fig}.** {' '.join(text.split())}" for fig, text in diffs]
+    issues = [(r["paper"].get("figure", r["scenario"]), c) for r in results for c in r["claims"]
+              if status(c) == "known issue"]
+    if issues:
+        lines += ["", "Claims that fail today (known issues):", ""]
+        lines += [f"- **{fig}:** {c['text']} — measured {fmt(c['metric'], c['value'], 'versus' in c)}. "
+                  f"{c['known_issue'][0].upper() + c['known_issue'][1:]}." for fig, c in issues]
+    return "\n".join(lines) + "\n"
+
+
+# --- report.html -------------------------------------------------------------------------------
+
+CSS = """body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}
+table{border-collapse:collapse;margin:.6em 0;font-size:.85em}td,th{border:1px solid #ccc;padding:.25em .5em}
+th{background:#f3f3f3}td.num{text-align:right}.pass{color:#070}.fail{color:#b00;font-weight:bold}
+img{max-width:100%;border:1px solid #ddd;margin:.4em 0}h2{border-bottom:2px solid #ddd;margin-top:2em}
+.note{background:#f8f8f0;padding:.5em .8em;border-left:3px solid #cc9}figure{margin:1em 0}
+figcaption{font-size:.8em;color:#555}"""
+
+
+def _table(headers, rows, numeric_from=1) -> str:
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in headers)
+    body = "".join("<tr>" + "".join(f"<td{' class=num' if k >= numeric_from else ''}>{c}</td>"
+                                    for k, c in enumerate(row)) + "</tr>" for row in rows)
+    return f"<table><tr>{head}</tr>{body}</table>"
+
+
+def _png(path: Path) -> str:
+    data = base64.b64encode(path.read_bytes()).decode("ascii")
+    return f'<img alt="{html.escape(path.stem)}" src="data:image/png;base64,{data}">'
+
+
+def _claims_html(result) -> str:
+    rows = []
+    for c in result["claims"]:
+        state = status(c)
+        cls = {"holds": "pass", "FAILS": "fail", "known issue": "fail"}.get(state, "")
+        text = html.escape(c["text"]) + (f"<br><i>known issue: {html.escape(c['known_issue'])}</i>"
+                                         if state == "known issue" else "")
+        rows.append([f'<span class="{cls}">{state}</span>', text,
+                     html.escape(fmt(c["metric"], c["value"], "versus" in c))])
+    return _table(["", "claim", "measured"], rows, numeric_from=2)
+
+
+def _measured_html(result) -> str:
+    headers = ["variant", "joint"] + [h for _, h in VARIANT_COLUMNS] + ["faults"]
+    rows = [[html.escape(label), joint] + [html.escape(value(v, joint, k)) for k, _ in VARIANT_COLUMNS]
+            + [html.escape("; ".join(v["faults"]) or "none")]
+            for label, v in result["variants"].items() for joint in result["focus"]]
+    return _table(headers, rows, numeric_from=2)
+
+
+def summary_text(results) -> str:
+    held, known, total = (sum(claims_summary(r)[k] for r in results) for k in range(3))
+    return f"claims hold: {held} / {total}" + (f" ({known} known issues)" if known else "")
+
+
+def report_html(results: list[dict], out: Path, wall: float) -> str:
+    """One self-contained page: the results table, then per figure what the paper shows, what
+    we measured, the claims, where we differ, and the plots inline."""
+    summary = [[html.escape(r["paper"].get("figure", "")), f"<a href='#{r['scenario']}'>{r['scenario']}</a>",
+                html.escape(r["title"]), str(len(r["variants"])), _claims_cell(r)] for r in results]
+    parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>FTC results</title>"
+             f"<style>{CSS}</style></head><body>",
+             "<h1>Fault-tolerant control of the ED-7220C: the paper's results, re-run</h1>",
+             "<p>Ali, Mehmood &amp; Iqbal, <i>Fault-tolerant scheme for robotic manipulator</i>, PLoS ONE "
+             "2021, section 4 (Figs 10–18). Every number comes from the generated C: the firmware tick "
+             "(<code>&lt;robot&gt;_ftc_tick</code>: two encoders per joint, observer velocity) or, in "
+             "variants marked <i>measured velocity</i>, the control law fed the measured state "
+             "(<code>&lt;robot&gt;_closed_loop</code>, no observer: the paper's actuator FTC, its Fig 7). "
+             f"Produced by <code>ftc report</code> in {wall:.1f} s; {summary_text(results)}.</p>",
+             _table(["figure", "scenario", "title", "variants", "claims hold"], summary, numeric_from=3),
+             "<h2>Results</h2>",
+             _table(RESULT_HEADERS, [[html.escape(c) for c in row] for row in result_rows(results)],
+                    numeric_from=4),
+             f"<p>{html.escape(RESULT_NOTE)}</p>"]
+    for r in results:
+        fig = r["paper"].get("figure", r["scenario"])
+        parts.append(f"<h2 id='{r['scenario']}'>{html.escape(fig)}: {html.escape(r['title'])}</h2>")
+        parts.append(f"<p><b>What the paper shows.</b> {html.escape(r['paper'].get('shows', '—'))}</p>")
+        parts.append("<p><b>What we measured</b> (focus joints, every variant):</p>" + _measured_html(r))
+        parts.append("<p><b>Claims</b> (checked from metrics.json):</p>" + _claims_html(r))
+        if r["paper"].get("differences"):
+            text = html.escape(r["paper"]["differences"])
+            parts.append(f"<p class='note'><b>Where we differ.</b> {text}</p>")
+        for name in r["plots"]:
+            caption = html.escape(f"{plots.PLOT_DOC[Path(name).stem]}; data: {r['scenario']}/"
+                                  f"{Path(name).stem}.csv")
+            image = _png(out / r["scenario"] / name)
+            parts.append(f"<figure>{image}<figcaption>{caption}</figcaption></figure>")
+    parts.append("</body></html>")
+    return "\n".join(parts)
+
+
+README_BEGIN = "<!-- results: generated by `ftc report --readme README.md`; do not edit by hand -->"
+README_END = "<!-- end of results -->"
+
+
+def splice_readme(readme: Path, results_md: str) -> None:
+    """Put results.md between the README's markers (so the README's table is the report's)."""
+    text = readme.read_text()
+    if README_BEGIN not in text or README_END not in text:
+        raise ValueError(f"{readme}: no results markers ({README_BEGIN!r} ... {README_END!r})")
+    head, rest = text.split(README_BEGIN, 1)
+    _, tail = rest.split(README_END, 1)
+    readme.write_text(f"{head}{README_BEGIN}\n{results_md.rstrip()}\n{README_END}{tail}")
+
+
+def write_report(out: Path, names=None, progress: Callable[[str], None] | None = None) -> list[dict]:
+    """Run every built-in scenario (or `names`) into out/<name>/ and write the report files."""
+    start = time.perf_counter()
+    names = names or scenario_mod.builtin_names()
+    scenarios = [scenario_mod.load(n) for n in names]       # validate all before running any
+    results = []
+    for k, sc in enumerate(scenarios, 1):
+        if progress:
+            progress(f"[{k}/{len(scenarios)}] {sc.name}: {sc.title}")
+        results.append(write_run(sc, out / sc.name, progress, traces=False))
+    wall = time.perf_counter() - start
+    (out / "results.md").write_text(results_markdown(results))
+    (out / "metrics.json").write_text(json.dumps({r["scenario"]: r for r in results}, indent=2,
+                                                 allow_nan=False) + "\n")
+    (out / "report.html").write_text(report_html(results, out, wall))
+    if progress:
+        progress(f"wrote {out / 'report.html'}, results.md and metrics.json in {wall:.1f} s")
+    return results
+
