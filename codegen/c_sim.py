@@ -93,6 +93,20 @@ def _rollout(prefix: str) -> list[str]:
         "}", ""]
 
 
+def _fault_and_plant(prefix: str, law_res: str) -> list[str]:
+    """End of a loop tick: actuator faults on the commanded torque, then the plant period."""
+    up, plant = prefix.upper(), f"{prefix}_plant_step"
+    return [
+        f"    for (i = 0; i < {up}_NQ; ++i)",
+        f"      applied[i] = (1 - io->loe[k * {up}_NQ + i]) * {law_res}[0][i] + io->f_add[k * {up}_NQ + i];",
+        "    parg[0] = x; parg[1] = applied; parg[2] = &io->dt; parg[3] = &io->friction;",
+        f"    pres[0] = io->x + k * {up}_NX;",
+        f"    if ({plant}(parg, pres, iw, w, 0)) return 1;",
+        "  }",
+        "  return 0;",
+        "}", ""]
+
+
 def _closed_loop(prefix: str) -> list[str]:
     up, ctrl, plant = prefix.upper(), f"{prefix}_controller_step", f"{prefix}_plant_step"
     return [
@@ -117,14 +131,7 @@ def _closed_loop(prefix: str) -> list[str]:
         f"    cres[0] = io->tau + k * {up}_NQ; cres[1] = io->xc + k * {up}_NC;",
         f"    cres[2] = io->diag + k * {up}_ND;",
         f"    if ({ctrl}(carg, cres, iw, w, 0)) return 1;",
-        f"    for (i = 0; i < {up}_NQ; ++i)",
-        f"      applied[i] = (1 - io->loe[k * {up}_NQ + i]) * cres[0][i] + io->f_add[k * {up}_NQ + i];",
-        "    parg[0] = x; parg[1] = applied; parg[2] = &io->dt; parg[3] = &io->friction;",
-        f"    pres[0] = io->x + k * {up}_NX;",
-        f"    if ({plant}(parg, pres, iw, w, 0)) return 1;",
-        "  }",
-        "  return 0;",
-        "}", ""]
+    ] + _fault_and_plant(prefix, "cres")
 
 
 def _ftc_loop(prefix: str) -> list[str]:
@@ -155,14 +162,7 @@ def _ftc_loop(prefix: str) -> list[str]:
         f"    tres[0] = io->tau + k * {up}_NQ; tres[1] = io->s + k * {up}_NS;",
         f"    tres[2] = io->diag + k * {up}_NDT;",
         f"    if ({tick}(targ, tres, iw, w, 0)) return 1;",
-        f"    for (i = 0; i < {up}_NQ; ++i)",
-        f"      applied[i] = (1 - io->loe[k * {up}_NQ + i]) * tres[0][i] + io->f_add[k * {up}_NQ + i];",
-        "    parg[0] = x; parg[1] = applied; parg[2] = &io->dt; parg[3] = &io->friction;",
-        f"    pres[0] = io->x + k * {up}_NX;",
-        f"    if ({plant}(parg, pres, iw, w, 0)) return 1;",
-        "  }",
-        "  return 0;",
-        "}", ""]
+    ] + _fault_and_plant(prefix, "tres")
 
 
 def _batch(f: ca.Function) -> list[str]:
