@@ -102,8 +102,9 @@ def ftc_tick(model: LagrangeModel) -> Program:
     dt = prog.input("dt", 1, "s", "servo period")[0]
     g = Gains.from_vector(p, n)
     per_joint = {name for name, _, _ in TICK_JOINT_PARAMS}
-    par = {e["name"]: p[e["offset"]:e["offset"] + e["size"], 0] if e["name"] in per_joint else p[e["offset"], 0]
-           for e in layout if e["name"] in per_joint or e["name"] in {k for k, _, _ in TICK_FLAG_PARAMS}}
+    own = per_joint | {name for name, _, _ in TICK_FLAG_PARAMS}
+    par = {e["name"]: p[e["offset"]:e["offset"] + e["size"], 0] if e["name"] in per_joint
+           else p[e["offset"], 0] for e in layout if e["name"] in own}
     st = {e["name"]: s[e["offset"]:e["offset"] + e["size"], 0] for e in state_layout(n)}
     ftc_on = par["sensor_ftc"]
 
