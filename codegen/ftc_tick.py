@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import sympy as sp
 
+from . import friction as lugre
 from .control_laws import Gains, append_layout, control_law, param_layout as controller_layout
 from .dynamics import bias, ldl_factor, ldl_substitute
 from .lagrange import LagrangeModel
@@ -191,7 +192,15 @@ def ftc_tick(model: LagrangeModel) -> Program:
     # drift, while an actuator fault, common to both observers, cancels in their difference.
     adapt_acc = ldl_substitute(prog, factor, prog.let_matrix(applied - law.tau, "rf"))
     y_other = sp.Matrix([_select(c["active"][i], c["yp"][i], c["yb"][i]) for i in range(n)])
-    shift = prog.let_matrix(model.gravity_jacobian_expr() * (c["qfb"] - y_other), "dg")
+    v_other = sp.Matrix([_select(c["active"][i], st["q2p"][i], st["q2b"][i]) for i in range(n)])
+    f_other = []
+    for i, joint in enumerate(robot.joints):
+        fp, v = joint.friction, prog.let(v_other[i], "vo")
+        gi = prog.let(lugre.stribeck(fp, v), "g")
+        zd = v - lugre.bristle_rate_coefficient(fp, v, gi) * st["z_hat"][i]
+        f_other.append(lugre.friction_force(fp, v, st["z_hat"][i], zd))
+    shift = prog.let_matrix(model.gravity_jacobian_expr() * (c["qfb"] - y_other)
+                            + g.friction_comp * (law.friction_hat - sp.Matrix(f_other)), "dg")
     acc_oth = prog.let_matrix(acc_act + ldl_substitute(prog, factor, shift), "ao")
 
     nxt = {k: [] for k, _ in STATE}

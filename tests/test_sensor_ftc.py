@@ -70,7 +70,7 @@ def _alarms_on(res, joints) -> float:
 
 
 @pytest.mark.parametrize("encoder", ["primary", "backup"])
-@pytest.mark.parametrize("joint", [SHOULDER, ELBOW])
+@pytest.mark.parametrize("joint", [WAIST, SHOULDER, ELBOW])
 @pytest.mark.parametrize("rate", [0.05, -0.05])
 def test_incipient_drift_is_isolated_before_twice_the_threshold(robot, params, joint, encoder, rate):
     res = simulate_ftc(robot, MOTION, 10.0, params,
@@ -82,17 +82,23 @@ def test_incipient_drift_is_isolated_before_twice_the_threshold(robot, params, j
     assert res.active_backup[-1, joint] == (encoder == "primary")
 
 
-@pytest.mark.parametrize("encoder", ["primary", "backup"])
-def test_waist_drift_is_detected_but_not_blamed_on_the_wrong_encoder(robot, params, encoder):
-    """The waist angle enters neither M, C nor G: the model cannot tell which of two encoders
-    drifts slowly (both motions are dynamically consistent).  The tick reports the
-    disagreement as unisolated instead of guessing; the active encoder keeps feeding back."""
-    res = simulate_ftc(robot, MOTION, 10.0, params,
-                       sensor_faults=[SensorFault(WAIST, encoder, "drift", 2.0, 0.05)], **SENSING)
-    unisolated = res.diag_block("unisolated")[:, WAIST] > 0.5
-    assert unisolated.any()
-    assert 0.05 * (res.t[np.argmax(unisolated)] - 2.0) < 2 * 0.22
-    assert res.isolation_time(WAIST, "primary") == np.inf == res.isolation_time(WAIST, "backup")
+def test_ambiguous_disagreement_is_reported_not_guessed(robot, params):
+    """Encoders 0.3 rad apart, each 0.15 rad from its observer, no injection evidence: the
+    tick cannot tell which is wrong, so it reports 'unisolated' and suspects neither."""
+    tick = robot.functions["ftc_tick"]
+    layout = robot.manifest["controller"]["tick"]
+    at = {e["name"]: e["offset"] for e in layout["state"]}
+    s = np.zeros(layout["state_size"])
+    s[at["q1p"] + SHOULDER] = s[at["q1b"] + SHOULDER] = -0.35
+    s[at["tfailp"]:at["tfailp"] + robot.n] = s[at["tfailb"]:at["tfailb"] + robot.n] = -1
+    y = np.zeros(2 * robot.n)
+    y[SHOULDER], y[robot.n + SHOULDER] = -0.2, -0.5
+    ref = np.zeros(3 * robot.n)
+    ref[SHOULDER] = -0.35
+    _, s_next, diag = tick(y, ref, s, params.vector(layout["params"]), 1e-3)
+    block = lambda name: diag[layout["diag"].index(name) * robot.n + SHOULDER]
+    assert block("unisolated") == 1 and block("failp") == 0 and block("failb") == 0
+    assert s_next[at["cntp"] + SHOULDER] == 0 and s_next[at["cntb"] + SHOULDER] == 0
 
 
 @pytest.mark.parametrize("kind", ["spikes", "dropouts"])
