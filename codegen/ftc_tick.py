@@ -196,7 +196,7 @@ def ftc_tick(model: LagrangeModel) -> Program:
     f_other = []
     for i, joint in enumerate(robot.joints):
         fp, v = joint.friction, prog.let(v_other[i], "vo")
-        gi = prog.let(lugre.stribeck(fp, v), "g")
+        gi = law.stribeck[i]     # g at the feedback velocity: close, and no second exp per joint
         zd = v - lugre.bristle_rate_coefficient(fp, v, gi) * st["z_hat"][i]
         f_other.append(lugre.friction_force(fp, v, st["z_hat"][i], zd))
     shift = prog.let_matrix(model.gravity_jacobian_expr() * (c["qfb"] - y_other)
