@@ -183,7 +183,7 @@ def _batch(f: ca.Function) -> list[str]:
 
 
 def source(prefix: str, functions: list[ca.Function]) -> str:
-    lines = [f'#include <math.h>', f'#include "{prefix}.h"', ""] + _rollout(prefix)
+    lines = ["#include <math.h>", f'#include "{prefix}.h"', ""] + _rollout(prefix)
     if any(f.name() == f"{prefix}_controller_step" for f in functions):
         lines += _closed_loop(prefix)
     if any(f.name() == f"{prefix}_ftc_tick" for f in functions):

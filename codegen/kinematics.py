@@ -7,8 +7,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from sympy.polys.rings import PolyElement
-
 from .robot_description import RobotDescription
 from .trigpoly import TrigRing, exact, exact_cos_sin
 

@@ -79,11 +79,3 @@ class Program:
         for sym, expr in other.assignments:
             subs[sym] = self.let(expr.xreplace(subs), hint)
         return [port.value.xreplace(subs) for port in other.outputs]
-
-    def expression_of(self, output: str) -> sp.Matrix:
-        """An output with every assignment substituted back (for references and tests)."""
-        subs = {}
-        for sym, expr in self.assignments:
-            subs[sym] = expr.xreplace(subs)
-        port = next(p for p in self.outputs if p.name == output)
-        return port.value.xreplace(subs)

@@ -5,7 +5,7 @@ agree by construction.  Default gains come from design.gains_for_bandwidth.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 

@@ -43,10 +43,12 @@ class Robot:
         self._rollout.restype = ctypes.c_int
         self._rollout.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int, ctypes.c_double,
                                   ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+        # work for the one-call loops: each calls its functions one after the other, so the
+        # widest single function's work suffices
         widest = max(f["work"]["w"] for f in self.manifest["functions"].values())
-        self._rollout_iw = np.zeros(1 + max(f["work"]["iw"] for f in self.manifest["functions"].values()),
+        self._loop_iw = np.zeros(1 + max(f["work"]["iw"] for f in self.manifest["functions"].values()),
                                     dtype=np.int32)
-        self._rollout_w = np.zeros(widest + 1)
+        self._loop_w = np.zeros(widest + 1)
         if hasattr(self._lib, f"{self.name}_closed_loop"):
             self._closed_loop = self._lib[f"{self.name}_closed_loop"]
             self._closed_loop.restype = ctypes.c_int
@@ -58,11 +60,11 @@ class Robot:
 
     def ftc_loop(self, io) -> int:
         """Run <robot>_ftc_loop on a filled io struct (see ftc_core.simulate.simulate_ftc)."""
-        return self._ftc_loop(ctypes.byref(io), self._rollout_iw.ctypes.data, self._rollout_w.ctypes.data)
+        return self._ftc_loop(ctypes.byref(io), self._loop_iw.ctypes.data, self._loop_w.ctypes.data)
 
     def closed_loop(self, io) -> int:
         """Run <robot>_closed_loop on a filled io struct (see ftc_core.simulate)."""
-        return self._closed_loop(ctypes.byref(io), self._rollout_iw.ctypes.data, self._rollout_w.ctypes.data)
+        return self._closed_loop(ctypes.byref(io), self._loop_iw.ctypes.data, self._loop_w.ctypes.data)
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, n={self.n}, joints={self.joint_names})"
@@ -105,8 +107,8 @@ class Robot:
         traj[0] = x0
         x0 = np.ascontiguousarray(x0)
         if self._rollout(x0.ctypes.data, tau.ctypes.data, tau.shape[0], dt, float(friction),
-                         traj[1:].ctypes.data, self._rollout_iw.ctypes.data,
-                         self._rollout_w.ctypes.data):
+                         traj[1:].ctypes.data, self._loop_iw.ctypes.data,
+                         self._loop_w.ctypes.data):
             raise RuntimeError(f"{self.name}_plant_rollout returned an error")
         return traj
 

@@ -97,10 +97,6 @@ class SimulationResult:
         return out
 
 
-TICK_DIAG = ["Rp", "Rb", "etap", "etab", "D", "active", "failp", "failb", "unisolated", "e1", "e2",
-             "tau_demand", "saturated"]
-
-
 class _ClosedLoopIO(ctypes.Structure):
     _fields_ = [("steps", ctypes.c_int), ("dt", ctypes.c_double), ("friction", ctypes.c_double),
                 ("q_quantum", ctypes.c_double)] + \
@@ -156,10 +152,11 @@ class FtcResult(SimulationResult):
     y: np.ndarray = None        # (N, 2n) readings [primary, backup]
     s: np.ndarray = None        # (N + 1, NS) tick state
     state_layout: list = None
+    diag_names: list = None     # the manifest's controller.tick.diag
     sensor_faults: tuple = ()
 
     def diag_block(self, name: str) -> np.ndarray:
-        k = TICK_DIAG.index(name)
+        k = self.diag_names.index(name)
         return self.diag[:, k * self.n:(k + 1) * self.n]
 
     def state_block(self, name: str) -> np.ndarray:
@@ -234,4 +231,5 @@ def simulate_ftc(robot, references: Sequence, duration: float, params, *, dt: fl
     zoff = layout["z_hat"]["offset"]
     return FtcResult(robot.name, robot.joint_names, dt, t, x, ref, s[:, zoff:zoff + 3 * n], tau, f_add, loe,
                      diag, tuple(faults), params.controller, y=y, s=s, state_layout=tick["state"],
+                     diag_names=tick["diag"],
                      sensor_faults=tuple(sensor_faults))
