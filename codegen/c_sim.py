@@ -3,7 +3,14 @@
 - <r>_plant_rollout: N plant periods under a torque sequence, one call.
 - <r>_closed_loop:   N servo ticks of sensor model -> controller_step -> actuator faults ->
                      plant_step, one call (the numbers ftc_core.simulate reports).
+- <r>_normal_fill:   Gaussian noise from a seed (the PRNG below), so a seed means the same
+                     noise on every host, whatever its numpy or libm.
 - <f>_batch:         any function at k points, one call.
+
+The noise generator (NOISE_DOC) is xoshiro256** seeded through splitmix64; each deviate is
+an Irwin-Hall sum of twelve 16-bit uniforms, centred and scaled to unit variance.  It uses
+integer operations, exact additions and one multiplication: the same bits on every IEEE-754
+host.  ftc_core.noise holds a pure-Python copy that the tests compare against.
 """
 from __future__ import annotations
 
@@ -53,13 +60,66 @@ FTC_LOOP_FIELDS = [
 ]
 
 
+NOISE_DOC = (
+    "Gaussian noise: out[r * cols + c] = std[c] * z, z drawn row by row from xoshiro256** "
+    "(Blackman & Vigna 2018), whose state is four splitmix64 outputs starting from "
+    "splitmix64(seed) ^ stream.  z = (sum of the twelve 16-bit lanes of three 64-bit outputs "
+    "- 393210) / sqrt(2^32 - 1): zero mean, unit variance, |z| < 6 (Irwin-Hall).")
+# 1 / sqrt(var of a sum of twelve uniform 16-bit lanes) = 1 / sqrt(65536^2 - 1)
+NOISE_SCALE = repr(1.0 / (65536.0**2 - 1.0) ** 0.5)
+
+LOOP_LAYOUTS = {"closed_loop": CLOSED_LOOP_FIELDS, "ftc_loop": FTC_LOOP_FIELDS}
+
+
+def loop_layouts() -> dict:
+    """The io structs for the manifest, so the runtime builds its ctypes structs from them."""
+    return {name: [{"ctype": ctype, "name": field, "doc": doc} for ctype, field, doc in fields]
+            for name, fields in LOOP_LAYOUTS.items()}
+
+
+def _noise(prefix: str) -> list[str]:
+    return [
+        f"/* {NOISE_DOC} */",
+        "typedef char ftc_ull_is_64_bits[sizeof(unsigned long long) == 8 ? 1 : -1];",
+        "static unsigned long long ftc_splitmix64(unsigned long long* x) {",
+        "  unsigned long long z = (*x += 0x9E3779B97F4A7C15ULL);",
+        "  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;",
+        "  z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;",
+        "  return z ^ (z >> 31);",
+        "}",
+        "static unsigned long long ftc_rotl(unsigned long long x, int k) { return (x << k) | (x >> (64 - k)); }",
+        "static unsigned long long ftc_xoshiro256ss(unsigned long long* s) {",
+        "  unsigned long long result = ftc_rotl(s[1] * 5, 7) * 9, t = s[1] << 17;",
+        "  s[2] ^= s[0]; s[3] ^= s[1]; s[1] ^= s[2]; s[0] ^= s[3];",
+        "  s[2] ^= t; s[3] = ftc_rotl(s[3], 45);",
+        "  return result;",
+        "}",
+        f"int {prefix}_normal_fill(unsigned long long seed, unsigned long long stream, casadi_int rows,",
+        "    casadi_int cols, const casadi_real* std, casadi_real* out) {",
+        "  unsigned long long s[4], x = seed, sum, u;",
+        "  casadi_int r, c, k, lane;",
+        "  x = ftc_splitmix64(&x) ^ stream;",
+        "  for (k = 0; k < 4; ++k) s[k] = ftc_splitmix64(&x);",
+        "  for (r = 0; r < rows; ++r)",
+        "    for (c = 0; c < cols; ++c) {",
+        "      sum = 0;",
+        "      for (k = 0; k < 3; ++k)",
+        "        for (u = ftc_xoshiro256ss(s), lane = 0; lane < 4; ++lane, u >>= 16) sum += u & 0xFFFFULL;",
+        f"      out[r * cols + c] = std[c] * (((casadi_real)sum - 393210.0) * {NOISE_SCALE});",
+        "    }",
+        "  return 0;",
+        "}", ""]
+
+
 def _struct(prefix: str, name: str, fields) -> list[str]:
     return ["typedef struct {"] + [f"  {ctype} {f};  /* {doc} */" for ctype, f, doc in fields] + \
         [f"}} {prefix}_{name}_io;", f"int {prefix}_{name}(const {prefix}_{name}_io* io, casadi_int* iw, casadi_real* w);"]
 
 
 def prototypes(prefix: str, functions: list[ca.Function]) -> list[str]:
-    lines = [f"int {prefix}_plant_rollout(const casadi_real* x0, const casadi_real* tau, casadi_int steps,",
+    lines = [f"int {prefix}_normal_fill(unsigned long long seed, unsigned long long stream, casadi_int rows,",
+             "    casadi_int cols, const casadi_real* std, casadi_real* out);",
+             f"int {prefix}_plant_rollout(const casadi_real* x0, const casadi_real* tau, casadi_int steps,",
              "    casadi_real dt, casadi_real friction, casadi_real* x_traj, casadi_int* iw, casadi_real* w);"]
     names = {f.name() for f in functions}
     if f"{prefix}_controller_step" in names:
@@ -183,7 +243,7 @@ def _batch(f: ca.Function) -> list[str]:
 
 
 def source(prefix: str, functions: list[ca.Function]) -> str:
-    lines = ["#include <math.h>", f'#include "{prefix}.h"', ""] + _rollout(prefix)
+    lines = ["#include <math.h>", f'#include "{prefix}.h"', ""] + _noise(prefix) + _rollout(prefix)
     if any(f.name() == f"{prefix}_controller_step" for f in functions):
         lines += _closed_loop(prefix)
     if any(f.name() == f"{prefix}_ftc_tick" for f in functions):

@@ -62,6 +62,8 @@ def is_fresh(robot: RobotDescription, out_dir: Path) -> bool:
 
 
 def metadata(robot: RobotDescription) -> dict:
+    from .c_sim import NOISE_DOC, loop_layouts
+
     return {
         "robot": robot.name,
         "source": display_source(robot.source),
@@ -81,6 +83,7 @@ def metadata(robot: RobotDescription) -> dict:
                                  ("sigma0", "sigma1", "sigma2", "fc", "fs", "vs", "stribeck_exponent")}}
                    for j in robot.joints],
         "controller": controller_metadata(robot.n),
+        "sim": {"loops": loop_layouts(), "noise": NOISE_DOC},
     }
 
 

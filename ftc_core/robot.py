@@ -58,6 +58,12 @@ class Robot:
             self._ftc_loop.restype = ctypes.c_int
             self._ftc_loop.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
 
+    def noise(self, seed: int, stream: int, rows: int, std) -> np.ndarray:
+        """(rows, len(std)) Gaussian noise std[c] * z from the generated PRNG (ftc_core.noise)."""
+        from .noise import normals
+
+        return normals(self._lib, self.name, seed, stream, rows, std)
+
     def ftc_loop(self, io) -> int:
         """Run <robot>_ftc_loop on a filled io struct (see ftc_core.simulate.simulate_ftc)."""
         return self._ftc_loop(ctypes.byref(io), self._loop_iw.ctypes.data, self._loop_w.ctypes.data)

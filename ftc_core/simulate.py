@@ -3,7 +3,9 @@
 Per servo tick k (t_k = k dt): the encoder reads q_k (+ noise, quantised), the velocity
 input is qd_k (+ noise), controller_step computes tau_k, actuator faults turn it into
 (1 - rho_k) tau_k + f_k, and plant_step advances the arm by dt.  Everything in the loop
-is the generated C; Python prepares the input arrays and reads the results.
+is the generated C; Python prepares the input arrays and reads the results.  The noise is
+drawn by the generated C from the seed (ftc_core.noise), and the loops' io structs are built
+from their layout in the manifest (`sim.loops`), declared once in codegen/c_sim.py.
 """
 from __future__ import annotations
 
@@ -13,9 +15,31 @@ from typing import Sequence
 
 import numpy as np
 
+from . import noise
 from .controller import ControllerParams
 from .faults import ActuatorFault, fault_arrays, first_fault_time
 from .trajectory import reference as reference_array
+
+_CTYPES = {"casadi_int": ctypes.c_int, "casadi_real": ctypes.c_double}
+
+
+def io_struct(robot, loop: str) -> type:
+    """The ctypes Structure of <robot>_<loop>_io, from the manifest's layout (cached)."""
+    cache = robot.__dict__.setdefault("_io_structs", {})
+    if loop not in cache:
+        fields = [(f["name"], ctypes.c_void_p if f["ctype"].endswith("*") else _CTYPES[f["ctype"]])
+                  for f in robot.manifest["sim"]["loops"][loop]]
+        cache[loop] = type(f"{robot.name}_{loop}_io", (ctypes.Structure,), {"_fields_": fields})
+    return cache[loop]
+
+
+def _fill(struct: type, **values):
+    """An io struct from named values (numpy arrays by address); every field must be given."""
+    names = [name for name, _ in struct._fields_]
+    if set(values) != set(names):
+        raise TypeError(f"{struct.__name__}: fields {sorted(set(names) ^ set(values))} mismatch")
+    return struct(*(values[k].ctypes.data if isinstance(values[k], np.ndarray) else values[k]
+                    for k in names))
 
 
 @dataclass
@@ -97,17 +121,6 @@ class SimulationResult:
         return out
 
 
-class _ClosedLoopIO(ctypes.Structure):
-    _fields_ = [("steps", ctypes.c_int), ("dt", ctypes.c_double), ("friction", ctypes.c_double),
-                ("q_quantum", ctypes.c_double)] + \
-               [(name, ctypes.c_void_p) for name in ("x0", "xc0", "p", "ref", "f_add", "loe", "q_noise",
-                                                     "v_noise", "x", "xc", "tau", "diag")]
-
-
-def _c(arr: np.ndarray) -> int:
-    return arr.ctypes.data
-
-
 def _check_run(robot, references, duration: float, dt: float) -> None:
     if not (dt > 0 and np.isfinite(dt)):
         raise ValueError(f"argument 'dt': must be > 0, got {dt}")
@@ -127,17 +140,17 @@ def simulate(robot, references: Sequence, duration: float, params: ControllerPar
     t = dt * np.arange(steps + 1)
     ref = np.ascontiguousarray(reference_array(references, t))
     f_add, loe = fault_arrays(faults, t[:-1], n)
-    rng = np.random.default_rng(seed)
-    q_noise = rng.normal(0.0, q_noise_std, (steps, n)) if q_noise_std else np.zeros((steps, n))
-    v_noise = rng.normal(0.0, v_noise_std, (steps, n)) if v_noise_std else np.zeros((steps, n))
+    q_noise = robot.noise(seed, noise.STREAM_POSITION, steps, np.full(n, float(q_noise_std)))
+    v_noise = robot.noise(seed, noise.STREAM_VELOCITY, steps, np.full(n, float(v_noise_std)))
     x = np.empty((steps + 1, robot.nx))
     x[0] = robot.state(ref[0, :n] if q0 is None else q0, ref[0, n:2 * n])
     xc = np.zeros((steps + 1, 3 * n))
     tau, diag = np.empty((steps, n)), np.empty((steps, 4 * n))
     p = params.vector(robot.manifest["controller"]["params"])
-    arrays = [np.ascontiguousarray(a, dtype=float) for a in (f_add, loe, q_noise, v_noise)]
-    io = _ClosedLoopIO(steps, dt, float(friction), q_quantum, _c(x), _c(xc), _c(p), _c(ref),
-                       *(_c(a) for a in arrays), _c(x[1:]), _c(xc[1:]), _c(tau), _c(diag))
+    f_add, loe = (np.ascontiguousarray(a, dtype=float) for a in (f_add, loe))
+    io = _fill(io_struct(robot, "closed_loop"), steps=steps, dt=dt, friction=float(friction),
+               q_quantum=q_quantum, x0=x, xc0=xc, p=p, ref=ref, f_add=f_add, loe=loe, q_noise=q_noise,
+               v_noise=v_noise, x=x[1:], xc=xc[1:], tau=tau, diag=diag)
     if robot.closed_loop(io):
         raise RuntimeError(f"{robot.name}_closed_loop returned an error")
     return SimulationResult(robot.name, robot.joint_names, dt, t, x, ref, xc, tau, f_add, loe, diag,
@@ -184,13 +197,6 @@ class FtcResult(SimulationResult):
         return np.where(active, qb, qp)
 
 
-class _FtcLoopIO(ctypes.Structure):
-    _fields_ = [("steps", ctypes.c_int), ("dt", ctypes.c_double), ("friction", ctypes.c_double),
-                ("q_quantum", ctypes.c_double)] + \
-               [(name, ctypes.c_void_p) for name in ("x0", "s0", "p", "ref", "f_add", "loe", "noise", "gain",
-                                                     "offset", "stuck", "invalid", "x", "s", "y", "tau", "diag")]
-
-
 def simulate_ftc(robot, references: Sequence, duration: float, params, *, dt: float = 1e-3,
                  faults: Sequence[ActuatorFault] = (), sensor_faults: Sequence = (),
                  friction: bool = True, q0=None, q_quantum: float = 0.0, noise_std=0.0,
@@ -207,8 +213,7 @@ def simulate_ftc(robot, references: Sequence, duration: float, params, *, dt: fl
     f_add, loe = fault_arrays(faults, t[:-1], n)
     sensors = sensor_arrays(sensor_faults, t[:-1], n)
     std = np.broadcast_to(np.asarray(noise_std, dtype=float), (2,))
-    rng = np.random.default_rng(seed)
-    noise = np.hstack([rng.normal(0.0, s, (steps, n)) if s else np.zeros((steps, n)) for s in std])
+    encoder_noise = robot.noise(seed, noise.STREAM_ENCODERS, steps, np.repeat(std, n))
     x = np.empty((steps + 1, robot.nx))
     x[0] = robot.state(ref[0, :n] if q0 is None else q0, ref[0, n:2 * n])
     s = np.zeros((steps + 1, tick["state_size"]))
@@ -222,10 +227,13 @@ def simulate_ftc(robot, references: Sequence, duration: float, params, *, dt: fl
     y, tau = np.empty((steps, 2 * n)), np.empty((steps, n))
     diag = np.empty((steps, tick["diag_size"]))
     p = params.vector(tick["params"])
-    arrays = [np.ascontiguousarray(a, dtype=float) for a in
-              (f_add, loe, noise, sensors.gain, sensors.offset, sensors.stuck, sensors.invalid)]
-    io = _FtcLoopIO(steps, dt, float(friction), q_quantum, _c(x), _c(s), _c(p), _c(ref),
-                    *(_c(a) for a in arrays), _c(x[1:]), _c(s[1:]), _c(y), _c(tau), _c(diag))
+    f_add, loe, gain, offset, stuck, invalid = (
+        np.ascontiguousarray(a, dtype=float) for a in
+        (f_add, loe, sensors.gain, sensors.offset, sensors.stuck, sensors.invalid))
+    io = _fill(io_struct(robot, "ftc_loop"), steps=steps, dt=dt, friction=float(friction),
+               q_quantum=q_quantum, x0=x, s0=s, p=p, ref=ref, f_add=f_add, loe=loe, noise=encoder_noise,
+               gain=gain, offset=offset, stuck=stuck, invalid=invalid, x=x[1:], s=s[1:], y=y, tau=tau,
+               diag=diag)
     if robot.ftc_loop(io):
         raise RuntimeError(f"{robot.name}_ftc_loop returned an error")
     zoff = layout["z_hat"]["offset"]
