@@ -17,11 +17,34 @@ import numpy as np
 from .controller import ControllerParams
 
 
-def joint_inertias(robot, samples: int = 256, seed: int = 0) -> np.ndarray:
+def _primes(count: int) -> list[int]:
+    out, k = [], 2
+    while len(out) < count:
+        if all(k % p for p in out):
+            out.append(k)
+        k += 1
+    return out
+
+
+def configurations(robot, samples: int = 256) -> np.ndarray:
+    """(samples, n) joint configurations spread over the limits: the Halton sequence (bases
+    the first n primes, first point skipped).  Plain arithmetic, so the design is the same on
+    every machine and numpy version (no random generator)."""
+    points = np.empty((samples, robot.n))
+    for j, base in enumerate(_primes(robot.n)):
+        for k in range(samples):
+            index, f, x = k + 1, 1.0, 0.0
+            while index:
+                f /= base
+                x += f * (index % base)
+                index //= base
+            points[k, j] = x
+    return robot.limits.q_min + points * (robot.limits.q_max - robot.limits.q_min)
+
+
+def joint_inertias(robot, samples: int = 256) -> np.ndarray:
     """Mean diagonal of M(q) over configurations inside the limits: the J that scales K2."""
-    rng = np.random.default_rng(seed)
-    q = rng.uniform(robot.limits.q_min, robot.limits.q_max, (samples, robot.n))
-    return np.diagonal(robot.mass_matrix(q), axis1=1, axis2=2).mean(axis=0)
+    return np.diagonal(robot.mass_matrix(configurations(robot, samples)), axis1=1, axis2=2).mean(axis=0)
 
 
 def adaptive_poles(k1, k2, inertia, lam, gamma_f) -> np.ndarray:
@@ -125,15 +148,13 @@ def linearize(robot, params: ControllerParams, ref_point, dt: float | None = Non
     return sys if dt is None else (sys, control.c2d(sys, dt))
 
 
-def unknown_input_bound(robot, disturbance=None, samples: int = 256, seed: int = 1) -> np.ndarray:
+def unknown_input_bound(robot, disturbance=None, samples: int = 256) -> np.ndarray:
     """f+ per joint, rad/s^2: the largest acceleration a torque disturbance d (per joint,
     default 2 Fs + 10 % tau_max: friction-model error plus small unmodelled torques) can
     cause, max over configurations of sum_j |M^-1_ij| d_j."""
     fs = np.array([j["friction"]["fs"] for j in robot.manifest["joints"]])
     d = 2 * fs + 0.1 * robot.limits.tau_max if disturbance is None else np.asarray(disturbance, float)
-    rng = np.random.default_rng(seed)
-    q = rng.uniform(robot.limits.q_min, robot.limits.q_max, (samples, robot.n))
-    inv = np.linalg.inv(robot.mass_matrix(q))
+    inv = np.linalg.inv(robot.mass_matrix(configurations(robot, samples)))
     return np.max(np.abs(inv) @ d, axis=0)
 
 
