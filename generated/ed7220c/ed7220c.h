@@ -275,6 +275,8 @@ int ed7220c_casadi_real_size(void);
 #ifdef __cplusplus
 extern "C" {
 #endif
+int ed7220c_normal_fill(unsigned long long seed, unsigned long long stream, casadi_int rows,
+    casadi_int cols, const casadi_real* std, casadi_real* out);
 int ed7220c_plant_rollout(const casadi_real* x0, const casadi_real* tau, casadi_int steps,
     casadi_real dt, casadi_real friction, casadi_real* x_traj, casadi_int* iw, casadi_real* w);
 typedef struct {

@@ -4,6 +4,37 @@
 #include <math.h>
 #include "ed7220c.h"
 
+/* Gaussian noise: out[r * cols + c] = std[c] * z, z drawn row by row from xoshiro256** (Blackman & Vigna 2018), whose state is four splitmix64 outputs starting from splitmix64(seed) ^ stream.  z = (sum of the twelve 16-bit lanes of three 64-bit outputs - 393210) / sqrt(2^32 - 1): zero mean, unit variance, |z| < 6 (Irwin-Hall). */
+typedef char ftc_ull_is_64_bits[sizeof(unsigned long long) == 8 ? 1 : -1];
+static unsigned long long ftc_splitmix64(unsigned long long* x) {
+  unsigned long long z = (*x += 0x9E3779B97F4A7C15ULL);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+  return z ^ (z >> 31);
+}
+static unsigned long long ftc_rotl(unsigned long long x, int k) { return (x << k) | (x >> (64 - k)); }
+static unsigned long long ftc_xoshiro256ss(unsigned long long* s) {
+  unsigned long long result = ftc_rotl(s[1] * 5, 7) * 9, t = s[1] << 17;
+  s[2] ^= s[0]; s[3] ^= s[1]; s[1] ^= s[2]; s[0] ^= s[3];
+  s[2] ^= t; s[3] = ftc_rotl(s[3], 45);
+  return result;
+}
+int ed7220c_normal_fill(unsigned long long seed, unsigned long long stream, casadi_int rows,
+    casadi_int cols, const casadi_real* std, casadi_real* out) {
+  unsigned long long s[4], x = seed, sum, u;
+  casadi_int r, c, k, lane;
+  x = ftc_splitmix64(&x) ^ stream;
+  for (k = 0; k < 4; ++k) s[k] = ftc_splitmix64(&x);
+  for (r = 0; r < rows; ++r)
+    for (c = 0; c < cols; ++c) {
+      sum = 0;
+      for (k = 0; k < 3; ++k)
+        for (u = ftc_xoshiro256ss(s), lane = 0; lane < 4; ++lane, u >>= 16) sum += u & 0xFFFFULL;
+      out[r * cols + c] = std[c] * (((casadi_real)sum - 393210.0) * 1.5258789064276357e-05);
+    }
+  return 0;
+}
+
 /* steps plant periods with torques tau[k*NQ..]; x_traj[k*NX..] is the state after
    period k. iw, w: work of at least the plant_step sizes. Returns 0 on success. */
 int ed7220c_plant_rollout(const casadi_real* x0, const casadi_real* tau, casadi_int steps,
