@@ -57,19 +57,24 @@ def _settling_time(result, joint, value, t_fault, band=0.05):
     return 0.0 if late.size == 0 else result.t[late[-1] + 1] - t_fault
 
 
-def test_abrupt_elbow_fault_is_estimated_and_cancelled(robot):
-    """30 % of tau_max (6 N m) on the elbow at 8 s.  Meeting '<= 2x the fault-free RMS over
-    8-10 s' takes an elbow bandwidth of 170 rad/s here (at 60 rad/s the ratio is ~50x:
-    the fault-free error under this sensing is only ~3e-5 rad, so any transient dominates)."""
-    params = gains_for_bandwidth(robot, [60, 60, 170, 60, 60], dt=1e-3)
+def test_abrupt_elbow_fault_is_estimated_and_cancelled(robot, gains):
+    """30 % of tau_max (6 N m) on the elbow at 8 s, at the shipped 60 rad/s design.
+
+    Known gap (issue 12, item 7): '<= 2x the fault-free RMS over 8-10 s' is missed.  The
+    fault-free error under this sensing is only ~1.6e-5 rad, so the 80 ms transient after the
+    fault dominates the window: measured 38-44x over noise seeds 1-5.  Once settled (9-10 s)
+    the error is back at the fault-free level (0.99-1.05x).  The bounds below bracket the
+    measured figures, so a better design fails this test and must update it."""
     fault = ActuatorFault(ELBOW, "abrupt", 8.0, 0.3 * robot.limits.tau_max[ELBOW])
-    free = simulate(robot, MOTION, 10.0, params, **SENSING)
-    ftc = simulate(robot, MOTION, 10.0, params, faults=[fault], **SENSING)
-    nominal = simulate(robot, MOTION, 10.0, params.with_(adapt_f=False), faults=[fault], **SENSING)
-    assert _settling_time(ftc, ELBOW, fault.magnitude, 8.0) <= 1.0          # measured 0.03 s
+    free = simulate(robot, MOTION, 10.0, gains, **SENSING)
+    ftc = simulate(robot, MOTION, 10.0, gains, faults=[fault], **SENSING)
+    nominal = simulate(robot, MOTION, 10.0, gains.with_(adapt_f=False), faults=[fault], **SENSING)
+    assert _settling_time(ftc, ELBOW, fault.magnitude, 8.0) <= 0.1          # measured 0.081 s
     rms_free, rms_ftc, rms_nom = (r.rms_error(8.0, 10.0)[ELBOW] for r in (free, ftc, nominal))
-    assert rms_ftc <= 2.0 * rms_free                                          # measured 1.8x
-    assert rms_nom >= 5.0 * rms_ftc                                           # measured 17x
+    assert 30.0 <= rms_ftc / rms_free <= 50.0                                 # measured 38-44x: the gap
+    settled = ftc.rms_error(9.0, 10.0)[ELBOW] / free.rms_error(9.0, 10.0)[ELBOW]
+    assert settled <= 1.2                                                     # measured 0.99-1.05x
+    assert rms_nom >= 10.0 * rms_ftc                                          # measured 11.6x
 
 
 def test_intermittent_shoulder_fault_from_3s(robot, gains):
@@ -97,14 +102,48 @@ def test_incipient_faults(robot, gains, fault):
 
 
 def test_loss_of_effectiveness_is_estimated(robot, gains):
-    """The shoulder keeps 60 % of its torque from 3 s; rho adaptation alone (with additive
-    adaptation on as well the two explain the same data and rho_hat drifts to its bound)."""
+    """The shoulder keeps 60 % of its torque from 3 s; rho adaptation alone, with the measured
+    velocity (gamma_rho = 10, the scenarios' value)."""
     fault = ActuatorFault(SHOULDER, "loe", 3.0, 0.4)
     ftc = simulate(robot, MOTION, 10.0, gains.with_(adapt_f=False, adapt_rho=True, gamma_rho=10.0),
                    faults=[fault], **SENSING)
     nominal = simulate(robot, MOTION, 10.0, gains.with_(adapt_f=False), faults=[fault], **SENSING)
-    assert abs(ftc.rho_hat[-1, SHOULDER] - 0.4) < 0.03
+    assert abs(ftc.rho_hat[-1, SHOULDER] - 0.4) < 0.03                        # measured 0.409
     assert ftc.rms_error(6.0, 10.0)[SHOULDER] * 5 <= nominal.rms_error(6.0, 10.0)[SHOULDER]
+
+
+def test_combined_estimator_splits_a_loss_of_effectiveness_between_rho_and_f(robot, gains):
+    """Additive and multiplicative adaptation together (adapt_f and adapt_rho, as the
+    loe scenario runs them) with the measured velocity.  On this motion the two explain the
+    same data: rho_hat takes part of the loss and f_hat the rest, and without any fault rho_hat
+    still drifts off zero.  Tracking stays at the fault-free level either way.  Known gap
+    (issue 12, item 5: |rho_hat - rho| <= 0.05, rho_hat <= 0.05 fault-free): measured."""
+    combined = gains.with_(adapt_rho=True, gamma_rho=10.0)
+    fault = ActuatorFault(SHOULDER, "loe", 3.0, 0.4)
+    ftc = simulate(robot, MOTION, 10.0, combined, faults=[fault], **SENSING)
+    free = simulate(robot, MOTION, 10.0, combined, **SENSING)
+    assert 0.25 <= ftc.rho_hat[-1, SHOULDER] <= 0.38                          # measured 0.318 (rho 0.4)
+    assert 0.12 <= free.rho_hat[-1, SHOULDER] <= 0.25                          # measured 0.185 (rho 0)
+    assert np.all(ftc.rms_error(6.0, 10.0) <= 1e-4)                           # measured 4e-5 rad
+    assert not ftc.saturated.any()
+
+
+def test_rho_adaptation_in_the_firmware_tick_is_unstable(robot, gains):
+    """Known gap (issue 12, item 5), asserted as measured: in the firmware tick, whose velocity
+    is the observers', adapt_rho drives rho_hat to its 0.9 bound on every joint but the wrist
+    roll even without a fault, the torque saturates most of the run, and without friction in
+    the plant the arm runs away.  The campaign and the scenarios therefore run adapt_rho off."""
+    from ftc_core.design import tick_params
+    from ftc_core.simulate import simulate_ftc
+
+    params = tick_params(robot, gains.with_(adapt_rho=True, gamma_rho=10.0))
+    sensing = dict(q_quantum=np.radians(1 / 48), noise_std=1e-4, seed=3)
+    free = simulate_ftc(robot, MOTION, 10.0, params, **sensing)
+    assert np.sum(free.rho_hat[-1] >= 0.85) >= 3                              # measured 4 of 5 at 0.9
+    assert free.saturated[:, :4].mean() >= 0.5                                # measured 0.58-0.91
+    frictionless = tick_params(robot, gains.with_(adapt_rho=True, gamma_rho=10.0, friction_comp=False))
+    no_friction = simulate_ftc(robot, MOTION, 10.0, frictionless, friction=False, **sensing)
+    assert no_friction.rms_error(6.0, 10.0).max() > 1.0                        # measured ~2600 rad
 
 
 def test_fault_beyond_the_torque_margin_is_flagged_and_stays_finite(robot, gains):
@@ -131,19 +170,24 @@ def _lyapunov(robot, res, params, fault_torque):
 
 
 @pytest.mark.parametrize("fault", [None, ActuatorFault(ELBOW, "abrupt", 0.0, 3.0)], ids=["free", "constant"])
-def test_lyapunov_function_decreases_along_simulated_trajectories(robot, fault):
-    """Exact sensing, initial error of 0.05 rad per joint: V falls at the rate the proof
-    claims (within the ZOH discretisation) until it reaches the numerical floor."""
-    params = gains_for_bandwidth(robot, 30.0, dt=1e-3)
+def test_lyapunov_function_decreases_along_simulated_trajectories(robot, gains, fault):
+    """Exact sensing, shipped 60 rad/s gains, initial error of 0.05 rad per joint.  The proof
+    holds for the unsaturated law: there V falls at least half as fast as claimed (measured
+    >= 0.69x; the rest is the zero-order hold, the same at dt = 0.25 ms).  The initial error
+    saturates the torque for the first ~13 ticks, outside the proof: V still falls there, but
+    at 0.31x of the claimed rate (a 0.01 rad error, which does not saturate, gives 0.70x)."""
     q0 = np.array([m.offset for m in MOTION]) + 0.05
-    res = simulate(robot, MOTION, 2.0, params, faults=[] if fault is None else [fault], q0=q0)
+    res = simulate(robot, MOTION, 2.0, gains, faults=[] if fault is None else [fault], q0=q0)
     f_true = np.zeros(robot.n) if fault is None else np.eye(robot.n)[fault.joint] * fault.magnitude
-    v, claimed = _lyapunov(robot, res, params, f_true)
+    v, claimed = _lyapunov(robot, res, gains, f_true)
     above_floor = v[:-1] > 1e-4 * v[0]
+    saturated = res.saturated.any(axis=1)
     rate = np.diff(v) / res.dt
-    assert above_floor.sum() > 100
+    assert above_floor.sum() > 50 and saturated.sum() > 5
     assert np.all(rate[above_floor] < 0)
-    assert np.all(rate[above_floor] <= 0.5 * claimed[:-1][above_floor])     # >= half the claimed decrease
+    free = above_floor & ~saturated
+    assert np.all(rate[free] <= 0.5 * claimed[:-1][free])                  # >= half the claimed decrease
+    assert np.all(rate[above_floor & saturated] <= 0.2 * claimed[:-1][above_floor & saturated])
     assert v[-1] < 1e-5 * v[0]
 
 
