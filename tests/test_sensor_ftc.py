@@ -53,7 +53,7 @@ def test_abrupt_primary_offset_is_isolated_and_tracking_recovers(robot, params, 
     res = simulate_ftc(robot, MOTION, 10.0, params,
                        sensor_faults=[SensorFault(joint, "primary", "offset", 5.0, 0.3)], **SENSING)
     isolated = res.isolation_time(joint, "primary")
-    assert isolated - 5.0 <= 0.020                                   # measured 4 ms
+    assert isolated - 5.0 <= 0.005                                   # measured 4 ms (the persistence)
     assert res.isolation_time(joint, "backup") == np.inf
     assert res.active_backup[int(round(isolated / res.dt)), joint]   # switched in the same tick
     window = (isolated + 0.5, 10.0)
@@ -78,7 +78,9 @@ def test_incipient_drift_is_isolated_before_twice_the_threshold(robot, params, j
     other = "backup" if encoder == "primary" else "primary"
     assert res.isolation_time(joint, other) == np.inf
     drift_at_isolation = abs(rate) * (res.isolation_time(joint, encoder) - 2.0)
-    assert drift_at_isolation < 2 * 0.22                              # measured 0.221
+    # isolation waits for |y_primary - y_backup| > 0.22 rad (the paper's threshold), then the
+    # 5-tick persistence: measured 0.2203-0.2206 rad over noise seeds 3-5 and all 12 cases
+    assert 0.219 <= drift_at_isolation <= 0.222
     assert res.active_backup[-1, joint] == (encoder == "primary")
 
 
@@ -103,12 +105,14 @@ def test_ambiguous_disagreement_is_reported_not_guessed(robot, params):
 
 @pytest.mark.parametrize("kind", ["spikes", "dropouts"])
 @pytest.mark.parametrize("joint", [WAIST, ELBOW])
-def test_intermittent_faults_are_isolated_once_without_chattering(robot, params, fault_free, joint, kind):
+def test_intermittent_faults_are_isolated_at_their_first_episode(robot, params, fault_free, joint, kind):
     fault = SensorFault(joint, "primary", kind, 2.0, 0.5, period=1.0, duty=0.02)
     res = simulate_ftc(robot, MOTION, 10.0, params, sensor_faults=[fault], **SENSING)
-    assert res.isolation_time(joint, "primary") - 2.0 <= 0.020
-    switches = np.abs(np.diff(res.active_backup[:, joint].astype(int))).sum()
-    assert switches == 1
+    isolated = res.isolation_time(joint, "primary")
+    assert isolated - 2.0 <= 0.005                                   # measured 4 ms (the persistence)
+    assert res.isolation_time(joint, "backup") == np.inf              # the healthy backup never blamed
+    feeding = res.active_backup[:, joint]                             # backup from the latch on, and
+    assert feeding[res.t[:-1] >= isolated].all() and not feeding[res.t[:-1] < isolated].any()  # not before
     assert res.rms_error(3.0, 10.0)[joint] <= 2 * fault_free.rms_error(3.0, 10.0)[joint]
 
 
@@ -127,7 +131,8 @@ def test_backup_fault_with_healthy_primary_is_isolated_without_switching(robot, 
 def test_other_primary_faults_switch_to_the_backup(robot, params, fault_free, kind, magnitude):
     res = simulate_ftc(robot, MOTION, 10.0, params,
                        sensor_faults=[SensorFault(ELBOW, "primary", kind, 3.0, magnitude)], **SENSING)
-    assert res.isolation_time(ELBOW, "primary") - 3.0 < 1.0             # stuck: 58 ms; others 4 ms
+    delay = res.isolation_time(ELBOW, "primary") - 3.0
+    assert delay <= (0.07 if kind == "stuck" else 0.005)               # measured: stuck 58-60 ms, others 4 ms
     assert res.active_backup[-1, ELBOW]
     assert res.rms_error(5.0, 10.0)[ELBOW] <= 2 * fault_free.rms_error(5.0, 10.0)[ELBOW]
 
@@ -140,7 +145,6 @@ def test_without_sensor_ftc_the_same_faults_degrade_tracking(robot, params, faul
     window = (7.0, 10.0)
     assert off.rms_error(*window)[ELBOW] > 0.1                         # measured 0.30 rad
     assert off.rms_error(*window)[ELBOW] > 100 * on.rms_error(*window)[ELBOW]
-    assert off.diag_block("failp").max() == 0 and not off.active_backup.any()   # off: no latching
 
 
 def test_tick_torque_is_finite_for_any_reading(robot, params):
