@@ -142,7 +142,9 @@ def ftc_tick(model: LagrangeModel) -> Program:
                  "b": prog.let(dis * healthy_pair * _flag(evidence < -bar), "bb")}
         cols["evid"].append(evidence)
         cols["watch"].append(watched)
-        cols["unisolated"].append(dis * (1 - blame["p"]) * (1 - blame["b"]))
+        # a disagreement between two healthy encoders that names neither (once one has failed,
+        # the disagreement with it is explained and nothing is left unisolated)
+        cols["unisolated"].append(dis * healthy_pair * (1 - blame["p"]) * (1 - blame["b"]))
         cnt, fail, new = {}, {}, {}
         for t in ("p", "b"):
             jump = _flag(sp.Abs(enc[t]["R"]) > par["thr_residual"][i])

@@ -63,6 +63,7 @@ def test_abrupt_primary_offset_is_isolated_and_tracking_recovers(robot, params, 
     assert np.all(around <= np.abs(np.diff(fault_free.tau, axis=0)).max(axis=0))  # fault-free tick noise
     others = [j for j in range(robot.n) if j != joint]
     assert _alarms_on(res, others) == 0
+    assert res.diag_block("unisolated")[:, joint].max() == 0          # isolated, so never unisolated
 
 
 def _alarms_on(res, joints) -> float:
