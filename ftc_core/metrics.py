@@ -22,6 +22,7 @@ over the same windows), `wall_time_s`, and `joints`, per joint name:
 | `recovery_band` | rad | 2 × `max_error_before`, at least one encoder count |
 | `recovery_time` | s | see below; null: not recovered |
 | `fault_estimate_rms_error` | N m | RMS of f̂ − f (estimated minus true additive actuator fault torque) over [split, end] (whole run without a split) |
+| `loe_estimate_error` | – | \\|ρ̂ − ρ\\| at the end of the run (estimated minus true loss of effectiveness) |
 | `detection_delay` | s | from this joint's first sensor fault to the first tick that suspects an encoder (a residual \\|R\\| = \\|y − q̂\\| beyond its threshold, an invalid reading, or \\|y_primary − y_backup\\| beyond its threshold); null: no sensor fault here, or never |
 | `isolation_delay` | s | from this joint's first sensor fault to the tick that latches *that* encoder as failed; null: never (always null with sensor FTC off) |
 | `isolated_encoder` | – | the first encoder latched failed at or after that fault ("primary", "backup"), or null |
@@ -62,6 +63,7 @@ SENSOR_METRICS = ("detection_delay", "isolation_delay", "isolated_encoder", "sus
                   "false_alarms", "switches", "active_encoder")
 JOINT_METRICS = ("rms_error_before", "max_error_before", "rms_error_after", "max_error_after",
                  "rms_error_settled", "recovery_band", "recovery_time", "fault_estimate_rms_error",
+                 "loe_estimate_error",
                  *SENSOR_METRICS, "peak_torque", "rms_torque", "saturation_time")
 SETTLE = 1.0      # s, the allowance of rms_error_settled
 
@@ -148,6 +150,7 @@ def joint_metrics(scenario, run, j: int) -> dict:
     f_err = res.f_hat[:-1, j] - res.fault_torque[:, j]
     window = tick_t >= split - 1e-12 if has_split else np.ones_like(tick_t, bool)
     out["fault_estimate_rms_error"] = _rms(f_err[window])
+    out["loe_estimate_error"] = float(abs(res.rho_hat[-1, j] - res.loe[-1, j]))
 
     tau = res.tau[:, j]
     out["peak_torque"] = float(np.abs(tau).max())

@@ -17,7 +17,8 @@ File layout (scenarios/fig10.toml is a commented example):
     [[faults]]    type = "actuator" | "sensor", joint, kind, t0, magnitude, ... (optional id)
     [[variants]]  label, faults (true | false | [ids]), loop, friction, adapt_f, adapt_rho,
                   friction_comp, sensor_ftc -- each overrides the base configuration
-    [[claims]]    text, variant, joint, metric, versus, min | max | equals | never, known_issue
+    [[claims]]    text, variant, joint, metric, versus, min | max | equals | never, baseline,
+                  checks (the paper's statement it tests), known_issue
     [paper]       figure, shows, differences
 """
 from __future__ import annotations
@@ -57,7 +58,7 @@ ACTUATOR_KEYS = ("type", "id", "joint", "kind", "t0", "magnitude", "growth", "ti
 SENSOR_KEYS = ("type", "id", "joint", "encoder", "kind", "t0", "magnitude", "period", "duty", "t_end")
 VARIANT_KEYS = ("label", "faults", "loop", "friction") + FLAGS
 CLAIM_KEYS = ("text", "variant", "joint", "metric", "versus", "min", "max", "equals", "never",
-              "known_issue")
+              "baseline", "checks", "known_issue")
 PAPER_KEYS = ("figure", "shows", "differences")
 REFERENCE_TYPES = {              # type -> (class, its fields; optional ones default to 0)
     "hold": (Hold, ("value",)),
@@ -570,6 +571,10 @@ def _claims(top: _Table, data, joints, labels) -> tuple:
             claim["equals"] = table.data["equals"]
         if table.has("never"):
             claim["never"] = table.boolean("never")
+        if table.has("baseline"):
+            claim["baseline"] = table.boolean("baseline")
+        if table.has("checks"):
+            claim["checks"] = table.text("checks")
         if table.has("known_issue"):
             claim["known_issue"] = table.text("known_issue")
         if not any(k in claim for k in ("min", "max", "equals", "never")):
