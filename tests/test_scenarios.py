@@ -12,16 +12,17 @@ from ftc_core.scenario import ScenarioError, builtin_names, compare_variants, lo
 from ftc_core.sensor_faults import SensorFault
 
 PAPER = [f"fig{k}" for k in range(10, 19)]
-CLAIMS = [(name, k) for name in PAPER for k in range(len(load(name).claims))]
+SCENARIOS = builtin_names()          # the paper's, and ours (loe)
+CLAIMS = [(name, k) for name in SCENARIOS for k in range(len(load(name).claims))]
 TAU_MAX = {"waist": 15.0, "shoulder": 40.0, "elbow": 20.0, "wrist_pitch": 5.0, "wrist_roll": 2.0}
 
 
 @pytest.fixture(scope="module")
 def measured(tmp_path_factory):
-    """Every paper scenario run once; its metrics.json written and read back."""
+    """Every built-in scenario run once; its metrics.json written and read back."""
     out = tmp_path_factory.mktemp("metrics")
     data = {}
-    for name in PAPER:
+    for name in SCENARIOS:
         sc = load(name)
         path = out / f"{name}.json"
         path.write_text(json.dumps(metrics.compute(sc, scenario.run(sc)), allow_nan=False))
@@ -41,7 +42,7 @@ def test_every_result_of_section_4_has_a_scenario_that_states_its_claims():
 
 def test_fault_magnitudes_are_within_the_arms_torque_limits():
     """Additive actuator faults are at most half of tau_max (ours: 30 %)."""
-    for name in PAPER:
+    for name in SCENARIOS:
         for f in load(name).faults:
             if not f.is_sensor and f.model.kind != "loe":
                 assert 0 < abs(f.model.magnitude) <= 0.5 * TAU_MAX[f.joint], (name, f.describe())
