@@ -5,7 +5,7 @@ PYTHON := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 ROBOT ?=
 
-.PHONY: test codegen codegen-check bench demo results clean venv
+.PHONY: test codegen codegen-check bench demo results spread clean venv
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -34,6 +34,11 @@ demo: $(STAMP)
 # the same, and the README's results table rewritten from it
 results: $(STAMP)
 	$(VENV)/bin/ftc report --out out --readme README.md
+
+# how far the results table moves over noise seeds and libm code paths -> tests/results_spread.json
+# (the tolerance of the README check in tests/test_cli.py)
+spread: $(STAMP)
+	$(PYTHON) tools/results_spread.py --out tests/results_spread.json
 
 clean:
 	rm -rf out build .pytest_cache

@@ -24,20 +24,36 @@ MS = {"recovery_time", "detection_delay", "isolation_delay", "saturation_time", 
 NM = {"fault_estimate_rms_error", "peak_torque", "rms_torque"}
 
 
-def fmt(metric: str, value, ratio: bool = False) -> str:
+# Significant digits of the results table: its numbers move from machine to machine and seed
+# to seed (quantised encoders turn last-bit differences into other count flips; the measured
+# spread is in tests/results_spread.json, written by `make spread`), so it prints two.
+TABLE_DIGITS = 2
+
+
+def _sig(x: float, digits: int) -> str:
+    """x to `digits` significant digits, plain decimal (no exponent) where the magnitude allows."""
+    if x == 0:
+        return "0"
+    text = f"{x:.{digits}g}"
+    if "e" in text and 1e-4 <= abs(x) < 1e6:
+        text = f"{float(text):f}".rstrip("0").rstrip(".")
+    return text
+
+
+def fmt(metric: str, value, ratio: bool = False, digits: int = 3) -> str:
     """A metric value for people: mrad, ms, N m, or a ratio; '—' for null."""
     if value is None:
         return "never" if metric in MS else "—"
     if isinstance(value, bool) or isinstance(value, str):
         return str(value).lower() if isinstance(value, bool) else value
     if ratio:
-        return f"{value:.3g}×"
+        return f"{_sig(value, digits)}×"
     if metric in MM:
-        return f"{1e3 * value:.3g} mrad"
+        return f"{_sig(1e3 * value, digits)} mrad"
     if metric in MS:
-        return f"{1e3 * value:.4g} ms"
+        return f"{_sig(1e3 * value, max(digits, 1))} ms"
     if metric in NM:
-        return f"{value:.3g} N m"
+        return f"{_sig(value, digits)} N m"
     return f"{value:g}"
 
 
@@ -102,7 +118,7 @@ VARIANT_COLUMNS = [("rms_error_before", "RMS e before"), ("rms_error_after", "RM
 ROLE = re.compile(r"^(fault-free|no ftc|ftc)(?: \((.+)\))?$")
 
 
-def value(variant: dict, joint: str, metric: str, units: bool = True) -> str:
+def value(variant: dict, joint: str, metric: str, units: bool = True, digits: int = 3) -> str:
     """One metric of a variant's joint, formatted; '—' where it does not apply (a sensor delay
     on a joint without a sensor fault, a recovery without a fault)."""
     m = variant["joints"][joint]
@@ -110,7 +126,7 @@ def value(variant: dict, joint: str, metric: str, units: bool = True) -> str:
         return "—"
     if metric == "recovery_time" and variant["split_time"] is None:
         return "—"
-    text = fmt(metric, m[metric])
+    text = fmt(metric, m[metric], digits=digits)
     return text if units else re.sub(r" (mrad|ms|N m)$", "", text)
 
 
@@ -126,7 +142,7 @@ def _groups(result: dict) -> list[tuple[str, dict]]:
                      else "measured velocity"), roles) for key, roles in groups.items()]
 
 
-def result_rows(results: list[dict]) -> list[list[str]]:
+def result_rows(results: list[dict], digits: int = TABLE_DIGITS) -> list[list[str]]:
     """Per figure, focus joint and setting: the post-fault error fault-free / with FTC /
     without, and FTC's recovery, isolation and peak torque (rows of RESULT_HEADERS)."""
     rows = []
@@ -141,12 +157,12 @@ def result_rows(results: list[dict]) -> list[list[str]]:
                 faulted = ftc["fault_joints"]["actuator"] + ftc["fault_joints"]["sensor"]
                 if faulted and joint not in faulted:        # another joint's fault: not this row
                     continue
-                errors = " / ".join(value(roles[role], joint, "rms_error_after", False) if role in roles
+                errors = " / ".join(value(roles[role], joint, "rms_error_after", False, digits) if role in roles
                                     else "—" for role in ("fault-free", "ftc", "no ftc"))
                 rows.append([r["paper"].get("figure", r["scenario"]) if first else "", joint, setting,
                              "; ".join(ftc["faults"]) or "none", errors]
-                            + [value(ftc, joint, k, False) for k in ("recovery_time", "isolation_delay",
-                                                                      "peak_torque")]
+                            + [value(ftc, joint, k, False, digits) for k in ("recovery_time", "isolation_delay",
+                                                                              "peak_torque")]
                             + [claims if first else ""])
                 first = False
     return rows
@@ -168,7 +184,7 @@ def results_markdown(results: list[dict]) -> str:
               if status(c) == "known issue"]
     if issues:
         lines += ["", "Claims that fail today (known issues):", ""]
-        lines += [f"- **{fig}:** {c['text']} — measured {fmt(c['metric'], c['value'], 'versus' in c)}. "
+        lines += [f"- **{fig}:** {c['text']} — measured {fmt(c['metric'], c['value'], 'versus' in c, TABLE_DIGITS)}. "
                   f"{c['known_issue'][0].upper() + c['known_issue'][1:]}." for fig, c in issues]
     return "\n".join(lines) + "\n"
 

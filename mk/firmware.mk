@@ -2,7 +2,8 @@
 #   make -f mk/firmware.mk <target> [FW_BUILD=dir] [FW_ROBOT=name]
 #
 #   firmware             all of the below; prints the SIL comparison, the fuzz result, the qemu
-#                        run and the ARM size / stack / instruction / time report
+#                        run and the ARM size / stack / instruction / time report, and writes
+#                        examples/firmware/FIGURES.md (the one home of those figures)
 #   firmware-host        host builds: build/firmware/host/ftc_host (double, software in the loop)
 #                        and build/firmware/hostf/ftc_host_float (float firmware, double plant);
 #                        tick/ and tickf/: the same running <robot>_ftc_tick
@@ -201,6 +202,8 @@ ifneq ($(FW_LAW_KIND),ftc_tick)
 	@+$(FW_SUB) FW_LAW_KIND=ftc_tick firmware-qemu
 	@echo "== report ($(FW_ROBOT)_ftc_tick)"
 	@+$(FW_SUB) FW_LAW_KIND=ftc_tick firmware-report
+	$(FW_PY) $(FW_DIR)/tools/fwtool.py figures --json $(FW_BUILD)/arm/report.json \
+	  --json $(FW_BUILD)/arm-ftc_tick/report.json --mhz $(FW_MHZ) --cpi $(FW_CPI) --out $(FW_DIR)/FIGURES.md
 endif
 endif
 

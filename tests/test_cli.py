@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 from ftc_core import demo, plots
+from ftc_core import report as report_mod
 from ftc_core.cli import main
-from ftc_core.scenario import load
+from ftc_core.scenario import builtin_names, load
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = [f"fig{k}" for k in range(10, 19)]
@@ -185,13 +186,13 @@ def report(tmp_path_factory):
 def test_report_is_one_self_contained_html_with_every_figure(report):
     text = (report / "report.html").read_text()
     all_metrics = json.loads((report / "metrics.json").read_text())
-    assert list(all_metrics) == PAPER
+    assert list(all_metrics) == builtin_names() and set(PAPER) <= set(all_metrics)
     images = re.findall(r"<img [^>]*src=\"([^\"]+)\"", text)
     assert len(images) == sum(len(m["plots"]) for m in all_metrics.values())
     assert all(src.startswith("data:image/png;base64,") for src in images)
     assert not re.search(r"(src|href)=[\"'](?!data:|#)", text)      # nothing outside the file
     for name, m in all_metrics.items():
-        fig = m["paper"]["figure"]
+        fig = m["paper"].get("figure", name)
         assert f"<h2 id='{name}'>{fig}:" in text and m["paper"]["shows"][:40] in text
         for png in m["plots"]:
             _png_ok(report / name / png)
@@ -202,19 +203,46 @@ def test_results_md_is_generated_from_the_metrics(report):
     all_metrics = json.loads((report / "metrics.json").read_text())
     rows = [l for l in md.splitlines() if l.startswith("| ")]
     assert rows[0].startswith("| Figure | Joint | Setting |")
-    for m in all_metrics.values():
-        assert any(r.startswith(f"| {m['paper']['figure']} |") for r in rows)
+    for name, m in all_metrics.items():
+        assert any(r.startswith(f"| {m['paper'].get('figure', name)} |") for r in rows)
     fig10 = next(r for r in rows if r.startswith("| Fig 10 |")).split(" | ")
     v = all_metrics["fig10"]["variants"]
-    errors = [f"{1e3 * v[k]['joints']['elbow']['rms_error_after']:.3g}" for k in ("fault-free", "ftc", "no ftc")]
+    errors = [report_mod.value(v[k], "elbow", "rms_error_after", False, report_mod.TABLE_DIGITS)
+              for k in ("fault-free", "ftc", "no ftc")]
     assert fig10[4] == " / ".join(errors)
     assert "Where we differ from the paper" in md
 
 
+NUMBER = re.compile(r"-?\d+(?:\.\d+)?(?:e-?\d+)?")
+
+
+def _table(md: str) -> list[list[str]]:
+    return [[c.strip() for c in line.strip("|").split("|")] for line in md.splitlines()
+            if line.startswith("| ") and not line.startswith("| Figure")]
+
+
 def test_readme_results_are_the_reports(report):
-    """The README's results block is exactly what `ftc report` writes (`make results` splices it)."""
+    """The README's results block is what `ftc report` writes on this machine (`make results`
+    splices it), to the spread measured over noise seeds and libm code paths: the same rows,
+    faults and claims, every text equal, each number within the column's tolerance from
+    tests/results_spread.json (`make spread`), or half a unit of its last printed digit."""
     from ftc_core.report import README_BEGIN, README_END
 
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    readme = (ROOT / "README.md").read_text()
     block = readme.split(README_BEGIN, 1)[1].split(README_END, 1)[0].strip()
-    assert block == (report / "results.md").read_text().strip()
+    ours = (report / "results.md").read_text().strip()
+    ours_rows, theirs_rows = _table(ours), _table(block)
+    assert len(ours_rows) == len(theirs_rows)
+    notes = [NUMBER.sub("#", text.split("\n\n", 1)[1]) for text in (block, ours)]
+    assert notes[0] == notes[1]                     # the notes, the differences and the known issues
+    tolerance = json.loads((ROOT / "tests" / "results_spread.json").read_text())["tolerance"]
+    columns = {4: "rms_error_after [mrad]", 5: "recovery [ms]", 6: "isolation [ms]", 7: "peak torque [N m]"}
+    for mine, readme_row in zip(ours_rows, theirs_rows):
+        assert mine[:4] == readme_row[:4] and mine[8] == readme_row[8], (mine, readme_row)
+        for k, column in columns.items():
+            a, b = NUMBER.findall(mine[k]), NUMBER.findall(readme_row[k])
+            assert NUMBER.sub("#", mine[k]) == NUMBER.sub("#", readme_row[k]) and len(a) == len(b), (mine, k)
+            for x, y in zip(a, b):
+                last_digit = 10.0 ** -len(y.split(".")[1]) if "." in y else 1.0
+                allowed = tolerance[column] * max(abs(float(x)), abs(float(y))) + last_digit / 2
+                assert abs(float(x) - float(y)) <= allowed, (mine[:4], column, x, y, allowed)

@@ -341,6 +341,39 @@ def report(args) -> None:
         Path(args.json).write_text(json.dumps(rows, indent=2) + "\n")
 
 
+def figures(reports: list[Path], out: Path, mhz: float, cpi: float) -> None:
+    """FIGURES.md, the one home of the firmware's figures, from the report JSON of each law."""
+    data = [json.loads(Path(r).read_text()) for r in reports]
+    laws = [next(iter(d["functions"])) for d in data]
+
+    def row(label, cell):
+        return f"| {label} | " + " | ".join(cell(d, d["functions"][law]) for d, law in zip(data, laws)) + " |"
+
+    def est(d, f):
+        if "law_instructions_mean" not in d:
+            return "no qemu run"
+        mean = d["law_instructions_mean"]
+        return f"{mean * cpi / mhz:.1f} µs ({mean * f['cpi_model'] / mhz:.1f} µs at the cycle model's CPI {f['cpi_model']:.2f})"
+
+    lines = ["# Firmware figures", "",
+             "Written by `make firmware` (`fwtool.py figures`); do not edit by hand. Cortex-M4F, "
+             "gcc -O2, float (`-Dcasadi_real=float`). The time is an estimate: the instructions "
+             "executed in qemu (`-icount`) times a CPI; it was not measured on silicon.", "",
+             "| | " + " | ".join(f"`{law}`" for law in laws) + " | target |",
+             "|---|" + "---|" * len(laws) + "---|",
+             row("ELF text / data / bss (whole program)", lambda d, f: f"{d['text']:,} / {d['data']:,} / {d['bss']:,} B") + " — |",
+             row("law function: bytes, instructions (objdump), VDIV+VSQRT",
+                 lambda d, f: f"{f['bytes']:,} B, {f['static_instructions']:,}, {f['vdiv_vsqrt']}") + " — |",
+             row("law and its newlib callees, text", lambda d, f: f"{f['call_graph_bytes'] / 1024:.1f} KiB") + " ≤ 32 KiB |",
+             row("stack: frame (-fstack-usage) / measured in qemu (whole program)",
+                 lambda d, f: f"{f['stack_bytes']} B / {d.get('qemu', {}).get('stack_used', '—')} B") + " ≤ 4 KiB |",
+             row("instructions executed per law call (qemu -icount)",
+                 lambda d, f: f"{d.get('law_instructions_mean', float('nan')):,.0f}") + " — |",
+             row(f"estimated time per call at {mhz:g} MHz, CPI {cpi:g}", est) + " ≤ 50 µs |", ""]
+    out.write_text("\n".join(lines))
+    print(f"firmware figures written to {out}")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -363,7 +396,15 @@ def main(argv=None) -> int:
     r.add_argument("--mhz", type=float, default=168.0)
     r.add_argument("--cpi", type=float, default=2.0)
     r.add_argument("--json", type=Path)
+    fg = sub.add_parser("figures")
+    fg.add_argument("--json", type=Path, action="append", required=True)
+    fg.add_argument("--out", type=Path, required=True)
+    fg.add_argument("--mhz", type=float, default=168.0)
+    fg.add_argument("--cpi", type=float, default=2.0)
     args = ap.parse_args(argv)
+    if args.cmd == "figures":
+        figures(args.json, args.out, args.mhz, args.cpi)
+        return 0
     if args.cmd == "scenario":
         robot, params, result = simulate(args.duration, not args.no_fault, args.law)
         write_scenario(Path(args.out), robot, params, result, law=args.law)
