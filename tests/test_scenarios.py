@@ -68,6 +68,20 @@ def test_metrics_json_has_every_field_for_every_variant_and_joint(measured):
                 assert m["peak_torque"] <= TAU_MAX[joint] + 1e-9
 
 
+def test_a_correctly_isolated_sensor_fault_is_not_reported_unisolated(measured):
+    """`unisolated` means a disagreement the tick could not blame on either encoder: after the
+    faulty encoder is latched, its disagreement is explained, so the flag must stay down."""
+    checked = 0
+    for name in ("fig15", "fig16", "fig17", "fig18"):
+        for label, v in measured[name]["variants"].items():
+            for joint in v["fault_joints"]["sensor"]:
+                m = v["joints"][joint]
+                if v["sensor_ftc"] and m["isolated_encoder"] is not None:
+                    assert m["unisolated"] is False, (name, label, joint)
+                    checked += 1
+    assert checked >= 8
+
+
 # --- metric definitions ------------------------------------------------------------------------
 
 def test_recovery_time_is_the_worst_return_into_the_band_over_the_fault_edges():
