@@ -168,6 +168,16 @@ def result_rows(results: list[dict], digits: int = TABLE_DIGITS) -> list[list[st
     return rows
 
 
+def row_keys(rows: list[list[str]]) -> list[str]:
+    """A stable name per results-table row: its figure (carried down from the row that shows
+    it), joint, setting and fault; tests/results_spread.json keys its tolerances by these."""
+    keys, figure = [], ""
+    for row in rows:
+        figure = row[0] or figure
+        keys.append(" | ".join([figure] + list(row[1:4])))
+    return keys
+
+
 def results_markdown(results: list[dict]) -> str:
     """results.md for the README: the results table, then where we differ from the paper and
     why, then the claims that fail today.  Generated from the metrics, never typed."""

@@ -237,12 +237,12 @@ def test_readme_results_are_the_reports(report):
     assert notes[0] == notes[1]                     # the notes, the differences and the known issues
     tolerance = json.loads((ROOT / "tests" / "results_spread.json").read_text())["tolerance"]
     columns = {4: "rms_error_after [mrad]", 5: "recovery [ms]", 6: "isolation [ms]", 7: "peak torque [N m]"}
-    for mine, readme_row in zip(ours_rows, theirs_rows):
+    for key, mine, readme_row in zip(report_mod.row_keys(ours_rows), ours_rows, theirs_rows):
         assert mine[:4] == readme_row[:4] and mine[8] == readme_row[8], (mine, readme_row)
         for k, column in columns.items():
             a, b = NUMBER.findall(mine[k]), NUMBER.findall(readme_row[k])
             assert NUMBER.sub("#", mine[k]) == NUMBER.sub("#", readme_row[k]) and len(a) == len(b), (mine, k)
             for x, y in zip(a, b):
                 last_digit = 10.0 ** -len(y.split(".")[1]) if "." in y else 1.0
-                allowed = tolerance[column] * max(abs(float(x)), abs(float(y))) + last_digit / 2
+                allowed = tolerance[f"{key} :: {column}"] * max(abs(float(x)), abs(float(y))) + last_digit / 2
                 assert abs(float(x) - float(y)) <= allowed, (mine[:4], column, x, y, allowed)

@@ -6,10 +6,12 @@ FMA/AVX2 code paths off (other last bits from libm, as on another machine).
 Every built-in scenario runs with its file's seed plus each offset in this process, and once
 more (offset 0) in a child process started with GLIBC_TUNABLES=glibc.cpu.hwcaps=-AVX2,-FMA.  Each
 numeric cell of the results table (ftc_core.report.result_rows, printed with 6 digits here) is
-compared with its value in the default run (offset 0, this process).  Per column, the largest
-relative deviation is written to OUT with the tolerance tests/test_cli.py allows: twice the
-largest deviation seen, so that a machine as far from this one as the sources measured here
-still passes, and a change of the design (a moved result) does not.  `make spread` runs this.
+compared with its value in the default run (offset 0, this process).  Per cell, the largest
+relative deviation over the sources is written to OUT with the tolerance tests/test_cli.py
+allows for it: twice the largest deviation seen, at least MIN_TOLERANCE, so that a machine as far
+from this one as the sources measured here still passes, while a moved result (a change of the
+design) does not.  Per column, the worst deviation of each source is printed and written too.
+`make spread` runs this.
 """
 from __future__ import annotations
 
@@ -25,6 +27,9 @@ from pathlib import Path
 NUMBER = re.compile(r"-?\d+(?:\.\d+)?(?:e-?\d+)?")
 COLUMNS = {4: "rms_error_after [mrad]", 5: "recovery [ms]", 6: "isolation [ms]", 7: "peak torque [N m]"}
 HWCAPS_OFF = "glibc.cpu.hwcaps=-AVX2,-FMA"
+MIN_TOLERANCE = 0.02      # relative: what a cell that never moved here may still move elsewhere
+
+
 
 
 def table(offset: int) -> list[list[str]]:
@@ -42,20 +47,25 @@ def cells(row: list[str]) -> dict[int, list[float]]:
     return {k: [float(x) for x in NUMBER.findall(row[k])] for k in COLUMNS}
 
 
-def deviations(base: list[list[str]], other: list[list[str]]) -> dict[str, float]:
-    """Largest relative deviation per column, other vs base (rows must match one to one)."""
+def deviations(base: list[list[str]], other: list[list[str]]) -> dict[str, dict[str, float]]:
+    """Per cell ("row key :: column"), the largest relative deviation of other from base (the
+    rows and claims must match one to one)."""
     if [r[:4] for r in base] != [r[:4] for r in other] or [r[8] for r in base] != [r[8] for r in other]:
         raise SystemExit("the rows or the claims differ between runs: a result is not stable")
-    worst = dict.fromkeys(COLUMNS.values(), 0.0)
-    for a, b in zip(base, other):
-        for k, (xs, ys) in {k: (cells(a)[k], cells(b)[k]) for k in COLUMNS}.items():
+    from ftc_core.report import row_keys
+
+    out = {}
+    for key, a, b in zip(row_keys(base), base, other):
+        for k, column in COLUMNS.items():
+            xs, ys = cells(a)[k], cells(b)[k]
             if len(xs) != len(ys):
-                raise SystemExit(f"cell {a[:4]} column {COLUMNS[k]}: {a[k]!r} against {b[k]!r}")
+                raise SystemExit(f"{key}, {column}: {a[k]!r} against {b[k]!r}")
+            worst = 0.0
             for x, y in zip(xs, ys):
                 scale = max(abs(x), abs(y))
-                if scale:
-                    worst[COLUMNS[k]] = max(worst[COLUMNS[k]], abs(x - y) / scale)
-    return worst
+                worst = max(worst, abs(x - y) / scale if scale else 0.0)
+            out[f"{key} :: {column}"] = worst
+    return out
 
 
 def main(argv=None) -> int:
@@ -73,15 +83,22 @@ def main(argv=None) -> int:
     child = subprocess.run([sys.executable, __file__, "--rows-only"], capture_output=True, text=True,
                            env=dict(os.environ, GLIBC_TUNABLES=HWCAPS_OFF), check=True)
     sources[HWCAPS_OFF] = deviations(base, json.loads(child.stdout))
-    worst = {c: max(s[c] for s in sources.values()) for c in COLUMNS.values()}
-    out = {"doc": "Largest relative deviation of each results-table column from the default run "
-                  "(file seeds, this machine's libm paths), per source; tolerance = 2 x the worst. "
-                  "Written by `make spread` (tools/results_spread.py).",
-           "sources": sources, "worst": worst, "tolerance": {c: round(2 * w, 3) for c, w in worst.items()}}
+    per_cell = {cell: max(dev[cell] for dev in sources.values()) for cell in next(iter(sources.values()))}
+    by_column = {name: {c: max(v for cell, v in dev.items() if cell.endswith(c)) for c in COLUMNS.values()}
+                 for name, dev in sources.items()}
+    out = {"doc": "Relative deviation of each results-table cell from the default run (file seeds, "
+                  "this machine's libm code paths) over noise seeds +1..+4 and glibc's FMA/AVX2 paths "
+                  "off; tolerance = max(2 x the largest deviation, MIN_TOLERANCE). Written by "
+                  "`make spread` (tools/results_spread.py).",
+           "min_tolerance": MIN_TOLERANCE,
+           "worst_by_source_and_column": by_column,
+           "tolerance": {cell: round(max(2 * v, MIN_TOLERANCE), 3) for cell, v in per_cell.items()}}
     args.out.write_text(json.dumps(out, indent=2) + "\n")
-    for source, dev in sources.items():
+    for source, dev in by_column.items():
         print(f"{source:32s} " + "  ".join(f"{c}: {100 * v:.1f} %" for c, v in dev.items()))
-    print(f"tolerance written to {args.out}: " + ", ".join(f"{c} {100 * v:.0f} %" for c, v in out["tolerance"].items()))
+    tol = sorted(out["tolerance"].values())
+    print(f"per-cell tolerances written to {args.out}: median {100 * tol[len(tol) // 2]:.0f} %, "
+          f"largest {100 * tol[-1]:.0f} %")
     return 0
 
 
