@@ -110,7 +110,7 @@ def test_compare_and_fault_from_the_command_line(sensor_run):
     on, off = data["variants"]["ftc=on"], data["variants"]["ftc=off"]
     assert on["faults"] == off["faults"] == ["sensor waist primary offset 0.3 rad at 2 s"]
     assert (on["sensor_ftc"], on["adapt_f"], off["sensor_ftc"], off["adapt_f"]) == (True, True, False, False)
-    assert on["joints"]["waist"]["isolation_delay"] <= 0.02 and off["joints"]["waist"]["isolation_delay"] is None
+    assert on["joints"]["waist"]["isolation_delay"] <= 0.005 and off["joints"]["waist"]["isolation_delay"] is None
     assert data["plots"] == ["position.png", "torque.png", "residuals.png", "active_sensor.png"]
     for png in data["plots"]:
         _png_ok(out / png)
