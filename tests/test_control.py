@@ -143,7 +143,8 @@ def test_rho_adaptation_in_the_firmware_tick_is_unstable(robot, gains):
     assert free.saturated[:, :4].mean() >= 0.5                                # measured 0.58-0.91
     frictionless = tick_params(robot, gains.with_(adapt_rho=True, gamma_rho=10.0, friction_comp=False))
     no_friction = simulate_ftc(robot, MOTION, 10.0, frictionless, friction=False, **sensing)
-    assert no_friction.rms_error(6.0, 10.0).max() > 1.0                        # measured ~2600 rad
+    runaway = no_friction.rms_error(6.0, 10.0).max()       # measured ~2600 rad; with glibc's FMA/AVX2
+    assert not np.isfinite(runaway) or runaway > 1.0       # paths off the state goes non-finite
 
 
 def test_fault_beyond_the_torque_margin_is_flagged_and_stays_finite(robot, gains):
