@@ -71,27 +71,55 @@ class LagrangeModel:
     def potential_expr(self, horner: bool = True) -> sp.Expr:
         return self.expr(self.potential, horner)
 
+    # -- the interface the programs use (shared with recursive.RecursiveModel) ---------------
 
-def _inertia_matrix(trig: TrigRing, inertia) -> list[list[PolyElement]]:
-    ixx, iyy, izz, ixy, ixz, iyz = (trig.const(exact(x)) for x in inertia)
-    return [[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]
+    def bind_pose(self, prog) -> None:
+        """Nothing to do: every quantity is a polynomial in the trig symbols."""
+
+    def mass_matrix(self, prog) -> sp.Matrix:
+        n = self.robot.n
+        m = self.mass_expr()
+        named = sp.zeros(n, n)
+        for i in range(n):
+            for j in range(i, n):
+                named[i, j] = named[j, i] = prog.let(m[i, j], "m")
+        return named
+
+    def bias(self, prog, v) -> sp.Matrix:
+        """C(q, v) v + G(q), named."""
+        return prog.let_matrix(self.coriolis_expr(v) * v + self.gravity_expr(), "h")
+
+    def gravity_vector(self, prog) -> sp.Matrix:
+        return self.gravity_expr()
+
+    def coriolis_times(self, prog, v, y) -> sp.Matrix:
+        return self.coriolis_expr(v) * y
+
+    def coriolis_matrix(self, prog, v) -> sp.Matrix:
+        return self.coriolis_expr(v)
+
+    def potential_energy(self, prog) -> sp.Expr:
+        return self.potential_expr()
+
+    def gravity_jacobian_times(self, prog, delta) -> sp.Matrix:
+        return self.gravity_jacobian_expr() * delta
 
 
 def derive_lagrange(robot: RobotDescription, kin: Kinematics | None = None) -> LagrangeModel:
-    kin = kin or forward_kinematics(robot)
+    kin = kin or forward_kinematics(robot.chain)
     trig, n = kin.trig, robot.n
     zero = trig.ring.zero
     mass = [[zero] * n for _ in range(n)]
     potential = zero
     gravity_vec = [trig.const(exact(g)) for g in robot.gravity]
-    for i, link in enumerate(robot.joints):
-        m = trig.const(exact(link.mass))
-        rot, com = kin.rotations[i + 1], kin.coms[i]
-        jv = [cross(kin.axis(j), [c - o for c, o in zip(com, kin.origins[j])]) for j in range(i + 1)]
-        # angular-velocity column j in the link's own frame: R_0i^T z_j
-        jw = [[trig.reduce(sum((rot[r][a] * kin.axis(j)[r] for r in range(3)), zero))
+    for i, link in enumerate(joint.link for joint in robot.chain.joints):
+        m = trig.const(link.mass)
+        rot, com = kin.rotations[i], kin.coms[i]
+        jv = [cross(kin.axes[j], [c - o for c, o in zip(com, kin.origins[j])]) for j in range(i + 1)]
+        # angular-velocity column j in the link's own frame: R_0i^T a_j
+        jw = [[trig.reduce(sum((rot[r][a] * kin.axes[j][r] for r in range(3)), zero))
                for a in range(3)] for j in range(i + 1)]
-        inertia = _inertia_matrix(trig, link.inertia)
+        inertia = [[trig.const(x) for x in row] for row in link.inertia]
         ijw = [[sum((inertia[a][b] * col[b] for b in range(3)), zero) for a in range(3)] for col in jw]
         for j in range(i + 1):
             for k in range(j, i + 1):

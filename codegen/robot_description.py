@@ -29,10 +29,13 @@ from typing import Any, Callable
 
 import numpy as np
 
+from .chain import Chain, dh_chain
+
 __all__ = [
     "RobotFileError",
     "Friction",
     "Joint",
+    "DHJoint",
     "RobotDescription",
     "load_robot",
     "parse_robot",
@@ -58,9 +61,21 @@ class Friction:
 
 @dataclass(frozen=True)
 class Joint:
-    """One revolute joint and the link it drives (link i, frame i)."""
+    """One revolute joint as the controller sees it: limits, armature, friction."""
 
     name: str
+    armature: float
+    q_min: float
+    q_max: float
+    qd_max: float
+    tau_max: float
+    friction: Friction
+
+
+@dataclass(frozen=True)
+class DHJoint(Joint):
+    """A joint of a DH table and the link it drives (link i, frame i)."""
+
     a: float
     alpha_deg: float
     d: float
@@ -68,12 +83,6 @@ class Joint:
     mass: float
     com: tuple[float, float, float]
     inertia: tuple[float, float, float, float, float, float]
-    armature: float
-    q_min: float
-    q_max: float
-    qd_max: float
-    tau_max: float
-    friction: Friction
 
 
 @dataclass(frozen=True)
@@ -85,6 +94,7 @@ class RobotDescription:
     joints: tuple[Joint, ...]
     source: str
     sha256: str
+    chain: Chain          # kinematics and inertial data, the same whatever the loader
 
     @property
     def n(self) -> int:
@@ -193,16 +203,17 @@ def _nonnegative(x: float) -> str | None:
     return None if x >= 0 else f"must be >= 0, got {x!r}"
 
 
-def _physical_inertia(inertia: tuple[float, ...]) -> str | None:
-    """The rotational inertia of a real body: positive definite, and its
-    principal moments satisfy the triangle inequality (I1 <= I2 + I3)."""
+def physical_inertia(inertia: tuple[float, ...]) -> str | None:
+    """The rotational inertia of a real body (or of a point or no body): positive
+    semidefinite, and its principal moments satisfy the triangle inequality
+    (I1 <= I2 + I3); both up to rounding of the written decimals."""
     ixx, iyy, izz, ixy, ixz, iyz = inertia
     tensor = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
     moments = np.linalg.eigvalsh(tensor)
     shown = ", ".join(f"{m:.6g}" for m in moments)
-    if not np.all(moments > 0):
-        return f"must be positive definite, got principal moments ({shown})"
-    tol = 1e-12 * float(moments.sum())
+    tol = 1e-9 * float(np.abs(tensor).max(initial=0.0))
+    if moments[0] < -tol:
+        return f"must be positive semidefinite, got principal moments ({shown})"
     if moments[2] > moments[0] + moments[1] + tol:  # eigvalsh sorts ascending
         return (
             f"principal moments ({shown}) violate the triangle inequality "
@@ -232,9 +243,9 @@ _JOINT_FIELDS: _Spec = (
     ("alpha_deg", _number, None),
     ("d", _number, None),
     ("theta_offset_deg", _number, None),
-    ("mass", _number, _positive),
+    ("mass", _number, _nonnegative),
     ("com", _vector(3), None),
-    ("inertia", _vector(6), _physical_inertia),
+    ("inertia", _vector(6), physical_inertia),
     ("armature", _number, _nonnegative),
     ("q_min", _number, None),
     ("q_max", _number, None),
@@ -284,6 +295,15 @@ def _read_joint(raw: dict, index: int, source: str) -> Joint:
     where = f"{source}: joints[{index}]" + (f" ({name})" if _is_identifier(name) else "")
 
     fields = _read_table(raw, _JOINT_FIELDS, where)
+    if fields["mass"] == 0 and any(fields["inertia"]):
+        raise RobotFileError(f"{where}: field 'inertia': must be 0 for a massless link (mass = 0)")
+    common = finish_joint(fields["name"], fields, where)
+    link = {k: fields[k] for k in ("a", "alpha_deg", "d", "theta_offset_deg", "mass", "com", "inertia")}
+    return DHJoint(**vars(common), **link)
+
+
+def finish_joint(name: str, fields: dict, where: str) -> Joint:
+    """The loader-independent part of a joint, from parsed fields: limits and friction."""
     if not fields["q_min"] < fields["q_max"]:
         raise RobotFileError(
             f"{where}: field 'q_min': must be < q_max ({fields['q_max']!r}), "
@@ -295,11 +315,21 @@ def _read_joint(raw: dict, index: int, source: str) -> Joint:
             f"{where}.friction: field 'fs': must be >= fc ({friction['fc']!r}), "
             f"got {friction['fs']!r}"
         )
-    fields["friction"] = Friction(**friction)
-    return Joint(**fields)
+    return Joint(name=name, armature=fields["armature"], q_min=fields["q_min"], q_max=fields["q_max"],
+                 qd_max=fields["qd_max"], tau_max=fields["tau_max"], friction=Friction(**friction))
 
 
 def _read_robot(doc: dict, source: str, sha256: str) -> RobotDescription:
+    if isinstance(doc.get("robot"), dict) and "urdf" in doc["robot"]:
+        from .urdf_description import from_toml
+
+        joints = doc.get("joints", [])
+        for key in doc:
+            if key not in ("robot", "joints"):
+                raise RobotFileError(f"{source}: top level: unknown key {key!r} (allowed: robot, joints)")
+        if not isinstance(joints, list):
+            raise RobotFileError(f"{source}: top level: field 'joints': must be an array of tables")
+        return from_toml(doc["robot"], joints, source, sha256)
     top = _read_table(doc, _TOP_FIELDS, f"{source}: top level")
     robot = _read_table(top["robot"], _ROBOT_FIELDS, f"{source}: [robot]")
     joints: list[Joint] = []
@@ -318,6 +348,7 @@ def _read_robot(doc: dict, source: str, sha256: str) -> RobotDescription:
         joints=tuple(joints),
         source=source,
         sha256=sha256,
+        chain=dh_chain(joints),
     )
 
 

@@ -37,12 +37,13 @@ class TrigRing:
     """The ring QQ[s_1..s_n, c_1..c_n] with the joint-angle chain rule."""
 
     n: int
+    extra: tuple[str, ...] = ()   # further generators (velocities, in proofs), after the c_i
 
     def __post_init__(self) -> None:
-        names = [f"s{i}" for i in range(self.n)] + [f"c{i}" for i in range(self.n)]
+        names = [f"s{i}" for i in range(self.n)] + [f"c{i}" for i in range(self.n)] + list(self.extra)
         self.ring, *gens = ring(",".join(names), QQ)
         self.s = gens[: self.n]
-        self.c = gens[self.n :]
+        self.c = gens[self.n : 2 * self.n]
         self.sin_symbols = sp.symbols([f"s{i}" for i in range(self.n)])
         self.cos_symbols = sp.symbols([f"c{i}" for i in range(self.n)])
 

@@ -184,11 +184,11 @@ BAD = [
      ["joints[1] (shoulder).friction: unknown key 'sigma3'"]),
     # out of range
     ("negative-mass", ("joints", 2, "mass"), -1.0,
-     ["joints[2] (elbow): field 'mass': must be > 0, got -1.0"]),
-    ("zero-mass", ("joints", 2, "mass"), 0.0,
-     ["joints[2] (elbow): field 'mass': must be > 0, got 0.0"]),
-    ("zero-mass-int", ("joints", 2, "mass"), 0,
-     ["joints[2] (elbow): field 'mass': must be > 0, got 0.0"]),
+     ["joints[2] (elbow): field 'mass': must be >= 0, got -1.0"]),
+    ("zero-mass-with-inertia", ("joints", 2, "mass"), 0.0,
+     ["joints[2] (elbow): field 'inertia': must be 0 for a massless link (mass = 0)"]),
+    ("zero-mass-int-with-inertia", ("joints", 2, "mass"), 0,
+     ["joints[2] (elbow): field 'inertia': must be 0 for a massless link"]),
     ("negative-armature", ("joints", 0, "armature"), -0.01,
      ["joints[0] (waist): field 'armature': must be >= 0"]),
     ("zero-qd-max", ("joints", 4, "qd_max"), 0.0,
@@ -211,11 +211,11 @@ BAD = [
      ["joints[0] (waist): field 'q_min': must be < q_max (2.7053), got 2.7053"]),
     # inertia physically impossible
     ("inertia-indefinite", ("joints", 2, "inertia"), [1.0, 1.0, 1.0, 2.0, 0.0, 0.0],
-     ["joints[2] (elbow): field 'inertia'", "positive definite"]),
+     ["joints[2] (elbow): field 'inertia'", "positive semidefinite"]),
     ("inertia-negative-diag", ("joints", 2, "inertia"), [-0.001, 0.0068, 0.0068, 0.0, 0.0, 0.0],
-     ["joints[2] (elbow): field 'inertia'", "positive definite"]),
-    ("inertia-singular", ("joints", 2, "inertia"), [0.0, 0.0068, 0.0068, 0.0, 0.0, 0.0],
-     ["joints[2] (elbow): field 'inertia'", "positive definite"]),
+     ["joints[2] (elbow): field 'inertia'", "positive semidefinite"]),
+    ("inertia-thin-rod-too-thin", ("joints", 2, "inertia"), [0.0, 0.0068, 0.0067, 0.0, 0.0, 0.0],
+     ["joints[2] (elbow): field 'inertia'", "triangle inequality"]),
     ("inertia-triangle", ("joints", 2, "inertia"), [1.0, 1.0, 3.0, 0.0, 0.0, 0.0],
      ["joints[2] (elbow): field 'inertia'", "triangle inequality"]),
     # non-finite
@@ -259,7 +259,7 @@ def test_same_messages_from_text():
     doc = ed_doc()
     doc["joints"][2]["mass"] = -1.0
     with pytest.raises(RobotFileError, match=r"^robots/bad\.toml: joints\[2\] \(elbow\): "
-                       r"field 'mass': must be > 0, got -1\.0$"):
+                       r"field 'mass': must be >= 0, got -1\.0$"):
         parse_robot(dumps(doc), source="robots/bad.toml")
 
 
