@@ -22,8 +22,7 @@ from dataclasses import dataclass
 import sympy as sp
 
 from . import friction as lugre
-from .dynamics import mass_symbols, trig_assignments
-from .lagrange import LagrangeModel
+from .dynamics import RigidBodyModel, mass_symbols, trig_assignments
 from .program import Program
 
 # (name, unit, meaning): one value per joint, in this order, then the flags.
@@ -109,10 +108,10 @@ def tracking_errors(q, v, q_d, qd_d, qdd_d, g: Gains):
     return e1, e2, alpha1, alpha1_dot
 
 
-def backstepping_torque(m, coriolis, grav, friction_hat, f_hat, e1, e2, alpha1, alpha1_dot, g: Gains):
+def backstepping_torque(m, coriolis_alpha1, grav, friction_hat, f_hat, e1, e2, alpha1_dot, g: Gains):
     """tau_c = M alpha1' + C alpha1 + G + F_hat - Lambda e1 - J K2 e2 - f_hat."""
     kd = g.inertia.multiply_elementwise(g.k2)
-    return (m * alpha1_dot + coriolis * alpha1 + grav + friction_hat
+    return (m * alpha1_dot + coriolis_alpha1 + grav + friction_hat
             - g.lam.multiply_elementwise(e1) - kd.multiply_elementwise(e2) - f_hat)
 
 
@@ -132,7 +131,7 @@ class ControlTick:
     stribeck: sp.Matrix       # g(v) per joint, named
 
 
-def control_law(prog: Program, model: LagrangeModel, q, v, ref, xc, g: Gains, dt) -> ControlTick:
+def control_law(prog: Program, model: RigidBodyModel, q, v, ref, xc, g: Gains, dt) -> ControlTick:
     """The discrete law at (q, v) into `prog`: backstepping torque, saturation, anti-windup,
     adaptation with projection, exact LuGre observer update.  The trig symbols of q are
     assigned here."""
@@ -155,8 +154,8 @@ def control_law(prog: Program, model: LagrangeModel, q, v, ref, xc, g: Gains, dt
         z_next.append(lugre.bristle_update(fp, v[i], z_hat[i], gi, a, dt))
     friction_model = sp.Matrix(f_model)
     tau_c = prog.let_matrix(backstepping_torque(
-        m, model.coriolis_expr(v), model.gravity_expr(), g.friction_comp * friction_model, f_hat,
-        e1, e2, alpha1, alpha1_dot, g), "tc")
+        m, model.coriolis_times(prog, v, alpha1), model.gravity_vector(prog),
+        g.friction_comp * friction_model, f_hat, e1, e2, alpha1_dot, g), "tc")
     tau_demand = prog.let_matrix(sp.Matrix([tau_c[i] / (1 - rho_hat[i]) for i in range(n)]), "td")
     tau = prog.let_matrix(sp.Matrix([_clamp(tau_demand[i], -g.tau_max[i], g.tau_max[i])
                                      for i in range(n)]), "tau")
@@ -174,7 +173,7 @@ def control_law(prog: Program, model: LagrangeModel, q, v, ref, xc, g: Gains, dt
                        sp.Matrix(stribeck))
 
 
-def controller_step(model: LagrangeModel) -> Program:
+def controller_step(model: RigidBodyModel) -> Program:
     n = model.robot.n
     prog = Program("controller_step", "One servo tick of adaptive backstepping with LuGre "
                    "friction compensation, saturation and anti-windup")
@@ -191,7 +190,7 @@ def controller_step(model: LagrangeModel) -> Program:
     return prog
 
 
-def error_dynamics(model: LagrangeModel, fd: Program) -> Program:
+def error_dynamics(model: RigidBodyModel, fd: Program) -> Program:
     """Closed-loop error dynamics xi' = h(xi, f) of the exact, frictionless model under the
     law, xi = [e1, e2, f_hat], with its Jacobians A = dh/dxi and B = dh/df (f: additive
     fault torque) for linear analysis (python-control) at any reference point."""
@@ -210,8 +209,9 @@ def error_dynamics(model: LagrangeModel, fd: Program) -> Program:
     _, _, _, alpha1_dot = tracking_errors(q, v, q_d, qd_d, qdd_d, g)
     trig_assignments(prog, model, q)
     m = mass_symbols(prog, model)
-    tau = prog.let_matrix(backstepping_torque(m, model.coriolis_expr(v), model.gravity_expr(),
-                                              sp.zeros(n, 1), f_hat, e1, e2, alpha1, alpha1_dot, g), "tc")
+    tau = prog.let_matrix(backstepping_torque(m, model.coriolis_times(prog, v, alpha1),
+                                              model.gravity_vector(prog), sp.zeros(n, 1), f_hat, e1, e2,
+                                              alpha1_dot, g), "tc")
     (qdd,) = prog.inline(fd, [q, v, tau + fault, sp.zeros(n, 1), sp.Matrix([0])], "fd")
     f_hat_dot = g.adapt_f * (g.gamma_f.multiply_elementwise(e2) - g.leak_f.multiply_elementwise(f_hat))
     prog.output("xi_dot", sp.Matrix.vstack(v - qd_d, qdd - alpha1_dot, f_hat_dot),

@@ -12,25 +12,24 @@ import sympy as sp
 
 from . import friction as lugre
 from .lagrange import LagrangeModel
+from .recursive import RecursiveModel
 from .program import Program
 
+RigidBodyModel = LagrangeModel | RecursiveModel   # M, C, G as polynomials or by recursions
 
-def trig_assignments(prog: Program, model: LagrangeModel, q: sp.Matrix) -> None:
+
+def trig_assignments(prog: Program, model: RigidBodyModel, q: sp.Matrix) -> None:
     """s_i = sin(q_i), c_i = cos(q_i): the only transcendental calls of the rigid body."""
     trig = model.trig
     for i in range(model.robot.n):
         prog.assignments.append((trig.sin_symbols[i], sp.sin(q[i])))
         prog.assignments.append((trig.cos_symbols[i], sp.cos(q[i])))
+    model.bind_pose(prog)
 
 
-def mass_symbols(prog: Program, model: LagrangeModel) -> sp.Matrix:
-    n = model.robot.n
-    m = model.mass_expr()
-    named = sp.zeros(n, n)
-    for i in range(n):
-        for j in range(i, n):
-            named[i, j] = named[j, i] = prog.let(m[i, j], "m")
-    return named
+def mass_symbols(prog: Program, model: RigidBodyModel) -> sp.Matrix:
+    """M(q), named (the trig symbols of q must be assigned)."""
+    return model.mass_matrix(prog)
 
 
 def _joint_inputs(prog: Program, n: int, with_qd: bool = True):
@@ -39,7 +38,7 @@ def _joint_inputs(prog: Program, n: int, with_qd: bool = True):
     return q, qd
 
 
-def mass_matrix(model: LagrangeModel) -> Program:
+def mass_matrix(model: RigidBodyModel) -> Program:
     prog = Program("mass_matrix", "Joint-space inertia M(q), armature included (row-major n x n)")
     q, _ = _joint_inputs(prog, model.robot.n, with_qd=False)
     trig_assignments(prog, model, q)
@@ -47,24 +46,24 @@ def mass_matrix(model: LagrangeModel) -> Program:
     return prog
 
 
-def coriolis_matrix(model: LagrangeModel) -> Program:
+def coriolis_matrix(model: RigidBodyModel) -> Program:
     prog = Program("coriolis_matrix", "Coriolis/centrifugal matrix C(q, qd) from Christoffel "
                    "symbols, so that dM/dt - 2C is skew-symmetric")
     q, qd = _joint_inputs(prog, model.robot.n)
     trig_assignments(prog, model, q)
-    prog.output("C", model.coriolis_expr(qd), "kg m^2/s", "Coriolis matrix (row-major n x n)")
+    prog.output("C", model.coriolis_matrix(prog, qd), "kg m^2/s", "Coriolis matrix (row-major n x n)")
     return prog
 
 
-def gravity(model: LagrangeModel) -> Program:
+def gravity(model: RigidBodyModel) -> Program:
     prog = Program("gravity", "Gravity torque G(q) = dP/dq")
     q, _ = _joint_inputs(prog, model.robot.n, with_qd=False)
     trig_assignments(prog, model, q)
-    prog.output("G", model.gravity_expr(), "N m", "gravity torque")
+    prog.output("G", model.gravity_vector(prog), "N m", "gravity torque")
     return prog
 
 
-def energy(model: LagrangeModel) -> Program:
+def energy(model: RigidBodyModel) -> Program:
     prog = Program("energy", "Kinetic, potential and bristle energy (for balances and tests)")
     n = model.robot.n
     q, qd = _joint_inputs(prog, n)
@@ -72,12 +71,12 @@ def energy(model: LagrangeModel) -> Program:
     trig_assignments(prog, model, q)
     kinetic = (qd.T * mass_symbols(prog, model) * qd)[0] / 2
     bristle = sum(lugre.exact(j.friction.sigma0) * z[i] ** 2 / 2 for i, j in enumerate(model.robot.joints))
-    prog.output("E", sp.Matrix([kinetic, model.potential_expr(), bristle]), "J",
+    prog.output("E", sp.Matrix([kinetic, model.potential_energy(prog), bristle]), "J",
                 "[kinetic, potential, bristle spring sum 1/2 sigma0 z^2]")
     return prog
 
 
-def lugre_terms(prog: Program, model: LagrangeModel, qd: sp.Matrix, z: sp.Matrix):
+def lugre_terms(prog: Program, model: RigidBodyModel, qd: sp.Matrix, z: sp.Matrix):
     """Named z' and F per joint."""
     zdot, force = [], []
     for i, joint in enumerate(model.robot.joints):
@@ -89,7 +88,7 @@ def lugre_terms(prog: Program, model: LagrangeModel, qd: sp.Matrix, z: sp.Matrix
     return sp.Matrix(zdot), sp.Matrix(force)
 
 
-def friction(model: LagrangeModel) -> Program:
+def friction(model: RigidBodyModel) -> Program:
     prog = Program("friction", "LuGre friction per joint: bristle rate z' and torque F")
     n = model.robot.n
     qd = prog.input("qd", n, "rad/s", "joint velocities")
@@ -127,16 +126,16 @@ def ldl_substitute(prog: Program, factor, b: sp.Matrix) -> sp.Matrix:
     return sp.Matrix(x)
 
 
-def bias(prog: Program, model: LagrangeModel, qd: sp.Matrix) -> sp.Matrix:
+def bias(prog: Program, model: RigidBodyModel, qd: sp.Matrix) -> sp.Matrix:
     """C(q, qd) qd + G(q), named (the trig symbols of q must be assigned)."""
-    return prog.let_matrix(model.coriolis_expr(qd) * qd + model.gravity_expr(), "h")
+    return model.bias(prog, qd)
 
 
-def friction_torque(prog: Program, model: LagrangeModel, qd: sp.Matrix, z: sp.Matrix) -> sp.Matrix:
+def friction_torque(prog: Program, model: RigidBodyModel, qd: sp.Matrix, z: sp.Matrix) -> sp.Matrix:
     return lugre_terms(prog, model, qd, z)[1]
 
 
-def forward_dynamics(model: LagrangeModel) -> Program:
+def forward_dynamics(model: RigidBodyModel) -> Program:
     prog = Program("forward_dynamics", "q'' = M^-1 (tau - C qd - G - friction * F) via L D L^T")
     n = model.robot.n
     q, qd = _joint_inputs(prog, n)

@@ -28,8 +28,7 @@ import sympy as sp
 
 from . import friction as lugre
 from .control_laws import Gains, append_layout, control_law, param_layout as controller_layout
-from .dynamics import bias, ldl_factor, ldl_substitute
-from .lagrange import LagrangeModel
+from .dynamics import RigidBodyModel, bias, ldl_factor, ldl_substitute
 from .program import Program
 from .trigpoly import exact
 
@@ -90,7 +89,7 @@ def _or(*flags) -> sp.Expr:
     return 1 - out
 
 
-def ftc_tick(model: LagrangeModel) -> Program:
+def ftc_tick(model: RigidBodyModel) -> Program:
     n, robot = model.robot.n, model.robot
     prog = Program("ftc_tick", "One servo tick: encoder validation, two super-twisting observers, "
                    "residuals, isolation and switching, adaptive backstepping")
@@ -201,7 +200,7 @@ def ftc_tick(model: LagrangeModel) -> Program:
         gi = law.stribeck[i]     # g at the feedback velocity: close, and no second exp per joint
         zd = v - lugre.bristle_rate_coefficient(fp, v, gi) * st["z_hat"][i]
         f_other.append(lugre.friction_force(fp, v, st["z_hat"][i], zd))
-    shift = prog.let_matrix(model.gravity_jacobian_expr() * (c["qfb"] - y_other)
+    shift = prog.let_matrix(model.gravity_jacobian_times(prog, c["qfb"] - y_other)
                             + g.friction_comp * (law.friction_hat - sp.Matrix(f_other)), "dg")
     acc_oth = prog.let_matrix(acc_act + ldl_substitute(prog, factor, shift), "ao")
 

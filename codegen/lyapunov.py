@@ -17,6 +17,7 @@ from __future__ import annotations
 import sympy as sp
 
 from .control_laws import Gains, backstepping_torque, tracking_errors
+from .dynamics import RigidBodyModel
 from .lagrange import LagrangeModel
 
 
@@ -35,7 +36,7 @@ def mass_derivative(model: LagrangeModel, v: sp.Matrix) -> sp.Matrix:
                                                   for k in range(n)]))
 
 
-def prove(model: LagrangeModel) -> dict:
+def prove(model: RigidBodyModel) -> dict:
     n = model.robot.n
     g = Gains.symbols(n)
     g.friction_comp = g.adapt_f = g.adapt_rho = sp.Integer(1)
@@ -49,11 +50,19 @@ def prove(model: LagrangeModel) -> dict:
     _, e2_check, alpha1_check, alpha1_dot = tracking_errors(e1, v, q_d, qd_d, qdd_d, g)
     assert sp.expand(e2_check - e2) == sp.zeros(n, 1) and alpha1_check == alpha1
 
-    m, coriolis, grav = model.mass_expr(False), model.coriolis_expr(v, False), model.gravity_expr(False)
-    mdot = mass_derivative(model, v)
-    skew = (mdot - 2 * coriolis).applyfunc(sp.expand)
-    if (skew + skew.T).applyfunc(sp.expand) != sp.zeros(n, n):
-        raise ProofError("dM/dt - 2C is not skew-symmetric")
+    if isinstance(model, LagrangeModel):
+        m, coriolis, grav = model.mass_expr(False), model.coriolis_expr(v, False), model.gravity_expr(False)
+        mdot = mass_derivative(model, v)
+        skew = (mdot - 2 * coriolis).applyfunc(sp.expand)
+        if (skew + skew.T).applyfunc(sp.expand) != sp.zeros(n, n):
+            raise ProofError("dM/dt - 2C is not skew-symmetric")
+    else:
+        # recursive model: C is the Christoffel-symbol matrix by construction (polarisation,
+        # recursive.py), for which dM/dt = C + C^T; M, C, G enter as free symbols
+        m = sp.Matrix(n, n, lambda i, j: sp.Symbol(f"M{min(i, j)}_{max(i, j)}", real=True))
+        coriolis = sp.Matrix(n, n, lambda i, j: sp.Symbol(f"C{i}_{j}", real=True))
+        grav = _vec("G", n)
+        mdot = coriolis + coriolis.T
 
     tau_applied = sp.Matrix([(1 - rho[i]) * tau_c[i] / (1 - rho_hat[i]) for i in range(n)])
     m_e2dot = tau_applied + f - coriolis * v - grav - friction - m * alpha1_dot
@@ -66,7 +75,7 @@ def prove(model: LagrangeModel) -> dict:
 
     # V' is linear in the torque: its coefficient must reduce to e2 (loss of effectiveness
     # cancelled by the rho_hat law); then the torque is replaced by the exported law.
-    law = backstepping_torque(m, coriolis, grav, friction, f_hat, e1, e2, alpha1, alpha1_dot, g)
+    law = backstepping_torque(m, coriolis * alpha1, grav, friction, f_hat, e1, e2, alpha1_dot, g)
     coefficients = [sp.cancel(sp.diff(vdot, tau_c[i])) for i in range(n)]
     for i, c in enumerate(coefficients):
         if sp.expand(c - e2[i]) != 0:
@@ -81,4 +90,6 @@ def prove(model: LagrangeModel) -> dict:
             "Vdot": "-e1' Lambda K1 e1 - e2' J K2 e2",
             "assumptions": "exact model (F_hat = F), constant f and rho, adaptation on, no leakage, "
                            "saturation and projection inactive",
-            "skew_symmetric_Mdot_minus_2C": True}
+            "skew_symmetric_Mdot_minus_2C": True,
+            **({} if isinstance(model, LagrangeModel) else
+               {"model": "M, C, G as symbols with dM/dt = C + C^T (Christoffel C)"})}

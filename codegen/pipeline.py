@@ -20,6 +20,9 @@ REPO_DIR = CODEGEN_DIR.parent
 # Rigid-body sub-steps per plant period: 1 keeps the 10 s / 1 kHz rollout inside its
 # 10 ms budget; the accuracy this gives against a tight reference is in tests/test_plant.py.
 PLANT_SUBSTEPS = 1
+# Up to this many joints M, C, G are expanded trig polynomials (lagrange.py): the cheapest C
+# for small arms; above, they are recursions (recursive.py), whose size grows like n^2.
+LAGRANGE_MAX_JOINTS = 5
 
 
 def fingerprint(robot: RobotDescription) -> str:
@@ -100,12 +103,20 @@ def controller_metadata(n: int) -> dict:
                      "diag": ftc_tick.DIAG, "diag_size": len(ftc_tick.DIAG) * n}}
 
 
-def build_programs(robot: RobotDescription):
+def rigid_body_model(robot: RobotDescription, formulation: str | None = None):
+    """The expanded Lagrangian up to LAGRANGE_MAX_JOINTS joints, the recursions above."""
+    from .lagrange import derive_lagrange
+    from .recursive import RecursiveModel
+
+    formulation = formulation or ("lagrange" if robot.n <= LAGRANGE_MAX_JOINTS else "recursive")
+    return derive_lagrange(robot) if formulation == "lagrange" else RecursiveModel(robot)
+
+
+def build_programs(robot: RobotDescription, formulation: str | None = None):
     """The derived model and laws as Programs, in the order they appear in the C file."""
     from . import control_laws, dynamics, ftc_tick, plant
-    from .lagrange import derive_lagrange
 
-    model = derive_lagrange(robot)
+    model = rigid_body_model(robot, formulation)
     fd = dynamics.forward_dynamics(model)
     return model, [
         dynamics.mass_matrix(model),

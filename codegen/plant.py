@@ -22,12 +22,11 @@ from __future__ import annotations
 import sympy as sp
 
 from . import friction as lugre
-from .dynamics import bias, friction_torque, ldl_factor, ldl_substitute, mass_symbols, trig_assignments
-from .lagrange import LagrangeModel
+from .dynamics import RigidBodyModel, bias, friction_torque, ldl_factor, ldl_substitute, mass_symbols, trig_assignments
 from .program import Program
 
 
-def _bristle_half_step(prog: Program, model: LagrangeModel, qd, z, h) -> sp.Matrix:
+def _bristle_half_step(prog: Program, model: RigidBodyModel, qd, z, h) -> sp.Matrix:
     out = []
     for i, joint in enumerate(model.robot.joints):
         p = joint.friction
@@ -37,7 +36,7 @@ def _bristle_half_step(prog: Program, model: LagrangeModel, qd, z, h) -> sp.Matr
     return sp.Matrix(out)
 
 
-def _rigid_body_step(prog: Program, model: LagrangeModel, q, qd, z, tau, scale, h, half):
+def _rigid_body_step(prog: Program, model: RigidBodyModel, q, qd, z, tau, scale, h, half):
     q_mid = prog.let_matrix(q + half * qd, "qm")
     trig_assignments(prog, model, q_mid)
     factor = ldl_factor(prog, mass_symbols(prog, model))
@@ -50,7 +49,7 @@ def _rigid_body_step(prog: Program, model: LagrangeModel, q, qd, z, tau, scale, 
     return prog.let_matrix(q + h * v_mid, "q"), prog.let_matrix(qd + h * acceleration(v_mid), "v")
 
 
-def plant_step(model: LagrangeModel, substeps: int) -> Program:
+def plant_step(model: RigidBodyModel, substeps: int) -> Program:
     n = model.robot.n
     prog = Program("plant_step", f"One servo period of the plant: {substeps} Strang sub-step(s) "
                    "of exact bristle half-steps around a second-order rigid-body step")

@@ -1,0 +1,235 @@
+"""Rigid-body dynamics by recursions over the chain, written into a Program as named scalars.
+
+For arms whose expanded trig polynomials (lagrange.py) grow too large, 6-7 DoF, the same
+M, C and G are computed as a numerical library does, but symbolically, once:
+  - M(q) by the composite-rigid-body algorithm (Walker & Orin 1982),
+  - rnea(q, v, a) = M(q) a + C(q, v) v + G(q) by recursive Newton-Euler (Luh, Walker & Paul
+    1980), the base accelerating at -g,
+  - C(q, v) y, the Coriolis matrix of Christoffel symbols times any y, by polarisation: the
+    symbols are symmetric in (v, y), so with h(v) = C(q, v) v (the RNEA without gravity),
+        C(q, v) y = 1/4 (h(v + y) - h(v - y)),
+    the very C of lagrange.py, so dM/dt - 2C stays skew-symmetric (the Lyapunov proof),
+  - G's Jacobian along a direction, and the potential energy, from the centres of mass in
+    the base frame.
+Each link's rotation is its exact placement times Rodrigues' formula in s_i = sin q_i,
+c_i = cos q_i (bound by dynamics.trig_assignments), so the chain's exact zeros and ones
+vanish before CasADi sees them, and vector entries are named (Program.let) so that trees
+stay small and CasADi's CSE sees the sharing.  tests/test_recursive.py proves M, C, G equal
+to the Lagrangian ones symbolically for small arms; tests/test_pinocchio.py numerically
+for 6-7 DoF arms.
+"""
+from __future__ import annotations
+
+import sympy as sp
+
+from .robot_description import RobotDescription
+from .trigpoly import TrigRing, exact
+
+ZERO = sp.Integer(0)
+
+
+def cross(a, b):
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
+def add(*vs):
+    return [sp.Add(*(v[k] for v in vs)) for k in range(3)]
+
+
+def scale(x, v):
+    return [x * e for e in v]
+
+
+def rotate(r, v):
+    """R v."""
+    return [sp.Add(*(r[i][k] * v[k] for k in range(3))) for i in range(3)]
+
+
+def rotate_back(r, v):
+    """R^T v: a parent-frame vector in the child's frame."""
+    return [sp.Add(*(r[k][i] * v[k] for k in range(3))) for i in range(3)]
+
+
+def dot(a, b):
+    return sp.Add(*(x * y for x, y in zip(a, b)))
+
+
+def _name(prog, v, hint):
+    return [prog.let(x, hint) for x in v]
+
+
+class RecursiveModel:
+    """M, C, G of the robot's chain by recursions; the interface of lagrange.LagrangeModel
+    that the programs use (see dynamics.py)."""
+
+    def __init__(self, robot: RobotDescription):
+        self.robot = robot
+        self.trig = TrigRing(robot.n)
+        self.joints = robot.chain.joints
+        self._poses: dict[int, list] = {}
+
+    # -- the pose: link rotations at the trig symbols bound last in a program ---------------
+
+    def bind_pose(self, prog) -> None:
+        """Called right after s_i, c_i are (re)assigned in `prog`: name this pose's rotations."""
+        rots = []
+        for i, joint in enumerate(self.joints):
+            s, c = self.trig.sin_symbols[i], self.trig.cos_symbols[i]
+            a = joint.axis
+            skew = [[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]]
+            rodrigues = [[(c if r == k else 0) + s * skew[r][k] + (1 - c) * a[r] * a[k]
+                          for k in range(3)] for r in range(3)]
+            rot = [[sp.expand(sp.Add(*(joint.rotation[r][m] * rodrigues[m][k] for m in range(3))))
+                    for k in range(3)] for r in range(3)]
+            rots.append([_name(prog, row, "R") for row in rot])
+        self._poses[id(prog)] = rots
+
+    def _rot(self, prog):
+        return self._poses[id(prog)]
+
+    # -- recursive Newton-Euler ---------------------------------------------------------------
+
+    def rnea(self, prog, v=None, acc=None, gravity: bool = True) -> list:
+        """M(q) acc + C(q, v) v + G(q) (terms of a None argument, or of gravity, left out)."""
+        rot, n = self._rot(prog), self.robot.n
+        w = wd = [ZERO] * 3
+        lin = [-exact(g) for g in self.robot.gravity] if gravity else [ZERO] * 3
+        wrench = []
+        for i, joint in enumerate(self.joints):
+            r, t, a = rot[i], list(joint.translation), list(joint.axis)
+            lin = _name(prog, rotate_back(r, add(lin, cross(wd, t), cross(w, cross(w, t)))), "vd")
+            w_parent = rotate_back(r, w)
+            spin = scale(v[i], a) if v is not None else [ZERO] * 3
+            w = _name(prog, add(w_parent, spin), "w")
+            wd = _name(prog, add(rotate_back(r, wd), scale(acc[i], a) if acc is not None else [ZERO] * 3,
+                                 cross(w_parent, spin)), "wd")
+            body = joint.link
+            com = list(body.com)
+            force = _name(prog, scale(body.mass, add(lin, cross(wd, com), cross(w, cross(w, com)))), "F")
+            moment = _name(prog, add(rotate(body.inertia, wd), cross(w, rotate(body.inertia, w))), "N")
+            wrench.append((force, moment))
+        tau = [ZERO] * n
+        f = nm = [ZERO] * 3
+        for i in reversed(range(n)):
+            joint = self.joints[i]
+            if i + 1 < n:
+                r1, t1 = rot[i + 1], list(self.joints[i + 1].translation)
+                f_up = rotate(r1, f)
+                n_up = add(rotate(r1, nm), cross(t1, f_up))
+            else:
+                f_up = n_up = [ZERO] * 3
+            force, moment = wrench[i]
+            f = _name(prog, add(force, f_up), "f")
+            nm = _name(prog, add(moment, n_up, cross(list(joint.link.com), force)), "n")
+            tau[i] = dot(list(joint.axis), nm)
+            if acc is not None:
+                tau[i] += exact(self.robot.joints[i].armature) * acc[i]
+        return _name(prog, tau, "tau")
+
+    # -- the interface the programs use ----------------------------------------------------
+
+    def mass_matrix(self, prog) -> sp.Matrix:
+        """M(q), armature included, by composite inertias: mass, first moment and inertia
+        about the link origin, carried into the parent's frame."""
+        rot, n = self._rot(prog), self.robot.n
+        comp = []
+        for joint in self.joints:
+            b = joint.link
+            c = list(b.com)
+            cc = dot(c, c)
+            inertia = [[b.inertia[i][k] + b.mass * ((cc if i == k else 0) - c[i] * c[k]) for k in range(3)]
+                       for i in range(3)]
+            comp.append((b.mass, scale(b.mass, c), inertia))
+        for i in reversed(range(1, n)):
+            m, h, inertia = comp[i]
+            r, t = rot[i], list(self.joints[i].translation)
+            hr = rotate(r, h)
+            rj = [rotate(r, [inertia[k][col] for k in range(3)]) for col in range(3)]   # columns of R J
+            jr = [[dot([rj[k][a] for k in range(3)], r[b]) for b in range(3)] for a in range(3)]   # R J R^T
+            tt, th = dot(t, t), dot(t, hr)
+            pm, ph, pj = comp[i - 1]
+            joined = [[pj[a][b] + jr[a][b] + m * ((tt if a == b else 0) - t[a] * t[b])
+                       + (2 * th if a == b else 0) - t[a] * hr[b] - hr[a] * t[b] for b in range(3)]
+                      for a in range(3)]
+            comp[i - 1] = (pm + m, _name(prog, add(ph, scale(m, t), hr), "hc"),
+                           [_name(prog, row, "Jc") for row in joined])
+        out = sp.zeros(n, n)
+        for i in range(n):
+            _, h, inertia = comp[i]
+            a = list(self.joints[i].axis)
+            moment = _name(prog, rotate(inertia, a), "Sn")
+            force = _name(prog, cross(a, h), "Sf")
+            out[i, i] = prog.let(dot(a, moment) + exact(self.robot.joints[i].armature), "m")
+            for j in reversed(range(i)):
+                r, t = rot[j + 1], list(self.joints[j + 1].translation)
+                force = _name(prog, rotate(r, force), "Sf")
+                moment = _name(prog, add(rotate(r, moment), cross(t, force)), "Sn")
+                out[i, j] = out[j, i] = prog.let(dot(list(self.joints[j].axis), moment), "m")
+        return out
+
+    def bias(self, prog, v) -> sp.Matrix:
+        """C(q, v) v + G(q), named."""
+        return sp.Matrix(self.rnea(prog, v=v))
+
+    def gravity_vector(self, prog) -> sp.Matrix:
+        return sp.Matrix(self.rnea(prog))
+
+    def coriolis_times(self, prog, v, y) -> sp.Matrix:
+        """C(q, v) y by polarisation of the velocity recursion."""
+        plus = self.rnea(prog, v=list(v + y), gravity=False)
+        minus = self.rnea(prog, v=list(v - y), gravity=False)
+        return sp.Matrix([(p - m) / 4 for p, m in zip(plus, minus)])
+
+    def coriolis_matrix(self, prog, v) -> sp.Matrix:
+        n = self.robot.n
+        cols = [self.coriolis_times(prog, v, sp.Matrix([int(k == j) for k in range(n)])) for j in range(n)]
+        return sp.Matrix.hstack(*cols)
+
+    def _base_frames(self, prog):
+        """Per link, base-frame (axis, origin, centre of mass, mass), named."""
+        rot = self._rot(prog)
+        r0 = [[sp.Integer(int(i == k)) for k in range(3)] for i in range(3)]
+        p0 = [ZERO] * 3
+        out = []
+        for i, joint in enumerate(self.joints):
+            p0 = _name(prog, add(p0, rotate(r0, list(joint.translation))), "p")
+            r0 = [_name(prog, [dot(r0[a], [rot[i][m][b] for m in range(3)]) for b in range(3)], "R0")
+                  for a in range(3)]
+            axis = _name(prog, rotate(r0, list(joint.axis)), "ax")
+            com = _name(prog, add(p0, rotate(r0, list(joint.link.com))), "pc")
+            out.append((axis, p0, com, joint.link.mass))
+        return out
+
+    def potential_energy(self, prog):
+        g = [exact(x) for x in self.robot.gravity]
+        return -sp.Add(*(m * dot(g, com) for _, _, com, m in self._base_frames(prog)))
+
+    def gravity_jacobian_times(self, prog, delta) -> sp.Matrix:
+        """dG/dq delta.  G_i = -a_i . ((C_i - M_i o_i) x g), C_i = sum_{k>=i} m_k p_k,
+        M_i = sum_{k>=i} m_k; moving the joints by delta turns link k by w_k = sum_{j<=k}
+        delta_j a_j and moves its points p by w_k x p + b_k, b_k = -sum_{j<=k} delta_j a_j x o_j."""
+        frames = self._base_frames(prog)
+        n = self.robot.n
+        g = [exact(x) for x in self.robot.gravity]
+        w = b = [ZERO] * 3
+        twists = []                                   # (w, b) of each link
+        for j, (axis, origin, _, _) in enumerate(frames):
+            w = _name(prog, add(w, scale(delta[j], axis)), "tw")
+            b = _name(prog, add(b, scale(-delta[j], cross(axis, origin))), "tb")
+            twists.append((w, b))
+        out = [ZERO] * n
+        moment = dmoment = [ZERO] * 3
+        mass_below = ZERO
+        for i in reversed(range(n)):
+            axis, origin, com, m = frames[i]
+            w, b = twists[i]
+            moment = _name(prog, add(moment, scale(m, com)), "Cm")
+            dmoment = _name(prog, add(dmoment, scale(m, add(cross(w, com), b))), "dCm")
+            mass_below += m
+            w_parent, b_parent = twists[i - 1] if i else ([ZERO] * 3, [ZERO] * 3)
+            daxis = cross(w_parent, axis)
+            dorigin = add(cross(w_parent, origin), b_parent)
+            lever = add(moment, scale(-mass_below, origin))
+            dlever = add(dmoment, scale(-mass_below, dorigin))
+            out[i] = prog.let(-dot(daxis, cross(lever, g)) - dot(axis, cross(dlever, g)), "dG")
+        return sp.Matrix(out)

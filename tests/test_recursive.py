@@ -1,0 +1,88 @@
+"""The recursive formulation (codegen/recursive.py) equals the expanded Lagrangian
+(codegen/lagrange.py): symbolically, as trig polynomials modulo s^2 + c^2 = 1, for small
+arms (a DH one and a URDF one with skew axes, rpy, merged and massless links); numerically
+for the committed ED-7220C C."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from codegen.dynamics import trig_assignments
+from codegen.lagrange import derive_lagrange
+from codegen.program import Program
+from codegen.recursive import RecursiveModel
+from codegen.robot_description import load_robot
+from codegen.trigpoly import TrigRing
+from codegen.urdf_description import load_urdf
+from conftest import PLANAR2_TOML, random_states
+
+ROOT = Path(__file__).resolve().parents[1]
+WRIST3_URDF = ROOT / "tests" / "robots" / "wrist3.urdf"
+
+
+def _robots():
+    return {"planar2": load_robot(PLANAR2_TOML), "wrist3": load_urdf(WRIST3_URDF, "tool")}
+
+
+def _expand(prog: Program, expr: sp.Expr, keep: set) -> sp.Expr:
+    """An output of `prog` over its inputs and the trig symbols (named values substituted)."""
+    env = {}
+    for sym, value in prog.assignments:
+        if sym not in keep:
+            env[sym] = value.xreplace(env)
+    return sp.expand(expr.xreplace(env))
+
+
+@pytest.mark.parametrize("name", ["planar2", "wrist3"])
+def test_recursive_equals_lagrangian_symbolically(name):
+    robot = _robots()[name]
+    n = robot.n
+    lag = derive_lagrange(robot)
+    prog = Program("proof", "")
+    q = prog.input("q", n, "rad", "")
+    v = prog.input("v", n, "rad/s", "")
+    y = prog.input("y", n, "rad/s", "")
+    rec = RecursiveModel(robot)
+    trig_assignments(prog, rec, q)
+    trig = TrigRing(n, extra=tuple(str(x) for x in [*v, *y]))
+    keep = set(lag.trig.sin_symbols) | set(lag.trig.cos_symbols)
+
+    plain = {x: sp.Symbol(x.name) for x in [*v, *y]}
+
+    def poly(expr):
+        return trig.reduce(trig.ring.from_expr(_expand(prog, sp.sympify(expr), keep).xreplace(plain)))
+
+    pairs = [(rec.mass_matrix(prog), lag.mass_expr(False)),
+             (rec.bias(prog, v), lag.coriolis_expr(v, False) * v + lag.gravity_expr(False)),
+             (rec.coriolis_times(prog, v, y), lag.coriolis_expr(v, False) * y),
+             (rec.gravity_jacobian_times(prog, y), lag.gravity_jacobian_expr(False) * y),
+             (sp.Matrix([rec.potential_energy(prog)]), sp.Matrix([lag.potential_expr(False)]))]
+    for ours, theirs in pairs:
+        for a, b in zip(ours, theirs):
+            assert poly(a) == poly(b)
+    assert any(poly(x) != 0 for x in pairs[2][0])      # Coriolis terms exist: not 0 == 0
+
+
+def test_recursive_programs_equal_the_committed_c(robot):
+    """Every function of the ED-7220C derived by the recursions, evaluated by CasADi, equals
+    the committed (Lagrangian) C at random states."""
+    from codegen.export import to_casadi
+    from codegen.pipeline import build_programs
+
+    _, programs = build_programs(load_robot(ROOT / "codegen" / "robots" / "ed7220c.toml"), "recursive")
+    funcs = {p.name: to_casadi(p, "r") for p in programs}
+    q, qd, z = random_states(robot, 20, seed=11)
+    rng = np.random.default_rng(2)
+    for k in range(20):
+        tau = rng.uniform(-1, 1, robot.n) * robot.limits.tau_max
+        np.testing.assert_allclose(np.array(funcs["mass_matrix"](q[k])).reshape(robot.n, robot.n),
+                                   robot.mass_matrix(q[k]), rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(np.array(funcs["coriolis_matrix"](q[k], qd[k])).reshape(robot.n, robot.n),
+                                   robot.coriolis_matrix(q[k], qd[k]), rtol=1e-12, atol=1e-13)
+        np.testing.assert_allclose(np.array(funcs["gravity"](q[k])).ravel(), robot.gravity(q[k]),
+                                   rtol=1e-12, atol=1e-13)
+        np.testing.assert_allclose(np.array(funcs["energy"](q[k], qd[k], z[k])).ravel(),
+                                   robot.energy(q[k], qd[k], z[k]), rtol=1e-12, atol=1e-13)
+        np.testing.assert_allclose(np.array(funcs["forward_dynamics"](q[k], qd[k], tau, z[k], 1.0)).ravel(),
+                                   robot.forward_dynamics(q[k], qd[k], tau, z[k]), rtol=1e-11, atol=1e-11)
