@@ -17,7 +17,7 @@ from codegen import dynamics                              # noqa: E402
 from codegen.export import to_casadi                      # noqa: E402
 from codegen.pipeline import rigid_body_model             # noqa: E402
 from codegen.robot_description import load_robot          # noqa: E402
-from codegen.urdf_description import load_urdf            # noqa: E402
+from codegen.urdf_description import identifier, load_urdf  # noqa: E402
 from codegen.urdf_export import to_urdf                   # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -25,6 +25,11 @@ ROBOTS = Path(distribution("example-robot-data").locate_file("cmeel.prefix/share
 ARMS = {  # name: (URDF under example-robot-data's robots/, tip link)
     "ur5": ("ur_description/urdf/ur5_robot.urdf", "tool0"),
     "panda": ("panda_description/urdf/panda.urdf", "panda_link8"),
+    # other makers' arms, unchanged: fingers off the chain, mixed-case names, a link and a
+    # joint of the same name
+    "kinova": ("kinova_description/robots/kinova.urdf", "j2s6s200_end_effector"),
+    "z1": ("z1_description/urdf/z1.urdf", "gripperMover"),
+    "so100": ("so_arm_description/urdf/so100.urdf", "jaw"),
 }
 COUNT = 25
 
@@ -57,9 +62,9 @@ class Theirs:
 
     def __init__(self, urdf: Path, joint_names):
         full = pin.buildModelFromUrdf(str(urdf))
-        lock = [full.getJointId(name) for name in full.names[1:] if name not in joint_names]
-        self.model = pin.buildReducedModel(full, lock, pin.neutral(full))
-        assert [self.model.names[i] for i in range(1, self.model.njoints)] == list(joint_names)
+        lock = [i for i in range(1, full.njoints) if identifier(full.names[i]) not in joint_names]
+        self.model = pin.buildReducedModel(full, lock, pin.neutral(full)) if lock else full
+        assert [identifier(self.model.names[i]) for i in range(1, self.model.njoints)] == list(joint_names)
         self.data = self.model.createData()
 
     def config(self, q):
