@@ -1,4 +1,5 @@
-"""python -m codegen [robot.toml ...] [--out DIR] [--force] [--check]"""
+"""python -m codegen [robot.toml | ARM.urdf --tip LINK [--base LINK] [--name NAME] ...]
+                    [--out DIR] [--force] [--check] [--urdf OUT.urdf]"""
 from __future__ import annotations
 
 import argparse
@@ -9,7 +10,9 @@ import time
 from pathlib import Path
 
 from .pipeline import REPO_DIR, generate
-from .robot_description import RobotFileError
+from .robot_description import RobotDescription, RobotFileError, load_robot
+from .urdf_description import load_urdf
+from .urdf_export import to_urdf
 
 DEFAULT_ROBOTS = sorted((Path(__file__).parent / "robots").glob("*.toml"))
 
@@ -23,19 +26,43 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--force", action="store_true", help="regenerate even when up to date")
     ap.add_argument("--check", action="store_true",
                     help="regenerate into a temporary folder and fail if OUT differs")
+    ap.add_argument("--tip", help="a URDF robot: the link the chain ends at")
+    ap.add_argument("--base", help="a URDF robot: the link the chain starts at (default: the root)")
+    ap.add_argument("--name", help="a URDF robot: its name (default: the URDF's, as a C identifier)")
+    ap.add_argument("--urdf", type=Path, metavar="OUT", help="write the robot as URDF to OUT (no C)")
     args = ap.parse_args(argv)
     try:
         if args.check:
             return _check(args.robots, args.out)
-        for robot in args.robots:
+        robots = [_describe(path, args) for path in args.robots]
+        if args.urdf:
+            if len(robots) != 1:
+                raise RobotFileError(f"--urdf: give exactly one robot, got {len(robots)}")
+            args.urdf.write_text(to_urdf(robots[0]))
+            print(f"{args.urdf}: written")
+            return 0
+        for robot in robots:
             start = time.perf_counter()
-            out_dir, done = generate(robot, args.out, force=args.force)
+            out_dir, done = generate(robot, args.out, force=args.force,
+                                     progress=lambda line: print(line, file=sys.stderr, flush=True))
             what = "generated" if done else "up to date"
             print(f"{out_dir}: {what} ({time.perf_counter() - start:.2f} s)")
     except RobotFileError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     return 0
+
+
+def _describe(path: Path, args) -> RobotDescription:
+    """A robot file, TOML or (with --tip) URDF, loaded and validated."""
+    if path.suffix.lower() == ".urdf":
+        if not args.tip:
+            raise RobotFileError(f"{path}: --tip LINK is needed to pick the chain of a URDF")
+        return load_urdf(path, args.tip, args.base, args.name)
+    for flag in ("tip", "base", "name"):
+        if getattr(args, flag):
+            raise RobotFileError(f"--{flag}: applies to a .urdf file; a robot TOML names it in [robot]")
+    return load_robot(path)
 
 
 def _check(robots: list[Path], out_root: Path) -> int:

@@ -22,7 +22,8 @@ from dataclasses import dataclass
 import sympy as sp
 
 from . import friction as lugre
-from .dynamics import RigidBodyModel, mass_symbols, trig_assignments
+from .dynamics import RigidBodyModel, ldl_factor, ldl_substitute, mass_symbols, trig_assignments
+from .lagrange import LagrangeModel
 from .program import Program
 
 # (name, unit, meaning): one value per joint, in this order, then the flags.
@@ -108,10 +109,11 @@ def tracking_errors(q, v, q_d, qd_d, qdd_d, g: Gains):
     return e1, e2, alpha1, alpha1_dot
 
 
-def backstepping_torque(m, coriolis_alpha1, grav, friction_hat, f_hat, e1, e2, alpha1_dot, g: Gains):
-    """tau_c = M alpha1' + C alpha1 + G + F_hat - Lambda e1 - J K2 e2 - f_hat."""
+def backstepping_torque(model_torque, friction_hat, f_hat, e1, e2, g: Gains):
+    """tau_c = M alpha1' + C alpha1 + G + F_hat - Lambda e1 - J K2 e2 - f_hat, given
+    model_torque = M alpha1' + C(q, v) alpha1 + G."""
     kd = g.inertia.multiply_elementwise(g.k2)
-    return (m * alpha1_dot + coriolis_alpha1 + grav + friction_hat
+    return (model_torque + friction_hat
             - g.lam.multiply_elementwise(e1) - kd.multiply_elementwise(e2) - f_hat)
 
 
@@ -154,8 +156,8 @@ def control_law(prog: Program, model: RigidBodyModel, q, v, ref, xc, g: Gains, d
         z_next.append(lugre.bristle_update(fp, v[i], z_hat[i], gi, a, dt))
     friction_model = sp.Matrix(f_model)
     tau_c = prog.let_matrix(backstepping_torque(
-        m, model.coriolis_times(prog, v, alpha1), model.gravity_vector(prog),
-        g.friction_comp * friction_model, f_hat, e1, e2, alpha1_dot, g), "tc")
+        model.law_torque(prog, m, v, alpha1, alpha1_dot), g.friction_comp * friction_model, f_hat,
+        e1, e2, g), "tc")
     tau_demand = prog.let_matrix(sp.Matrix([tau_c[i] / (1 - rho_hat[i]) for i in range(n)]), "td")
     tau = prog.let_matrix(sp.Matrix([_clamp(tau_demand[i], -g.tau_max[i], g.tau_max[i])
                                      for i in range(n)]), "tau")
@@ -209,13 +211,37 @@ def error_dynamics(model: RigidBodyModel, fd: Program) -> Program:
     _, _, _, alpha1_dot = tracking_errors(q, v, q_d, qd_d, qdd_d, g)
     trig_assignments(prog, model, q)
     m = mass_symbols(prog, model)
-    tau = prog.let_matrix(backstepping_torque(m, model.coriolis_times(prog, v, alpha1),
-                                              model.gravity_vector(prog), sp.zeros(n, 1), f_hat, e1, e2,
-                                              alpha1_dot, g), "tc")
+    tau = prog.let_matrix(backstepping_torque(model.law_torque(prog, m, v, alpha1, alpha1_dot),
+                                              sp.zeros(n, 1), f_hat, e1, e2, g), "tc")
     (qdd,) = prog.inline(fd, [q, v, tau + fault, sp.zeros(n, 1), sp.Matrix([0])], "fd")
     f_hat_dot = g.adapt_f * (g.gamma_f.multiply_elementwise(e2) - g.leak_f.multiply_elementwise(f_hat))
     prog.output("xi_dot", sp.Matrix.vstack(v - qd_d, qdd - alpha1_dot, f_hat_dot),
                 "rad/s, rad/s^2, N m/s", "error-state derivative")
-    prog.jacobian("A", "xi_dot", "xi", "mixed", "d xi_dot / d xi (row-major 3n x 3n)")
-    prog.jacobian("B", "xi_dot", "f", "mixed", "d xi_dot / d f (row-major 3n x n)")
+    if isinstance(model, LagrangeModel):
+        prog.jacobian("A", "xi_dot", "xi", "mixed", "d xi_dot / d xi (row-major 3n x 3n)")
+        prog.jacobian("B", "xi_dot", "f", "mixed", "d xi_dot / d f (row-major 3n x n)")
+    else:
+        a, b = _reference_jacobians(prog, model, q_d, qd_d, g)
+        prog.output("A", a, "mixed", "d xi_dot / d xi at the reference, xi = 0, f = 0 (row-major 3n x 3n)")
+        prog.output("B", b, "mixed", "d xi_dot / d f at the reference, xi = 0, f = 0 (row-major 3n x n)")
     return prog
+
+
+def _reference_jacobians(prog: Program, model: RigidBodyModel, q_d, qd_d, g: Gains):
+    """A and B of the error dynamics at xi = 0, f = 0, in closed form (AD of a recursive
+    model's forward dynamics would make most of the C file).  There
+        M (e2' ) = -C(q, v) e2 - Lambda e1 - Kd e2 - f_hat + f
+    has a zero right-hand side, so M^-1's derivatives drop out: with M, C at (q_d, qd_d),
+        A = [[-K1, 1, 0], [-M^-1 Lambda, -M^-1 (C + Kd), -M^-1], [0, a_f Gamma_f, -a_f leak_f]],
+        B = [0; M^-1; 0]."""
+    n = model.robot.n
+    trig_assignments(prog, model, q_d)
+    factor = ldl_factor(prog, mass_symbols(prog, model))
+    inv = sp.Matrix.hstack(*[ldl_substitute(prog, factor, sp.eye(n)[:, j]) for j in range(n)])
+    damping = model.coriolis_matrix(prog, qd_d) + sp.diag(*g.inertia.multiply_elementwise(g.k2))
+    z, eye = sp.zeros(n, n), sp.eye(n)
+    a = sp.Matrix.vstack(
+        sp.Matrix.hstack(-sp.diag(*g.k1), eye, z),
+        sp.Matrix.hstack(-inv * sp.diag(*g.lam), -inv * damping, -inv),
+        sp.Matrix.hstack(z, g.adapt_f * sp.diag(*g.gamma_f), -g.adapt_f * sp.diag(*g.leak_f)))
+    return a, sp.Matrix.vstack(z, inv, z)

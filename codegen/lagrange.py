@@ -98,6 +98,10 @@ class LagrangeModel:
     def coriolis_matrix(self, prog, v) -> sp.Matrix:
         return self.coriolis_expr(v)
 
+    def law_torque(self, prog, m, v, y, acc) -> sp.Matrix:
+        """M(q) acc + C(q, v) y + G(q), m the named M."""
+        return m * acc + self.coriolis_expr(v) * y + self.gravity_expr()
+
     def potential_energy(self, prog) -> sp.Expr:
         return self.potential_expr()
 

@@ -9,10 +9,12 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import time
 from importlib.metadata import version
 from pathlib import Path
+from typing import Callable
 
-from .robot_description import RobotDescription, load_robot
+from .robot_description import RobotDescription, RobotFileError, load_robot
 
 GENERATOR_VERSION = "0.1.0"
 CODEGEN_DIR = Path(__file__).resolve().parent
@@ -23,6 +25,9 @@ PLANT_SUBSTEPS = 1
 # Up to this many joints M, C, G are expanded trig polynomials (lagrange.py): the cheapest C
 # for small arms; above, they are recursions (recursive.py), whose size grows like n^2.
 LAGRANGE_MAX_JOINTS = 5
+# Above this many joints generation is refused rather than left to run for long (see
+# check_size; the figures behind the limit are in docs/urdf.md).
+MAX_JOINTS = 12
 
 
 def fingerprint(robot: RobotDescription) -> str:
@@ -112,37 +117,62 @@ def rigid_body_model(robot: RobotDescription, formulation: str | None = None):
     return derive_lagrange(robot) if formulation == "lagrange" else RecursiveModel(robot)
 
 
-def build_programs(robot: RobotDescription, formulation: str | None = None):
+def build_programs(robot: RobotDescription, formulation: str | None = None,
+                   progress: Callable[[str], None] = lambda stage: None):
     """The derived model and laws as Programs, in the order they appear in the C file."""
     from . import control_laws, dynamics, ftc_tick, plant
 
     model = rigid_body_model(robot, formulation)
+    progress(f"rigid body ({type(model).__name__})")
     fd = dynamics.forward_dynamics(model)
-    return model, [
-        dynamics.mass_matrix(model),
-        dynamics.coriolis_matrix(model),
-        dynamics.gravity(model),
-        dynamics.energy(model),
-        dynamics.friction(model),
-        fd,
-        plant.plant_step(model, PLANT_SUBSTEPS),
-        control_laws.controller_step(model),
-        control_laws.error_dynamics(model, fd),
-        ftc_tick.ftc_tick(model),
-    ]
+    programs = [dynamics.mass_matrix(model), dynamics.coriolis_matrix(model), dynamics.gravity(model),
+                dynamics.energy(model), dynamics.friction(model), fd]
+    progress("model programs")
+    programs += [plant.plant_step(model, PLANT_SUBSTEPS), control_laws.controller_step(model),
+                 control_laws.error_dynamics(model, fd)]
+    progress("plant and control law")
+    programs.append(ftc_tick.ftc_tick(model))
+    progress("FTC tick")
+    return model, programs
 
 
-def generate(robot_path: str | os.PathLike, out_root: Path, force: bool = False) -> tuple[Path, bool]:
-    """Write generated/<name>/ for one robot file; returns (folder, whether anything was done)."""
-    robot = load_robot(robot_path)
+def check_size(robot: RobotDescription) -> None:
+    if robot.n > MAX_JOINTS:
+        raise RobotFileError(f"{robot.source}: {robot.n} joints: this generator handles at most "
+                             f"{MAX_JOINTS} (generation time and C size grow like n^2 to n^3)")
+
+
+def generate(robot: str | os.PathLike | RobotDescription, out_root: Path, force: bool = False,
+             progress: Callable[[str], None] | None = None) -> tuple[Path, bool]:
+    """Write generated/<name>/ for one robot (a file, or a loaded description); returns
+    (folder, whether anything was done).  `progress` gets one line per stage."""
+    if not isinstance(robot, RobotDescription):
+        robot = load_robot(robot)
+    check_size(robot)
     out_dir = Path(out_root) / robot.name
     if not force and is_fresh(robot, out_dir):
         return out_dir, False
     from .export import write_c
     from .lyapunov import prove
 
-    model, programs = build_programs(robot)
+    stage = _Stages(robot.name, progress)
+    model, programs = build_programs(robot, progress=stage)
     meta = metadata(robot)
     meta["controller"]["lyapunov_proof"] = prove(model)     # raises: nothing is written
+    stage("Lyapunov proof")
     write_c(out_dir, robot.name, programs, meta)
+    stage("CasADi and C")
     return out_dir, True
+
+
+class _Stages:
+    """Reports each finished stage with its time."""
+
+    def __init__(self, name: str, progress: Callable[[str], None] | None):
+        self.name, self.progress, self.last = name, progress, time.perf_counter()
+
+    def __call__(self, what: str) -> None:
+        now = time.perf_counter()
+        if self.progress:
+            self.progress(f"{self.name}: {what} ({now - self.last:.1f} s)")
+        self.last = now

@@ -6,9 +6,10 @@ M, C and G are computed as a numerical library does, but symbolically, once:
   - rnea(q, v, a) = M(q) a + C(q, v) v + G(q) by recursive Newton-Euler (Luh, Walker & Paul
     1980), the base accelerating at -g,
   - C(q, v) y, the Coriolis matrix of Christoffel symbols times any y, by polarisation: the
-    symbols are symmetric in (v, y), so with h(v) = C(q, v) v (the RNEA without gravity),
-        C(q, v) y = 1/4 (h(v + y) - h(v - y)),
-    the very C of lagrange.py, so dM/dt - 2C stays skew-symmetric (the Lyapunov proof),
+    symbols are symmetric in (v, y), so C(q, v) y is the symmetric bilinear form of
+    h(v) = C(q, v) v (the RNEA without gravity), which the same recursion gives with each
+    product quadratic in the velocity symmetrised; it is the very C of lagrange.py, so
+    dM/dt - 2C stays skew-symmetric (the Lyapunov proof),
   - G's Jacobian along a direction, and the potential energy, from the centres of mass in
     the base frame.
 Each link's rotation is its exact placement times Rodrigues' formula in s_i = sin q_i,
@@ -89,24 +90,40 @@ class RecursiveModel:
 
     # -- recursive Newton-Euler ---------------------------------------------------------------
 
-    def rnea(self, prog, v=None, acc=None, gravity: bool = True) -> list:
-        """M(q) acc + C(q, v) v + G(q) (terms of a None argument, or of gravity, left out)."""
+    def rnea(self, prog, v=None, acc=None, gravity: bool = True, y=None) -> list:
+        """M(q) acc + C(q, v) y + G(q), C of Christoffel symbols; y = None means y = v, the
+        plain recursive Newton-Euler.  Terms of a None argument (or of gravity) are left out.
+
+        With y != v every product quadratic in the velocity, Q(v, v), is replaced by its
+        symmetric bilinear form 1/2 (Q(v, y) + Q(y, v)): h(v) = C(q, v) v is built from such
+        products by linear steps, so this gives the polarisation of h, C(q, v) y."""
         rot, n = self._rot(prog), self.robot.n
-        w = wd = [ZERO] * 3
-        lin = [-exact(g) for g in self.robot.gravity] if gravity else [ZERO] * 3
+        zero = [ZERO] * 3
+        bilinear = y is not None
+
+        def sym(f, a, b):
+            return scale(sp.Rational(1, 2), add(f(a, b), f(b, a))) if bilinear else f(a, a)
+
+        w = wy = wd = zero
+        lin = [-exact(g) for g in self.robot.gravity] if gravity else zero
         wrench = []
         for i, joint in enumerate(self.joints):
             r, t, a = rot[i], list(joint.translation), list(joint.axis)
-            lin = _name(prog, rotate_back(r, add(lin, cross(wd, t), cross(w, cross(w, t)))), "vd")
-            w_parent = rotate_back(r, w)
-            spin = scale(v[i], a) if v is not None else [ZERO] * 3
+            lin = _name(prog, rotate_back(r, add(lin, cross(wd, t), sym(lambda p, q: cross(p, cross(q, t)), w, wy))),
+                        "vd")
+            w_parent, wy_parent = rotate_back(r, w), rotate_back(r, wy)
+            spin = scale(v[i], a) if v is not None else zero
+            spin_y = scale(y[i], a) if bilinear else spin
             w = _name(prog, add(w_parent, spin), "w")
-            wd = _name(prog, add(rotate_back(r, wd), scale(acc[i], a) if acc is not None else [ZERO] * 3,
-                                 cross(w_parent, spin)), "wd")
+            wy = _name(prog, add(wy_parent, spin_y), "wy") if bilinear else w
+            turn = (scale(sp.Rational(1, 2), add(cross(w_parent, spin_y), cross(wy_parent, spin))) if bilinear
+                    else cross(w_parent, spin))
+            wd = _name(prog, add(rotate_back(r, wd), scale(acc[i], a) if acc is not None else zero, turn), "wd")
             body = joint.link
-            com = list(body.com)
-            force = _name(prog, scale(body.mass, add(lin, cross(wd, com), cross(w, cross(w, com)))), "F")
-            moment = _name(prog, add(rotate(body.inertia, wd), cross(w, rotate(body.inertia, w))), "N")
+            com, inertia = list(body.com), body.inertia
+            force = _name(prog, scale(body.mass, add(lin, cross(wd, com),
+                                                     sym(lambda p, q: cross(p, cross(q, com)), w, wy))), "F")
+            moment = _name(prog, add(rotate(inertia, wd), sym(lambda p, q: cross(p, rotate(inertia, q)), w, wy)), "N")
             wrench.append((force, moment))
         tau = [ZERO] * n
         f = nm = [ZERO] * 3
@@ -175,10 +192,12 @@ class RecursiveModel:
         return sp.Matrix(self.rnea(prog))
 
     def coriolis_times(self, prog, v, y) -> sp.Matrix:
-        """C(q, v) y by polarisation of the velocity recursion."""
-        plus = self.rnea(prog, v=list(v + y), gravity=False)
-        minus = self.rnea(prog, v=list(v - y), gravity=False)
-        return sp.Matrix([(p - m) / 4 for p, m in zip(plus, minus)])
+        """C(q, v) y by the polarised velocity recursion."""
+        return sp.Matrix(self.rnea(prog, v=list(v), y=list(y), gravity=False))
+
+    def law_torque(self, prog, m, v, y, acc) -> sp.Matrix:
+        """M(q) acc + C(q, v) y + G(q) in one recursion (m, the named M, is not needed)."""
+        return sp.Matrix(self.rnea(prog, v=list(v), acc=list(acc), y=list(y)))
 
     def coriolis_matrix(self, prog, v) -> sp.Matrix:
         n = self.robot.n

@@ -45,7 +45,6 @@ def test_recursive_equals_lagrangian_symbolically(name):
     y = prog.input("y", n, "rad/s", "")
     rec = RecursiveModel(robot)
     trig_assignments(prog, rec, q)
-    trig = TrigRing(n, extra=tuple(str(x) for x in [*v, *y]))
     keep = set(lag.trig.sin_symbols) | set(lag.trig.cos_symbols)
 
     plain = {x: sp.Symbol(x.name) for x in [*v, *y]}
@@ -53,7 +52,12 @@ def test_recursive_equals_lagrangian_symbolically(name):
     def poly(expr):
         return trig.reduce(trig.ring.from_expr(_expand(prog, sp.sympify(expr), keep).xreplace(plain)))
 
-    pairs = [(rec.mass_matrix(prog), lag.mass_expr(False)),
+    acc = sp.Matrix(sp.symbols(f"a0:{n}"))
+    trig = TrigRing(n, extra=tuple(str(x) for x in [*v, *y, *acc]))
+    m_lag = lag.mass_expr(False)
+    pairs = [(rec.mass_matrix(prog), m_lag),
+             (rec.law_torque(prog, None, v, y, acc),
+              m_lag * acc + lag.coriolis_expr(v, False) * y + lag.gravity_expr(False)),
              (rec.bias(prog, v), lag.coriolis_expr(v, False) * v + lag.gravity_expr(False)),
              (rec.coriolis_times(prog, v, y), lag.coriolis_expr(v, False) * y),
              (rec.gravity_jacobian_times(prog, y), lag.gravity_jacobian_expr(False) * y),
@@ -86,3 +90,16 @@ def test_recursive_programs_equal_the_committed_c(robot):
                                    robot.energy(q[k], qd[k], z[k]), rtol=1e-12, atol=1e-13)
         np.testing.assert_allclose(np.array(funcs["forward_dynamics"](q[k], qd[k], tau, z[k], 1.0)).ravel(),
                                    robot.forward_dynamics(q[k], qd[k], tau, z[k]), rtol=1e-11, atol=1e-11)
+        # the law and the closed-loop Jacobians at the reference (xi = 0, where design.py uses them)
+        ref = np.concatenate([q[k], qd[k], rng.uniform(-1, 1, robot.n)])
+        p = rng.uniform(0.2, 0.9, robot.manifest["controller"]["param_count"])
+        xc = rng.uniform(-0.1, 0.1, 3 * robot.n)
+        ours = funcs["controller_step"](q[k], qd[k], ref, xc, p, 1e-3)
+        theirs = robot.functions["controller_step"](q[k], qd[k], ref, xc, p, 1e-3)
+        for a, b in zip(ours, theirs):
+            np.testing.assert_allclose(np.array(a).ravel(), np.ravel(b), rtol=1e-11, atol=1e-11)
+        ours = funcs["error_dynamics"](np.zeros(3 * robot.n), np.zeros(robot.n), ref, p)
+        theirs = robot.functions["error_dynamics"](np.zeros(3 * robot.n), np.zeros(robot.n), ref, p)
+        for a, b in zip(ours, theirs):
+            a, b = np.array(a).ravel(), np.ravel(b)
+            np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-11 * max(1.0, np.abs(b).max()))
