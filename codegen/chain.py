@@ -29,15 +29,17 @@ Mat3 = tuple[Vec3, Vec3, Vec3]
 
 def cos_sin(angle: float) -> tuple[Rat, Rat]:
     """Rational cos and sin of an angle in rad with c^2 + s^2 = 1 exactly, so that rotations
-    are exactly orthogonal: exactly 0/+-1 within SNAP of a multiple of pi/2, otherwise from
-    the half-angle tangent t (c = (1 - t^2)/(1 + t^2), s = 2t/(1 + t^2)), within an ulp."""
+    are exactly orthogonal: exactly 0/+-1 within SNAP of a multiple of pi/2; otherwise the
+    nearest quarter turn k pi/2 turned on by d = angle - k pi/2 (|d| <= pi/4), whose cos and
+    sin come from the half-angle tangent t: (1 - t^2)/(1 + t^2), 2t/(1 + t^2), within an ulp."""
     k = round(angle / (math.pi / 2))
-    if abs(angle - k * math.pi / 2) <= SNAP:
-        c, s = [(1, 0), (0, 1), (-1, 0), (0, -1)][k % 4]
-        return Rat(c), Rat(s)
-    k = round(angle / (2 * math.pi))          # |angle| <= pi: the half-angle tangent is finite
-    t = exact(math.tan((angle - 2 * math.pi * k) / 2))
-    return (1 - t * t) / (1 + t * t), 2 * t / (1 + t * t)
+    ck, sk = [(1, 0), (0, 1), (-1, 0), (0, -1)][k % 4]
+    d = angle - k * math.pi / 2
+    if abs(d) <= SNAP:
+        return Rat(ck), Rat(sk)
+    t = exact(math.tan(d / 2))
+    cd, sd = (1 - t * t) / (1 + t * t), 2 * t / (1 + t * t)
+    return ck * cd - sk * sd, sk * cd + ck * sd
 
 
 def unit_vector(v) -> Vec3:

@@ -1,0 +1,144 @@
+"""URDF import: what the loader takes from the file, what a robot TOML adds, the one-line
+errors, and the whole path `python -m codegen ARM.urdf --tip LINK` -> compiled C."""
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import ftc_core
+from codegen.__main__ import main
+from codegen.chain import cos_sin
+from codegen.robot_description import RobotFileError, load_robot
+from codegen.urdf_description import MIN_COULOMB, PRESLIDING, load_urdf
+
+ROOT = Path(__file__).resolve().parents[1]
+WRIST3 = ROOT / "tests" / "robots" / "wrist3.urdf"
+
+
+def test_limits_friction_and_merged_links_come_from_the_urdf():
+    robot = load_urdf(WRIST3, "tool")
+    assert robot.name == "wrist3" and robot.joint_names == ("j1", "j2", "j3")   # camera_pan: locked
+    j1, j2, j3 = robot.joints
+    assert (j1.q_min, j1.q_max, j1.qd_max, j1.tau_max) == (-2.9, 2.9, 2.0, 80.0)
+    assert (j3.q_min, j3.q_max) == (-2 * math.pi, 2 * math.pi)                   # continuous
+    assert (j1.friction.sigma2, j1.friction.fc, j1.friction.fs) == (0.3, 1.2, 1.2)
+    assert j1.friction.sigma0 == pytest.approx(1.2 / PRESLIDING)
+    assert j2.friction.fc == MIN_COULOMB and j2.friction.sigma2 == 0.0            # no <dynamics>
+    links = [float(j.link.mass) for j in robot.chain.joints]
+    assert links == pytest.approx([2.0, 1.5 + 0.3, 0.5])   # camera merged into link2, tool into link3
+    # the mount's yaw (1.5707963267949, 4e-14 from pi/2) is exact, so are j2's rpy entries
+    assert robot.chain.joints[0].rotation[0][:2] == (0, -1)
+    assert all(x in (-1, 0, 1) for row in robot.chain.joints[1].rotation for x in row)
+
+
+def test_angles_snap_to_quarter_turns_within_1e_9():
+    assert cos_sin(math.pi / 2 + 5e-10) == (0, 1)
+    assert cos_sin(-math.pi + 1e-10) == (-1, 0)
+    c, s = cos_sin(math.pi / 2 + 1e-8)                      # beyond the snap: the true values
+    assert (c, s) != (0, 1) and c * c + s * s == 1
+    # measured from the float pi/2 (the quarter turn the author meant): 6e-17 from libm's cos
+    assert float(c) == pytest.approx(math.cos(math.pi / 2 + 1e-8), rel=1e-8, abs=0)
+    c, s = cos_sin(0.3)
+    assert (float(c), float(s)) == pytest.approx((math.cos(0.3), math.sin(0.3)), rel=2e-16, abs=0)
+
+
+def _toml(tmp_path, body: str) -> Path:
+    (tmp_path / "wrist3.urdf").write_text(WRIST3.read_text())
+    path = tmp_path / "arm.toml"
+    path.write_text('[robot]\nname = "arm"\nurdf = "wrist3.urdf"\ntip = "tool"\n' + body)
+    return path
+
+
+def test_a_robot_toml_adds_what_the_urdf_lacks(tmp_path):
+    robot = load_robot(_toml(tmp_path, """gravity = [0.0, -9.81, 0.0]
+[[joints]]
+name = "j2"
+armature = 0.02
+tau_max = 45.0
+[joints.friction]
+sigma0 = 900.0
+sigma1 = 10.0
+sigma2 = 0.4
+fc = 0.6
+fs = 0.9
+vs = 0.05
+stribeck_exponent = 2.0
+"""))
+    j1, j2, _ = robot.joints
+    assert robot.name == "arm" and robot.gravity == (0.0, -9.81, 0.0)
+    assert (j2.armature, j2.tau_max, j2.qd_max, j2.friction.fs) == (0.02, 45.0, 2.0, 0.9)
+    assert j1.armature == 0.0 and j1.tau_max == 80.0                 # untouched: from the URDF
+
+
+@pytest.mark.parametrize("body, fragment", [
+    ('[[joints]]\nname = "camera_pan"\n', "joints[0]: field 'name': must name a chain joint"),
+    ('[[joints]]\nname = "j1"\nbacklash = 1.0\n', "joints[0] (j1): unknown key 'backlash'"),
+    ('[[joints]]\nname = "j1"\nq_min = 3.0\n', "joint j1: field 'q_min': must be < q_max"),
+    ('[[joints]]\nname = "j1"\narmature = -1.0\n', "joint j1: field 'armature': must be >= 0"),
+    ('colour = "red"\n', "[robot]: unknown key 'colour'"),
+])
+def test_bad_robot_toml_over_a_urdf(tmp_path, body, fragment):
+    path = _toml(tmp_path, body)
+    with pytest.raises(RobotFileError) as info:
+        load_robot(path)
+    assert fragment in str(info.value) and "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("edit, fragment", [
+    (('type="continuous"', 'type="prismatic"'), "joint 'j3': type 'prismatic' is not supported"),
+    (('ixx="0.02"', 'ixx="-0.02"'), "link 'link1': inertia must be positive semidefinite"),
+    (('<mass value="2.0"/>', '<mass value="-2.0"/>'), "link 'link1': inertial mass must be >= 0"),
+    (('<axis xyz="0 -1 0"/>', '<axis xyz="0 0 0"/>'), "joint 'j2': axis xyz must not be zero"),
+    (('effort="60"', 'effort="0"'), "field 'tau_max': the URDF gives no <limit effort>"),
+    (('xyz="0 0.03 0.3"', 'xyz="0 0.03"'), "joint 'j2' origin xyz: expected 3 finite numbers"),
+    (("</robot>", "</robt>"), "not valid XML"),
+])
+def test_bad_urdf_is_one_line_naming_the_file_and_element(tmp_path, edit, fragment):
+    bad = tmp_path / "bad.urdf"
+    bad.write_text(WRIST3.read_text().replace(*edit))
+    with pytest.raises(RobotFileError) as info:
+        load_urdf(bad, "tool")
+    message = str(info.value)
+    assert message.startswith(str(bad)) and fragment in message and "\n" not in message
+
+
+def test_cli_errors_exit_2_with_one_line(tmp_path, capsys):
+    assert main([str(WRIST3), "--out", str(tmp_path)]) == 2
+    assert main([str(WRIST3), "--tip", "nowhere", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[0].endswith("--tip LINK is needed to pick the chain of a URDF")
+    assert "tip link 'nowhere' not found" in err[1]
+
+
+def test_more_joints_than_the_limit_are_refused_at_once(tmp_path):
+    links = "\n".join(f'<link name="l{i}"><inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" '
+                      f'izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>' for i in range(41))
+    joints = "\n".join(f'<joint name="j{i}" type="revolute"><parent link="l{i}"/><child link="l{i + 1}"/>'
+                       f'<origin xyz="0.1 0 0"/><axis xyz="0 0 1"/>'
+                       f'<limit lower="-1" upper="1" effort="10" velocity="1"/></joint>' for i in range(40))
+    urdf = tmp_path / "snake.urdf"
+    urdf.write_text(f'<robot name="snake">{links}{joints}</robot>')
+    proc = subprocess.run([sys.executable, "-m", "codegen", str(urdf), "--tip", "l40", "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == (f"error: {urdf}: 40 joints: this generator handles at most 12 "
+                                   "(generation time and C size grow like n^2 to n^3)")
+
+
+def test_urdf_to_compiled_c(tmp_path):
+    """`python -m codegen ARM.urdf --tip LINK` writes C that ftc_core compiles, and its M, C,
+    G equal the CasADi graph they were generated from (the URDF arm also meets Pinocchio in
+    tests/test_pinocchio.py)."""
+    assert main([str(WRIST3), "--tip", "tool", "--out", str(tmp_path)]) == 0
+    arm = ftc_core.load(tmp_path / "wrist3")
+    assert arm.n == 3 and arm.manifest["joints"][2]["name"] == "j3"
+    q, qd = np.array([0.3, -0.7, 1.1]), np.array([0.5, -0.2, 0.9])
+    m = arm.mass_matrix(q)
+    np.testing.assert_allclose(m, m.T, rtol=0, atol=1e-15)
+    assert np.all(np.linalg.eigvalsh(m) > 0)
+    tau = arm.mass_matrix(q) @ np.ones(3) + arm.coriolis_matrix(q, qd) @ qd + arm.gravity(q)
+    np.testing.assert_allclose(arm.forward_dynamics(q, qd, tau, np.zeros(3), friction=False), np.ones(3),
+                               rtol=1e-12)
