@@ -109,9 +109,15 @@ def tracking_errors(q, v, q_d, qd_d, qdd_d, g: Gains):
     return e1, e2, alpha1, alpha1_dot
 
 
-def backstepping_torque(model_torque, friction_hat, f_hat, e1, e2, g: Gains):
-    """tau_c = M alpha1' + C alpha1 + G + F_hat - Lambda e1 - J K2 e2 - f_hat, given
-    model_torque = M alpha1' + C(q, v) alpha1 + G."""
+def backstepping_torque(m, coriolis, grav, friction_hat, f_hat, e1, e2, alpha1, alpha1_dot, g: Gains):
+    """tau_c = M alpha1' + C alpha1 + G + F_hat - Lambda e1 - J K2 e2 - f_hat (the form the
+    Lyapunov proof checks, with M, C, G matrices)."""
+    return feedback_torque(m * alpha1_dot + coriolis * alpha1 + grav, friction_hat, f_hat, e1, e2, g)
+
+
+def feedback_torque(model_torque, friction_hat, f_hat, e1, e2, g: Gains):
+    """backstepping_torque given model_torque = M alpha1' + C(q, v) alpha1 + G, which the
+    rigid-body model computes its own way (law_torque)."""
     kd = g.inertia.multiply_elementwise(g.k2)
     return (model_torque + friction_hat
             - g.lam.multiply_elementwise(e1) - kd.multiply_elementwise(e2) - f_hat)
@@ -155,7 +161,7 @@ def control_law(prog: Program, model: RigidBodyModel, q, v, ref, xc, g: Gains, d
         f_model.append(prog.let(lugre.friction_force(fp, v[i], z_hat[i], zd), "fh"))
         z_next.append(lugre.bristle_update(fp, v[i], z_hat[i], gi, a, dt))
     friction_model = sp.Matrix(f_model)
-    tau_c = prog.let_matrix(backstepping_torque(
+    tau_c = prog.let_matrix(feedback_torque(
         model.law_torque(prog, m, v, alpha1, alpha1_dot), g.friction_comp * friction_model, f_hat,
         e1, e2, g), "tc")
     tau_demand = prog.let_matrix(sp.Matrix([tau_c[i] / (1 - rho_hat[i]) for i in range(n)]), "td")
@@ -211,8 +217,8 @@ def error_dynamics(model: RigidBodyModel, fd: Program) -> Program:
     _, _, _, alpha1_dot = tracking_errors(q, v, q_d, qd_d, qdd_d, g)
     trig_assignments(prog, model, q)
     m = mass_symbols(prog, model)
-    tau = prog.let_matrix(backstepping_torque(model.law_torque(prog, m, v, alpha1, alpha1_dot),
-                                              sp.zeros(n, 1), f_hat, e1, e2, g), "tc")
+    tau = prog.let_matrix(feedback_torque(model.law_torque(prog, m, v, alpha1, alpha1_dot),
+                                          sp.zeros(n, 1), f_hat, e1, e2, g), "tc")
     (qdd,) = prog.inline(fd, [q, v, tau + fault, sp.zeros(n, 1), sp.Matrix([0])], "fd")
     f_hat_dot = g.adapt_f * (g.gamma_f.multiply_elementwise(e2) - g.leak_f.multiply_elementwise(f_hat))
     prog.output("xi_dot", sp.Matrix.vstack(v - qd_d, qdd - alpha1_dot, f_hat_dot),

@@ -75,7 +75,7 @@ def prove(model: RigidBodyModel) -> dict:
 
     # V' is linear in the torque: its coefficient must reduce to e2 (loss of effectiveness
     # cancelled by the rho_hat law); then the torque is replaced by the exported law.
-    law = backstepping_torque(m * alpha1_dot + coriolis * alpha1 + grav, friction, f_hat, e1, e2, g)
+    law = backstepping_torque(m, coriolis, grav, friction, f_hat, e1, e2, alpha1, alpha1_dot, g)
     coefficients = [sp.cancel(sp.diff(vdot, tau_c[i])) for i in range(n)]
     for i, c in enumerate(coefficients):
         if sp.expand(c - e2[i]) != 0:
