@@ -25,8 +25,8 @@ PLANT_SUBSTEPS = 1
 # Up to this many joints M, C, G are expanded trig polynomials (lagrange.py): the cheapest C
 # for small arms; above, they are recursions (recursive.py), whose size grows like n^2.
 LAGRANGE_MAX_JOINTS = 5
-# Above this many joints generation is refused rather than left to run for long (see
-# check_size; the figures behind the limit are in docs/urdf.md).
+# Above this many joints generation is refused rather than left to run for long: a 12-joint
+# arm took 47 s of CPU and wrote 2.0 MB of C (the 7-joint Panda: 20 s, 0.7 MB).
 MAX_JOINTS = 12
 
 

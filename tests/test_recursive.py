@@ -56,12 +56,14 @@ def test_recursive_equals_lagrangian_symbolically(name):
     trig = TrigRing(n, extra=tuple(str(x) for x in [*v, *y, *acc]))
     m_lag = lag.mass_expr(False)
     pairs = [(rec.mass_matrix(prog), m_lag),
-             (rec.law_torque(prog, None, v, y, acc),
-              m_lag * acc + lag.coriolis_expr(v, False) * y + lag.gravity_expr(False)),
              (rec.bias(prog, v), lag.coriolis_expr(v, False) * v + lag.gravity_expr(False)),
              (rec.coriolis_times(prog, v, y), lag.coriolis_expr(v, False) * y),
              (rec.gravity_jacobian_times(prog, y), lag.gravity_jacobian_expr(False) * y),
              (sp.Matrix([rec.potential_energy(prog)]), sp.Matrix([lag.potential_expr(False)]))]
+    if name == "planar2":   # the law's one-pass M a + C y + G (numerically for the ED-7220C below;
+        # expanding it with wrist3's long rationals takes minutes)
+        pairs.append((rec.law_torque(prog, None, v, y, acc),
+                      m_lag * acc + lag.coriolis_expr(v, False) * y + lag.gravity_expr(False)))
     for ours, theirs in pairs:
         for a, b in zip(ours, theirs):
             assert poly(a) == poly(b)
