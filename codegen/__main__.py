@@ -11,8 +11,6 @@ from pathlib import Path
 
 from .pipeline import REPO_DIR, generate
 from .robot_description import RobotDescription, RobotFileError, load_robot
-from .urdf_description import load_urdf
-from .urdf_export import to_urdf
 
 DEFAULT_ROBOTS = sorted((Path(__file__).parent / "robots").glob("*.toml"))
 
@@ -38,6 +36,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.urdf:
             if len(robots) != 1:
                 raise RobotFileError(f"--urdf: give exactly one robot, got {len(robots)}")
+            from .urdf_export import to_urdf
+
             args.urdf.write_text(to_urdf(robots[0]))
             print(f"{args.urdf}: written")
             return 0
@@ -58,6 +58,8 @@ def _describe(path: Path, args) -> RobotDescription:
     if path.suffix.lower() == ".urdf":
         if not args.tip:
             raise RobotFileError(f"{path}: --tip LINK is needed to pick the chain of a URDF")
+        from .urdf_description import load_urdf
+
         return load_urdf(path, args.tip, args.base, args.name)
     for flag in ("tip", "base", "name"):
         if getattr(args, flag):

@@ -25,11 +25,10 @@ import os
 import re
 import tomllib
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any, Callable
 
 import numpy as np
-
-from .chain import Chain, dh_chain
 
 __all__ = [
     "RobotFileError",
@@ -94,7 +93,17 @@ class RobotDescription:
     joints: tuple[Joint, ...]
     source: str
     sha256: str
-    chain: Chain          # kinematics and inertial data, the same whatever the loader
+    loaded_chain: Any = None   # the URDF loader's chain; None: built from the DH joints
+
+    @cached_property
+    def chain(self):
+        """Kinematics and inertial data (codegen.chain.Chain), the same whatever the loader;
+        built on first use, so a freshness check never imports SymPy."""
+        if self.loaded_chain is not None:
+            return self.loaded_chain
+        from .chain import dh_chain
+
+        return dh_chain(self.joints)
 
     @property
     def n(self) -> int:
@@ -348,7 +357,6 @@ def _read_robot(doc: dict, source: str, sha256: str) -> RobotDescription:
         joints=tuple(joints),
         source=source,
         sha256=sha256,
-        chain=dh_chain(joints),
     )
 
 

@@ -101,7 +101,7 @@ def describe(urdf_text: str, urdf_source: str, tip: str, base: str | None, name:
     chain = type(chain)(tuple(type(c)(identifier(c.name), c.rotation, c.translation, c.axis, c.link)
                               for c in chain.joints))
     return rd.RobotDescription(name=robot_name, gravity=tuple(gravity), joints=tuple(joints),
-                               source=source, sha256=sha256, chain=chain)
+                               source=source, sha256=sha256, loaded_chain=chain)
 
 
 def _read_text(path: str) -> tuple[str, bytes]:
