@@ -25,9 +25,11 @@ import os
 import re
 import tomllib
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
+
+from ftc_input import InputError, Table, read_toml
 
 __all__ = [
     "RobotFileError",
@@ -39,8 +41,9 @@ __all__ = [
 ]
 
 
-class RobotFileError(ValueError):
-    """A robot description file is unreadable, not TOML, or fails validation."""
+class RobotFileError(InputError):
+    """A robot description file is unreadable, not TOML, or fails validation
+    (an ftc_input.InputError: where, field, message)."""
 
 
 @dataclass(frozen=True)
@@ -97,100 +100,58 @@ class RobotDescription:
 
 
 # --------------------------------------------------------------------------
-# Value parsers: raw TOML value -> Python value, or _Invalid(message).
+# Checks, through the shared table reader (ftc_input): every error names the
+# file, the joint and the field.
 
-
-class _Invalid(Exception):
-    """Internal: a value is wrong; the message lacks file/joint/field context."""
-
+# Physical ranges: a robot arm's link, from a hobby servo to an industrial arm, with room.
+MAX_JOINTS = 8  # derivation time grows steeply with n: see README, "Limits"
+MASS_MAX = 1e4  # kg
+INERTIA_MAX = 1e4  # kg m^2, each principal moment
+LENGTH_MAX = 10.0  # m: a, d and each com coordinate
+ANGLE_MAX_DEG = 360.0  # alpha_deg, theta_offset_deg
+JOINT_RANGE_MAX = 4 * math.pi  # rad: |q_min|, |q_max| (two turns)
+QD_MAX = 100.0  # rad/s
+TAU_MAX = 1e5  # N m
+ARMATURE_MAX = 1e3  # kg m^2
+GRAVITY_MAX = 100.0  # m/s^2, each component
+FRICTION_MAX = {"sigma0": 1e9, "sigma1": 1e6, "sigma2": 1e6, "fc": 1e5, "fs": 1e5, "vs": 100.0,
+                "stribeck_exponent": 10.0}
 
 _IDENTIFIER = re.compile(r"[a-z][a-z0-9_]*")
-# Names end up as C identifiers in generated code, so C keywords are out too.
+# Names end up as C identifiers and in the generated maths, so C keywords, the C maths
+# library's names and the derivation's constants are out too.
 _C_KEYWORDS = frozenset(
     "auto break case char const continue default do double else enum extern "
     "float for goto if inline int long register restrict return short signed "
     "sizeof static struct switch typedef union unsigned void volatile while "
     "bool true false".split()
 )
-_TOML_TYPE = {bool: "boolean", int: "integer", float: "float", str: "string",
-              list: "array", dict: "table"}
+_MATH_NAMES = frozenset(
+    "sin cos tan asin acos atan atan2 sinh cosh tanh asinh acosh atanh exp exp2 expm1 log "
+    "log10 log2 log1p pow sqrt cbrt hypot fabs abs floor ceil round trunc fmod fmin fmax "
+    "fma copysign erf erfc tgamma lgamma sign sq isnan isinf nan inf pi e i oo zoo "
+    "main errno math assert".split()
+)
 
-
-def _describe(value: Any) -> str:
-    """Short one-line description of a raw value, for error messages."""
-    text = repr(value)
-    if len(text) > 60:
-        text = text[:57] + "..."
-    return f"{_TOML_TYPE.get(type(value), type(value).__name__)} {text}"
-
-
-def _number(value: Any) -> float:
-    # bool is a subclass of int in Python, but `mass = true` is a mistake.
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise _Invalid(f"must be a number, got {_describe(value)}")
-    try:
-        x = float(value)
-    except OverflowError:
-        x = math.inf
-    if not math.isfinite(x):
-        raise _Invalid(f"must be finite, got {value!r}")
-    return x
-
-
-def _vector(length: int) -> Callable[[Any], tuple[float, ...]]:
-    def parse(value: Any) -> tuple[float, ...]:
-        if not isinstance(value, list) or len(value) != length:
-            raise _Invalid(f"must be an array of {length} numbers, got {_describe(value)}")
-        out = []
-        for k, item in enumerate(value):
-            try:
-                out.append(_number(item))
-            except _Invalid as exc:
-                raise _Invalid(f"element {k}: {exc}") from None
-        return tuple(out)
-
-    return parse
+TOP_KEYS = ("robot", "joints")
+ROBOT_KEYS = ("name", "gravity")
+JOINT_KEYS = ("name", "a", "alpha_deg", "d", "theta_offset_deg", "mass", "com", "inertia",
+              "armature", "q_min", "q_max", "qd_max", "tau_max", "friction")
+FRICTION_KEYS = ("sigma0", "sigma1", "sigma2", "fc", "fs", "vs", "stribeck_exponent")
 
 
 def _is_identifier(value: Any) -> bool:
     return isinstance(value, str) and bool(_IDENTIFIER.fullmatch(value)) \
-        and value not in _C_KEYWORDS
+        and value not in _C_KEYWORDS and value not in _MATH_NAMES
 
 
-def _identifier(value: Any) -> str:
-    if not isinstance(value, str):
-        raise _Invalid(f"must be a string, got {_describe(value)}")
-    if not _is_identifier(value):
-        raise _Invalid(
-            f"must be a lowercase C identifier [a-z][a-z0-9_]* (not a C keyword), got {value!r}"
-        )
+def _identifier(table: Table, key: str) -> str:
+    value = table.text(key)
+    if not _IDENTIFIER.fullmatch(value) or value in _C_KEYWORDS:
+        table.fail(key, f"must be a lowercase C identifier [a-z][a-z0-9_]* (not a C keyword), got {value!r}")
+    if value in _MATH_NAMES or value.startswith("casadi"):
+        table.fail(key, f"{value!r} clashes with a C maths or generated-code name; choose another")
     return value
-
-
-def _table(value: Any) -> dict:
-    if not isinstance(value, dict):
-        raise _Invalid(f"must be a table, got {_describe(value)}")
-    return value
-
-
-def _array_of_tables(value: Any) -> list:
-    if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
-        raise _Invalid(f"must be an array of tables ([[joints]]), got {_describe(value)}")
-    if not value:
-        raise _Invalid("must have at least 1 joint, got an empty array")
-    return value
-
-
-# --------------------------------------------------------------------------
-# Constraints: parsed value -> None if fine, else a message.
-
-
-def _positive(x: float) -> str | None:
-    return None if x > 0 else f"must be > 0, got {x!r}"
-
-
-def _nonnegative(x: float) -> str | None:
-    return None if x >= 0 else f"must be >= 0, got {x!r}"
 
 
 def _physical_inertia(inertia: tuple[float, ...]) -> str | None:
@@ -202,6 +163,8 @@ def _physical_inertia(inertia: tuple[float, ...]) -> str | None:
     shown = ", ".join(f"{m:.6g}" for m in moments)
     if not np.all(moments > 0):
         return f"must be positive definite, got principal moments ({shown})"
+    if moments[2] > INERTIA_MAX:
+        return f"principal moments ({shown}) must be <= {INERTIA_MAX:g} kg m^2"
     tol = 1e-12 * float(moments.sum())
     if moments[2] > moments[0] + moments[1] + tol:  # eigvalsh sorts ascending
         return (
@@ -211,121 +174,74 @@ def _physical_inertia(inertia: tuple[float, ...]) -> str | None:
     return None
 
 
-# --------------------------------------------------------------------------
-# Schema: per table, the ordered fields (key, parser, constraint or None).
-
-_Spec = tuple[tuple[str, Callable[[Any], Any], Callable[[Any], str | None] | None], ...]
-
-_TOP_FIELDS: _Spec = (
-    ("robot", _table, None),
-    ("joints", _array_of_tables, None),
-)
-
-_ROBOT_FIELDS: _Spec = (
-    ("name", _identifier, None),
-    ("gravity", _vector(3), None),
-)
-
-_JOINT_FIELDS: _Spec = (
-    ("name", _identifier, None),
-    ("a", _number, None),
-    ("alpha_deg", _number, None),
-    ("d", _number, None),
-    ("theta_offset_deg", _number, None),
-    ("mass", _number, _positive),
-    ("com", _vector(3), None),
-    ("inertia", _vector(6), _physical_inertia),
-    ("armature", _number, _nonnegative),
-    ("q_min", _number, None),
-    ("q_max", _number, None),
-    ("qd_max", _number, _positive),
-    ("tau_max", _number, _positive),
-    ("friction", _table, None),
-)
-
-_FRICTION_FIELDS: _Spec = (
-    ("sigma0", _number, _positive),
-    ("sigma1", _number, _nonnegative),
-    ("sigma2", _number, _nonnegative),
-    ("fc", _number, _positive),
-    ("fs", _number, None),  # checked against fc below
-    ("vs", _number, _positive),
-    ("stribeck_exponent", _number, _positive),
-)
-
-
-def _read_table(raw: dict, spec: _Spec, where: str) -> dict[str, Any]:
-    """Check `raw` against `spec`: no unknown keys, none missing, each value
-    of the right type and within its constraint. `where` prefixes errors."""
-    allowed = [key for key, _, _ in spec]
-    for key in raw:
-        if key not in allowed:
-            raise RobotFileError(
-                f"{where}: unknown key {key!r} (allowed: {', '.join(allowed)})"
-            )
+def _read_friction(joint: Table, where: str) -> Friction:
+    table = joint.table("friction", FRICTION_KEYS, where=f"{where}.friction")
+    low = {"sigma0": "above", "sigma1": "low", "sigma2": "low", "fc": "above", "fs": None, "vs": "above",
+           "stribeck_exponent": "above"}
     values = {}
-    for key, parse, check in spec:
-        if key not in raw:
-            raise RobotFileError(f"{where}: field {key!r}: missing")
-        try:
-            value = parse(raw[key])
-        except _Invalid as exc:
-            raise RobotFileError(f"{where}: field {key!r}: {exc}") from None
-        problem = check(value) if check else None
-        if problem:
-            raise RobotFileError(f"{where}: field {key!r}: {problem}")
-        values[key] = value
-    return values
+    for key in FRICTION_KEYS:
+        bound = {low[key]: 0.0} if low[key] else {}
+        values[key] = table.number(key, high=FRICTION_MAX[key], **bound)
+    if not values["fs"] >= values["fc"]:
+        table.fail("fs", f"must be >= fc ({values['fc']!r}), got {values['fs']!r}")
+    return Friction(**values)
 
 
-def _read_joint(raw: dict, index: int, source: str) -> Joint:
-    name = raw.get("name")
+def _read_joint(raw: Any, index: int, source: str) -> Joint:
+    name = raw.get("name") if isinstance(raw, dict) else None
     # Name the joint in messages only once its name is known to be sane.
     where = f"{source}: joints[{index}]" + (f" ({name})" if _is_identifier(name) else "")
-
-    fields = _read_table(raw, _JOINT_FIELDS, where)
+    table = Table(raw, where, JOINT_KEYS, RobotFileError)
+    fields: dict[str, Any] = {"name": _identifier(table, "name")}
+    for key, bounds in (("a", {"low": -LENGTH_MAX, "high": LENGTH_MAX}),
+                        ("alpha_deg", {"low": -ANGLE_MAX_DEG, "high": ANGLE_MAX_DEG}),
+                        ("d", {"low": -LENGTH_MAX, "high": LENGTH_MAX}),
+                        ("theta_offset_deg", {"low": -ANGLE_MAX_DEG, "high": ANGLE_MAX_DEG}),
+                        ("mass", {"above": 0.0, "high": MASS_MAX})):
+        fields[key] = table.number(key, **bounds)
+    fields["com"] = table.numbers("com", size=3, low=-LENGTH_MAX, high=LENGTH_MAX)
+    fields["inertia"] = table.numbers("inertia", size=6)
+    problem = _physical_inertia(fields["inertia"])
+    if problem:
+        table.fail("inertia", problem)
+    fields["armature"] = table.number("armature", low=0.0, high=ARMATURE_MAX)
+    for key in ("q_min", "q_max"):
+        fields[key] = table.number(key, low=-JOINT_RANGE_MAX, high=JOINT_RANGE_MAX)
+    fields["qd_max"] = table.number("qd_max", above=0.0, high=QD_MAX)
+    fields["tau_max"] = table.number("tau_max", above=0.0, high=TAU_MAX)
     if not fields["q_min"] < fields["q_max"]:
-        raise RobotFileError(
-            f"{where}: field 'q_min': must be < q_max ({fields['q_max']!r}), "
-            f"got {fields['q_min']!r}"
-        )
-    friction = _read_table(fields["friction"], _FRICTION_FIELDS, f"{where}.friction")
-    if not friction["fs"] >= friction["fc"]:
-        raise RobotFileError(
-            f"{where}.friction: field 'fs': must be >= fc ({friction['fc']!r}), "
-            f"got {friction['fs']!r}"
-        )
-    fields["friction"] = Friction(**friction)
+        table.fail("q_min", f"must be < q_max ({fields['q_max']!r}), got {fields['q_min']!r}")
+    fields["friction"] = _read_friction(table, where)
     return Joint(**fields)
 
 
 def _read_robot(doc: dict, source: str, sha256: str) -> RobotDescription:
-    top = _read_table(doc, _TOP_FIELDS, f"{source}: top level")
-    robot = _read_table(top["robot"], _ROBOT_FIELDS, f"{source}: [robot]")
+    top = Table(doc, f"{source}: top level", TOP_KEYS, RobotFileError)
+    robot = top.table("robot", ROBOT_KEYS, where=f"{source}: [robot]")
+    name = _identifier(robot, "name")
+    gravity = robot.numbers("gravity", size=3, low=-GRAVITY_MAX, high=GRAVITY_MAX)
+    raw_joints = top.tables("joints")
+    if not raw_joints:
+        top.fail("joints", "must have at least 1 joint, got an empty array")
+    if len(raw_joints) > MAX_JOINTS:
+        top.fail("joints", f"{len(raw_joints)} joints: at most {MAX_JOINTS} (the symbolic derivation's time "
+                           "grows steeply with the joint count; see README, Limits)")
     joints: list[Joint] = []
-    for index, raw in enumerate(top["joints"]):
+    for index, raw in enumerate(raw_joints):
         joint = _read_joint(raw, index, source)
         for other_index, other in enumerate(joints):
             if other.name == joint.name:
-                raise RobotFileError(
-                    f"{source}: joints[{index}] ({joint.name}): field 'name': "
-                    f"duplicate of joints[{other_index}]"
-                )
+                raise RobotFileError(f"{source}: joints[{index}] ({joint.name})", "name",
+                                     f"duplicate of joints[{other_index}]")
         joints.append(joint)
-    return RobotDescription(
-        name=robot["name"],
-        gravity=robot["gravity"],
-        joints=tuple(joints),
-        source=source,
-        sha256=sha256,
-    )
+    return RobotDescription(name=name, gravity=gravity, joints=tuple(joints), source=source, sha256=sha256)
 
 
 def _parse(text: str, source: str, sha256: str) -> RobotDescription:
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise RobotFileError(f"{source}: not valid TOML: {exc}") from None
+        raise RobotFileError(source, None, f"not valid TOML: {exc}") from None
     return _read_robot(doc, source, sha256)
 
 
@@ -345,13 +261,5 @@ def load_robot(path: str | os.PathLike) -> RobotDescription:
     source = os.fspath(path)
     if isinstance(source, bytes):
         source = os.fsdecode(source)
-    try:
-        with open(source, "rb") as f:
-            data = f.read()
-    except OSError as exc:
-        raise RobotFileError(f"{source}: cannot read: {exc}") from None
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise RobotFileError(f"{source}: not valid TOML: not UTF-8 text ({exc})") from None
-    return _parse(text, source, hashlib.sha256(data).hexdigest())
+    doc, data = read_toml(source, source, RobotFileError)
+    return _read_robot(doc, source, hashlib.sha256(data).hexdigest())

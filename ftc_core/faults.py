@@ -12,14 +12,16 @@ from typing import Sequence
 
 import numpy as np
 
+from ftc_input import FieldError
+
 KINDS = ("abrupt", "incipient", "intermittent", "loe")
 GROWTHS = ("exponential", "ramp")
 # Each rho_i < 1, so the combined rho is < 1 mathematically; clipping keeps it so after rounding.
 RHO_MAX = float(np.nextafter(1.0, 0.0))
 
 
-def _bad(field: str, requirement: str, value) -> ValueError:
-    return ValueError(f"fault {field!r}: {requirement}, got {value!r}")
+def _bad(field: str, requirement: str, value) -> FieldError:
+    return FieldError(field, f"{requirement}, got {value!r}", "fault")
 
 
 @dataclass(frozen=True)

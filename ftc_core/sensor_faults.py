@@ -11,6 +11,8 @@ from typing import Sequence
 
 import numpy as np
 
+from ftc_input import FieldError
+
 KINDS = ("offset", "drift", "spikes", "dropouts", "stuck", "gain", "nan", "out_of_range")
 ENCODERS = ("primary", "backup")
 
@@ -28,21 +30,21 @@ class SensorFault:
 
     def __post_init__(self):
         if self.kind not in KINDS:
-            raise ValueError(f"sensor fault 'kind': must be one of {KINDS}, got {self.kind!r}")
+            raise FieldError("kind", f"must be one of {KINDS}, got {self.kind!r}", "sensor fault")
         if self.encoder not in ENCODERS:
-            raise ValueError(f"sensor fault 'encoder': must be one of {ENCODERS}, got {self.encoder!r}")
+            raise FieldError("encoder", f"must be one of {ENCODERS}, got {self.encoder!r}", "sensor fault")
         if isinstance(self.joint, bool) or not isinstance(self.joint, (int, np.integer)) or self.joint < 0:
-            raise ValueError(f"sensor fault 'joint': must be a non-negative integer, got {self.joint!r}")
+            raise FieldError("joint", f"must be a non-negative integer, got {self.joint!r}", "sensor fault")
         if not (math.isfinite(self.t0) and self.t0 >= 0):
-            raise ValueError(f"sensor fault 't0': must be finite and >= 0, got {self.t0!r}")
+            raise FieldError("t0", f"must be finite and >= 0, got {self.t0!r}", "sensor fault")
         if not math.isfinite(self.magnitude):
-            raise ValueError(f"sensor fault 'magnitude': must be finite, got {self.magnitude!r}")
+            raise FieldError("magnitude", f"must be finite, got {self.magnitude!r}", "sensor fault")
         if not (self.period > 0 and math.isfinite(self.period)):
-            raise ValueError(f"sensor fault 'period': must be > 0, got {self.period!r}")
+            raise FieldError("period", f"must be > 0, got {self.period!r}", "sensor fault")
         if not 0 < self.duty <= 1:
-            raise ValueError(f"sensor fault 'duty': must be in (0, 1], got {self.duty!r}")
+            raise FieldError("duty", f"must be in (0, 1], got {self.duty!r}", "sensor fault")
         if not self.t_end > self.t0:
-            raise ValueError(f"sensor fault 't_end': must be > t0 ({self.t0}), got {self.t_end!r}")
+            raise FieldError("t_end", f"must be > t0 ({self.t0}), got {self.t_end!r}", "sensor fault")
 
     def active(self, t: np.ndarray) -> np.ndarray:
         on = (t >= self.t0) & (t < self.t_end)

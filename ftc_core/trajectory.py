@@ -11,10 +11,12 @@ from typing import Sequence, Union
 
 import numpy as np
 
+from ftc_input import FieldError
+
 
 def _require(cls: str, field: str, ok: bool, requirement: str, value) -> None:
     if not ok:
-        raise ValueError(f"{cls} {field!r}: {requirement}, got {value!r}")
+        raise FieldError(field, f"{requirement}, got {value!r}", cls)
 
 
 def _finite(obj, *fields: str) -> None:
