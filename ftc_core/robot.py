@@ -8,10 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
+from . import locate
 from .build import shared_library
 from .cfunction import CFunction, check_input
-
-REPO_GENERATED = Path(__file__).resolve().parent.parent / "generated"
 
 
 @dataclass(frozen=True)
@@ -124,11 +123,13 @@ class Robot:
         return np.concatenate([check_input(n, p, (self.n,)) for n, p in zip(("q", "qd", "z"), parts)])
 
 
-def load(robot: str | Path = "ed7220c") -> Robot:
-    """A Robot from a generated folder: a robot name under generated/, or a folder path."""
-    path = Path(robot)
-    folder = path if (path / "manifest.json").exists() else REPO_GENERATED / str(robot)
-    if not (folder / "manifest.json").exists():
-        raise FileNotFoundError(f"no generated model '{robot}': expected {folder}/manifest.json "
-                                "(run `make codegen`)")
+def load(robot: str | Path = "ed7220c", generated=()) -> Robot:
+    """A Robot from a generated folder: a path to one, or a robot name looked up in the
+    `generated` folders, then $FTC_GENERATED, then the built-in models (see ftc_core.locate)."""
+    folder = locate.find_model(robot, generated)
+    if folder is None:
+        roots = ", ".join(str(r) for r in locate.model_roots(generated))
+        raise FileNotFoundError(f"no generated model {str(robot)!r}: no {robot}/manifest.json in {roots} "
+                                f"(generate one with `python -m codegen ROBOT.toml --out DIR`, then pass "
+                                f"DIR/<name> or set ${locate.ENV_GENERATED}=DIR)")
     return Robot(folder)

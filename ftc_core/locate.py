@@ -1,0 +1,56 @@
+"""Where the runtime finds its data: the built-in scenarios and generated robot models.
+
+Installed (a wheel), both ship inside the package as ftc_core/data/scenarios and
+ftc_core/data/generated (pyproject.toml maps the repository's scenarios/ and generated/
+there).  In a source checkout (an editable install, the tests) they are those folders
+themselves, next to ftc_core/.
+
+A robot model is a generated folder (with manifest.json).  By name it is looked up, first
+found wins, in: the folders given (`ftc --generated DIR`), then $FTC_GENERATED (folders
+separated by os.pathsep), then the built-in models.  A path to a folder is used as it is.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Sequence
+
+HERE = Path(__file__).resolve().parent
+ENV_GENERATED = "FTC_GENERATED"
+
+
+def _data(name: str) -> Path:
+    packaged = HERE / "data" / name
+    return packaged if packaged.is_dir() else HERE.parent / name
+
+
+def scenario_dir() -> Path:
+    """The built-in scenarios."""
+    return _data("scenarios")
+
+
+def model_roots(generated: Sequence[os.PathLike] = ()) -> list[Path]:
+    """Folders holding <robot>/manifest.json, in lookup order."""
+    env = [Path(p) for p in os.environ.get(ENV_GENERATED, "").split(os.pathsep) if p]
+    return [Path(p) for p in generated] + env + [_data("generated")]
+
+
+def find_model(robot: str | os.PathLike, generated: Sequence[os.PathLike] = (),
+               relative_to: Path | None = None) -> Path | None:
+    """A robot's generated folder: a path to one (relative to `relative_to` if given), or a
+    name looked up in model_roots(generated); None if there is none."""
+    text = os.fspath(robot)
+    if os.sep in text or "/" in text or text in (".", ".."):
+        folder = Path(text) if relative_to is None else (relative_to / text)
+        return folder.resolve() if (folder / "manifest.json").is_file() else None
+    if relative_to is None and (Path(text) / "manifest.json").is_file():
+        return Path(text).resolve()
+    for root in model_roots(generated):
+        if (root / text / "manifest.json").is_file():
+            return (root / text).resolve()
+    return None
+
+
+def known_models(generated: Sequence[os.PathLike] = ()) -> list[str]:
+    names = {p.parent.name for root in model_roots(generated) for p in root.glob("*/manifest.json")}
+    return sorted(names)
