@@ -1,45 +1,62 @@
 """The `ftc` command: list, run and report the paper's scenarios.
 
     ftc list
-    ftc run <name-or-file> [--out DIR] [--compare KEY=on,off]... [--fault SPEC]... [--check]
-    ftc report [--out DIR] [--only NAME]... [--check]
+    ftc run <name-or-file> [--out DIR] [--compare KEY=on,off]... [--fault SPEC]... [--replace-faults]
+                           [--generated DIR]... [--check]
+    ftc report [--out DIR] [--only NAME]... [--readme FILE] [--generated DIR]... [--check]
 
-Progress goes to stderr (--quiet silences it).  Exit codes: 0 done; 1 --check and a claim
-fails; 2 a bad scenario, fault spec or option (one line naming the file and the field).
+Progress goes to stderr (--quiet silences it; a diverged run is always reported).  Exit codes:
+0 done; 1 --check and a claim fails or a run diverged; 2 a bad scenario, fault spec, option or
+output folder (one line naming the file or option and the field); 3 an internal error (one
+line; FTC_DEBUG=1 shows the traceback).  Nothing prints a traceback otherwise.
 """
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
-from .scenario import COMPARE_KEYS, ScenarioError
+from ftc_input import InputError
 
-FAULT_HELP = ("inject a fault (repeatable): actuator:JOINT:KIND:t=T:mag=M[:key=value...] or "
-              "sensor:JOINT:ENCODER:KIND:t=T:mag=M[...]; e.g. actuator:elbow:abrupt:t=8:mag=5, "
-              "sensor:waist:primary:offset:t=5:mag=0.3")
+from .scenario import COMPARE_KEYS, kinds_help
+
+FAULT_HELP = ("inject a fault (repeatable; the kinds and their fields are listed below): "
+              "actuator:JOINT:KIND:t=T:mag=M[:key=value...] or sensor:JOINT:ENCODER:KIND:t=T[:key=value...]; "
+              "e.g. actuator:elbow:abrupt:t=8:mag=5, sensor:waist:primary:offset:t=5:mag=0.3")
 
 
 def _parser() -> argparse.ArgumentParser:
+    from .version import describe
+
+    epilog = kinds_help()
     ap = argparse.ArgumentParser(prog="ftc", description="The paper's fault-tolerant control scenarios, "
-                                 "simulated through the generated C.")
+                                 "simulated through the generated C.", epilog=epilog,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--version", action="version", version=f"ftc {describe()}")
     sub = ap.add_subparsers(dest="command", required=True)
-    sub.add_parser("list", help="the built-in scenarios")
-    run = sub.add_parser("run", help="run one scenario: metrics.json, traces.csv, plots (PNG + CSV)")
+    lst = sub.add_parser("list", help="the built-in scenarios")
+    run = sub.add_parser("run", help="run one scenario: metrics.json, traces.csv, plots (PNG + CSV)",
+                         epilog=epilog, formatter_class=argparse.RawDescriptionHelpFormatter)
     run.add_argument("scenario", help="a built-in name (see `ftc list`) or a path to a TOML file")
     run.add_argument("--out", type=Path, help="output folder (default out/<name>)")
     run.add_argument("--compare", action="append", default=[], metavar="KEY=V1,V2",
-                     help=f"replace the file's variants by these (repeatable: their product); KEY one of "
-                          f"{', '.join(COMPARE_KEYS)}; ftc = adapt_f and sensor_ftc together")
+                     help=f"replace the file's variants by these (repeatable, one per KEY: their product); "
+                          f"KEY one of {', '.join(COMPARE_KEYS)}; ftc = adapt_f and sensor_ftc together")
     run.add_argument("--fault", action="append", default=[], metavar="SPEC", help=FAULT_HELP)
+    run.add_argument("--replace-faults", action="store_true",
+                     help="run only the --fault faults: the file's own faults are dropped")
     rep = sub.add_parser("report", help="run every paper scenario: report.html, results.md, metrics.json")
     rep.add_argument("--out", type=Path, default=Path("out"), help="output folder (default out)")
     rep.add_argument("--only", action="append", default=[], metavar="NAME", help="only these scenarios")
     rep.add_argument("--readme", type=Path, metavar="FILE",
                      help="also put results.md between FILE's results markers (the README)")
+    for p in (lst, run, rep):
+        p.add_argument("--generated", action="append", default=[], type=Path, metavar="DIR",
+                       help="look for robot models in DIR first (repeatable; also $FTC_GENERATED)")
     for p in (run, rep):
         p.add_argument("--check", action="store_true",
-                       help="exit 1 if a claim fails (other than a documented known issue)")
+                       help="exit 1 if a claim fails (other than a documented known issue) or a run diverges")
         p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     return ap
 
@@ -48,18 +65,30 @@ def _progress(quiet: bool):
     return None if quiet else (lambda line: print(line, file=sys.stderr, flush=True))
 
 
+def _output_folder(out: Path) -> Path:
+    """out, created; a path that cannot be a folder is an --out error."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".ftc-write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise InputError(f"--out {out}", None, f"cannot write there: {exc.strerror or exc}") from None
+    return out
+
+
 def _list(args) -> int:
     from .scenario import builtin_names, load
 
     for name in builtin_names():
-        sc = load(name)
+        sc = load(name, generated=args.generated)
         print(f"{name:8s} {sc.paper.get('figure', ''):8s} {sc.title}")
     return 0
 
 
 def _print_claims(result: dict, only_failing: bool = False) -> bool:
     """Print the claims; False if one fails unexpectedly (known issues are not failures)."""
-    from .report import fmt, status
+    from .report import claim_value, status
 
     ok = True
     for c in result["claims"]:
@@ -67,33 +96,48 @@ def _print_claims(result: dict, only_failing: bool = False) -> bool:
         ok &= state != "FAILS"
         if only_failing and state in ("holds", "skipped"):
             continue
-        print(f"  {state:11s} {c['text']}  [{fmt(c['metric'], c['value'], 'versus' in c)}]")
+        print(f"  {state:11s} {c['text']}  [{claim_value(c)}]")
     return ok
+
+
+def _diverged(result: dict) -> bool:
+    """Report every diverged variant on stderr; True if there was one."""
+    bad = [(label, v["divergence"]) for label, v in result["variants"].items() if v.get("diverged")]
+    for label, d in bad:
+        print(f"{result['scenario']}: variant '{label}' DIVERGED at t = {d['time']:g} s ({d['joint']}: "
+              f"{d['reason']}); its metrics are not computed", file=sys.stderr)
+    return bool(bad)
 
 
 def _run(args) -> int:
     from .report import write_run
     from .scenario import load
 
-    sc = load(args.scenario, extra_faults=args.fault, compare=args.compare)
-    out = args.out or Path("out") / sc.name
+    sc = load(args.scenario, extra_faults=args.fault, compare=args.compare, replace_faults=args.replace_faults,
+              generated=args.generated)
+    out = _output_folder(args.out or Path("out") / sc.name)
     result = write_run(sc, out, _progress(args.quiet))
     print(f"{sc.name}: {sc.title} -> {out}/metrics.json, traces.csv, "
           + ", ".join(result["plots"]))
     ok = _print_claims(result)
+    ok &= not _diverged(result)
     return 1 if args.check and not ok else 0
 
 
 def _report(args) -> int:
-    from .report import splice_readme, summary_text, write_report
+    from .report import check_readme, splice_readme, summary_text, write_report
 
-    results = write_report(args.out, args.only or None, _progress(args.quiet))
     if args.readme:
-        splice_readme(args.readme, (args.out / "results.md").read_text())
-    print(f"{args.out / 'report.html'}: {len(results)} scenarios, {summary_text(results)}; "
-          f"results table in {args.out / 'results.md'}")
+        check_readme(args.readme)
+    out = _output_folder(args.out)
+    results = write_report(out, args.only or None, _progress(args.quiet), generated=args.generated)
+    if args.readme:
+        splice_readme(args.readme, (out / "results.md").read_text())
+    print(f"{out / 'report.html'}: {len(results)} scenarios, {summary_text(results)}; "
+          f"results table in {out / 'results.md'}")
     ok = True
     for r in results:
+        ok &= not _diverged(r)
         if any(c["passed"] is False for c in r["claims"]):
             print(f"{r['scenario']}:")
             ok &= _print_claims(r, only_failing=True)
@@ -101,12 +145,29 @@ def _report(args) -> int:
 
 
 def main(argv=None) -> int:
+    from .build import BuildError
+
     args = _parser().parse_args(argv)
     try:
         return {"list": _list, "run": _run, "report": _report}[args.command](args)
-    except ScenarioError as error:
+    except InputError as error:
         print(str(error).splitlines()[0], file=sys.stderr)
         return 2
+    except (BuildError, FileNotFoundError) as error:       # no compiler, no generated model
+        print(f"ftc: {str(error).splitlines()[0]}", file=sys.stderr)
+        return 2
+    except OSError as error:                                # e.g. the disk filled while writing
+        print(f"ftc: cannot write the output: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("ftc: interrupted", file=sys.stderr)
+        return 130
+    except Exception as error:                              # a bug: one line, never a traceback
+        if os.environ.get("FTC_DEBUG"):
+            raise
+        print(f"ftc: internal error: {type(error).__name__}: {str(error).splitlines()[0] if str(error) else ''} "
+              "(FTC_DEBUG=1 shows the traceback)", file=sys.stderr)
+        return 3
 
 
 if __name__ == "__main__":

@@ -12,7 +12,8 @@ observer velocity; "controller": the control law fed the measured position and v
 `friction`, `adapt_f`, `adapt_rho`, `friction_comp`, `sensor_ftc`, `faults` (one line
 each), `fault_joints` ({"actuator": [...], "sensor": [...]}), `split_time` (the variant's
 first fault; a fault-free variant uses the scenario's first fault, so that it is compared
-over the same windows), `wall_time_s`, and `joints`, per joint name:
+over the same windows), `wall_time_s`, `diverged` and `divergence` (a diverged variant,
+see ftc_core.scenario.running, has empty `joints`), and `joints`, per joint name:
 
 | field | unit | definition |
 |---|---|---|
@@ -49,7 +50,8 @@ alarms count over the whole run.  The tick's quantities (residuals, alarms) are 
 
 **Claims** (`claims` list): each entry repeats the file's claim and adds `value` (the metric,
 or the ratio metric(variant) / metric(versus)) and `passed`: true, false, or null when not
-checked (a variant it names was not run, or --fault / --compare changed the scenario).  A
+checked (a variant it names was not run, or --fault / --compare changed the scenario; `skipped`
+says which).  A claim on a diverged variant fails (`diverged`: true).  A
 claim with `known_issue` states what the paper shows but is known to fail today; the text
 says why.
 """
@@ -197,12 +199,17 @@ def _sensor_metrics(scenario, run, j: int) -> dict:
 
 
 def variant_metrics(scenario, run) -> dict:
+    """A variant's settings and per-joint metrics; a diverged run (see scenario.running) has
+    `diverged` true, `divergence` {time, joint, reason} and no joint metrics."""
     v = run.variant
+    diverged = getattr(run, "diverged", None)
     return {"loop": v.loop, "friction": v.friction, **v.flags, "faults": [f.describe() for f in v.faults],
             "fault_joints": {kind: sorted({f.joint for f in v.faults if f.is_sensor == (kind == "sensor")})
                              for kind in ("actuator", "sensor")},
             "split_time": _num(split_time(scenario, v)), "wall_time_s": round(run.wall_time, 4),
-            "joints": {name: joint_metrics(scenario, run, j) for j, name in enumerate(scenario.joints)}}
+            "diverged": bool(diverged), "divergence": diverged,
+            "joints": {} if diverged else {name: joint_metrics(scenario, run, j)
+                                           for j, name in enumerate(scenario.joints)}}
 
 
 def compute(scenario, runs) -> dict:
@@ -223,15 +230,22 @@ def evaluate_claims(claims, metrics: dict, checked: bool = True) -> list[dict]:
     for claim in claims:
         entry = dict(claim)
         names = [claim["variant"]] + ([claim["versus"]] if "versus" in claim else [])
+        if not checked:
+            results.append({**entry, "value": None, "passed": None,
+                            "skipped": "--fault or --compare changed the scenario"})
+            continue
         if any(name not in variants for name in names):
-            results.append({**entry, "value": None, "passed": None})
+            results.append({**entry, "value": None, "passed": None, "skipped": "its variant was not run"})
+            continue
+        if any(variants[name].get("diverged") for name in names):
+            results.append({**entry, "value": None, "passed": False, "diverged": True})
             continue
         value = variants[claim["variant"]]["joints"][claim["joint"]][claim["metric"]]
         if "versus" in claim and value is not None:
             ref = variants[claim["versus"]]["joints"][claim["joint"]][claim["metric"]]
             value = None if ref in (None, 0) else value / ref
         entry["value"] = value
-        entry["passed"] = check_claim(claim, value) if checked else None
+        entry["passed"] = check_claim(claim, value)
         results.append(entry)
     return results
 
