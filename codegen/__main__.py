@@ -8,10 +8,25 @@ import tempfile
 import time
 from pathlib import Path
 
+from importlib import import_module
+
 from .pipeline import REPO_DIR, generate
 from .robot_description import RobotFileError
 
 DEFAULT_ROBOTS = sorted((Path(__file__).parent / "robots").glob("*.toml"))
+# In a checkout: its generated/ (what ftc_core ships); installed: ./generated
+DEFAULT_OUT = REPO_DIR / "generated" if (REPO_DIR / "pyproject.toml").is_file() else Path("generated")
+NEEDS = ("sympy", "casadi")
+
+
+def _missing() -> list[str]:
+    missing = []
+    for name in NEEDS:
+        try:
+            import_module(name)
+        except ImportError:
+            missing.append(name)
+    return missing
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -19,21 +34,32 @@ def main(argv: list[str] | None = None) -> int:
                                  "Derive robot dynamics in SymPy and write C into OUT/<robot>/.")
     ap.add_argument("robots", nargs="*", type=Path, default=DEFAULT_ROBOTS,
                     help="robot description files (default: codegen/robots/*.toml)")
-    ap.add_argument("--out", type=Path, default=REPO_DIR / "generated", help="output root")
+    ap.add_argument("--out", type=Path, default=DEFAULT_OUT,
+                    help=f"output root (default {DEFAULT_OUT})")
     ap.add_argument("--force", action="store_true", help="regenerate even when up to date")
     ap.add_argument("--check", action="store_true",
                     help="regenerate into a temporary folder and fail if OUT differs")
+    ap.add_argument("--quiet", action="store_true", help="no per-stage progress on stderr")
     args = ap.parse_args(argv)
+    missing = _missing()
+    if missing:
+        print(f"python -m codegen needs the codegen extra (missing: {', '.join(missing)}): "
+              "pip install 'ftc-toolchain[codegen]'", file=sys.stderr)
+        return 2
+    progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     try:
         if args.check:
             return _check(args.robots, args.out)
         for robot in args.robots:
             start = time.perf_counter()
-            out_dir, done = generate(robot, args.out, force=args.force)
+            out_dir, done = generate(robot, args.out, force=args.force, progress=progress)
             what = "generated" if done else "up to date"
             print(f"{out_dir}: {what} ({time.perf_counter() - start:.2f} s)")
     except RobotFileError as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"error: cannot write {args.out}: {exc}", file=sys.stderr)
         return 2
     return 0
 

@@ -23,6 +23,7 @@ from sympy.functions.elementary.piecewise import ExprCondPair
 
 from . import c_math, c_sim
 from .program import Program
+from .progress import Progress, stage
 
 _UNARY = {sp.sin: ca.sin, sp.cos: ca.cos, sp.exp: ca.exp, sp.Abs: ca.fabs,
           sp.sign: ca.sign, sp.tanh: ca.tanh, sp.sqrt: ca.sqrt}
@@ -212,14 +213,17 @@ def _output_entries(prog: Program) -> list[dict]:
         for name, of, wrt, unit, doc in prog.jacobians]
 
 
-def write_c(out_dir: Path, prefix: str, programs: list[Program], meta: dict) -> dict:
+def write_c(out_dir: Path, prefix: str, programs: list[Program], meta: dict, progress: Progress = None) -> dict:
     """Translate, generate and write every file of generated/<prefix>/; returns the manifest."""
-    functions = [to_casadi(p, prefix) for p in programs]
+    functions = []
+    for p in programs:
+        with stage(progress, f"export {prefix}_{p.name} to CasADi"):
+            functions.append(to_casadi(p, prefix))
     gen = ca.CodeGenerator(prefix, {"casadi_int": "int", "with_header": True,
                                     "include_math": False})
     for f in functions:
         gen.add(f)
-    with tempfile.TemporaryDirectory() as tmp:
+    with stage(progress, "C generated"), tempfile.TemporaryDirectory() as tmp:
         gen.generate(tmp + "/")
         c_code = (Path(tmp) / f"{prefix}.c").read_text()
         h_code = (Path(tmp) / f"{prefix}.h").read_text()
@@ -242,6 +246,8 @@ def write_c(out_dir: Path, prefix: str, programs: list[Program], meta: dict) -> 
         path = out_dir / name
         if not path.exists() or path.read_text() != text:   # untouched files keep their mtime
             path.write_text(text)
+    if progress:
+        progress(f"  C written: {', '.join(str(out_dir / name) for name in files)}")
     return manifest
 
 

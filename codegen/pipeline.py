@@ -12,6 +12,7 @@ import os
 from importlib.metadata import version
 from pathlib import Path
 
+from .progress import Progress, stage
 from .robot_description import RobotDescription, load_robot
 
 GENERATOR_VERSION = "0.1.0"
@@ -100,38 +101,48 @@ def controller_metadata(n: int) -> dict:
                      "diag": ftc_tick.DIAG, "diag_size": len(ftc_tick.DIAG) * n}}
 
 
-def build_programs(robot: RobotDescription):
+def build_programs(robot: RobotDescription, progress: Progress = None):
     """The derived model and laws as Programs, in the order they appear in the C file."""
     from . import control_laws, dynamics, ftc_tick, plant
     from .lagrange import derive_lagrange
 
-    model = derive_lagrange(robot)
-    fd = dynamics.forward_dynamics(model)
-    return model, [
-        dynamics.mass_matrix(model),
-        dynamics.coriolis_matrix(model),
-        dynamics.gravity(model),
-        dynamics.energy(model),
-        dynamics.friction(model),
-        fd,
-        plant.plant_step(model, PLANT_SUBSTEPS),
-        control_laws.controller_step(model),
-        control_laws.error_dynamics(model, fd),
-        ftc_tick.ftc_tick(model),
+    with stage(progress, f"Lagrangian derivation ({robot.n} joints)"):
+        model = derive_lagrange(robot)
+    programs = {}
+    builders = [
+        ("mass_matrix", lambda: dynamics.mass_matrix(model)),
+        ("coriolis_matrix", lambda: dynamics.coriolis_matrix(model)),
+        ("gravity", lambda: dynamics.gravity(model)),
+        ("energy", lambda: dynamics.energy(model)),
+        ("friction", lambda: dynamics.friction(model)),
+        ("forward_dynamics", lambda: dynamics.forward_dynamics(model)),
+        ("plant_step", lambda: plant.plant_step(model, PLANT_SUBSTEPS)),
+        ("controller_step", lambda: control_laws.controller_step(model)),
+        ("error_dynamics", lambda: control_laws.error_dynamics(model, programs["forward_dynamics"])),
+        ("ftc_tick", lambda: ftc_tick.ftc_tick(model)),
     ]
+    for name, build in builders:
+        with stage(progress, f"derive {name}"):
+            programs[name] = build()
+    return model, list(programs.values())
 
 
-def generate(robot_path: str | os.PathLike, out_root: Path, force: bool = False) -> tuple[Path, bool]:
-    """Write generated/<name>/ for one robot file; returns (folder, whether anything was done)."""
+def generate(robot_path: str | os.PathLike, out_root: Path, force: bool = False,
+             progress: Progress = None) -> tuple[Path, bool]:
+    """Write generated/<name>/ for one robot file; returns (folder, whether anything was done).
+    progress (if given) gets one line per stage with its time."""
     robot = load_robot(robot_path)
     out_dir = Path(out_root) / robot.name
     if not force and is_fresh(robot, out_dir):
         return out_dir, False
+    if progress:
+        progress(f"{robot_path}: generating {out_dir} ({robot.n} joints)")
     from .export import write_c
     from .lyapunov import prove
 
-    model, programs = build_programs(robot)
+    model, programs = build_programs(robot, progress)
     meta = metadata(robot)
-    meta["controller"]["lyapunov_proof"] = prove(model)     # raises: nothing is written
-    write_c(out_dir, robot.name, programs, meta)
+    with stage(progress, "Lyapunov proof"):
+        meta["controller"]["lyapunov_proof"] = prove(model)     # raises: nothing is written
+    write_c(out_dir, robot.name, programs, meta, progress)
     return out_dir, True
