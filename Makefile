@@ -14,7 +14,8 @@ $(STAMP): pyproject.toml
 
 venv: $(STAMP)
 
-test: $(STAMP)
+# browser: Debian's headless Chromium for the report's screenshot test (mk/browser.mk)
+test: $(STAMP) browser
 	$(PYTHON) -m pytest -q
 
 codegen: $(STAMP)
@@ -45,3 +46,4 @@ clean:
 
 # examples/firmware: host SIL, float build, sanitizers, Cortex-M4F ELF, qemu (see its README)
 include mk/firmware.mk
+include mk/browser.mk
