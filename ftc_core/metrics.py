@@ -86,13 +86,7 @@ def fault_edges(variant, t: np.ndarray) -> np.ndarray:
     """Sorted instants (on the grid t) at which any fault of the variant switches on or off."""
     edges = set()
     for fault in variant.faults:
-        m = fault.model
-        if fault.is_sensor:
-            on = m.active(t)
-        elif m.kind == "intermittent":
-            on = m.profile(t) != 0
-        else:
-            on = (t >= m.t0) & (t < m.t_end)
+        on = fault.active(t)
         change = np.flatnonzero(np.diff(on.astype(int)) != 0) + 1
         edges.update(t[change].tolist())
         if on[0]:

@@ -214,10 +214,11 @@ def results_markdown(results: list[dict]) -> str:
 
 CSS = """body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}
 table{border-collapse:collapse;margin:.6em 0;font-size:.85em}td,th{border:1px solid #ccc;padding:.25em .5em}
-th{background:#f3f3f3}td.num{text-align:right}.pass{color:#070}.fail{color:#b00;font-weight:bold}
+th{background:#f3f3f3}td.num{text-align:right;white-space:nowrap}.pass{color:#070}.fail{color:#b00;font-weight:bold}
 img{max-width:100%;border:1px solid #ddd;margin:.4em 0}h2{border-bottom:2px solid #ddd;margin-top:2em}
 .note{background:#f8f8f0;padding:.5em .8em;border-left:3px solid #cc9}figure{margin:1em 0}
-figcaption{font-size:.8em;color:#555}"""
+figcaption{font-size:.8em;color:#555}.diverged{color:#b00;font-weight:bold}
+footer,.stamp{font-size:.8em;color:#555}"""
 
 
 def _table(headers, rows, numeric_from=1) -> str:
@@ -253,6 +254,20 @@ def _measured_html(result) -> str:
     return _table(headers, rows, numeric_from=2)
 
 
+def _inline(text: str) -> str:
+    """Plain text with `code` spans, as HTML."""
+    return re.sub(r"`([^`]+)`", r"<code>\1</code>", html.escape(text))
+
+
+def stamp() -> str:
+    """What produced the page, and when: the version, the commit (in a checkout), the date."""
+    from datetime import datetime, timezone
+
+    from .version import describe
+
+    return f"ftc {describe()}; {datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}"
+
+
 def summary_text(results) -> str:
     held, known, total = (sum(claims_summary(r)[k] for r in results) for k in range(3))
     base_held, _, base_total = (sum(claims_summary(r, baseline=True)[k] for r in results) for k in range(3))
@@ -268,6 +283,7 @@ def report_html(results: list[dict], out: Path, wall: float) -> str:
     parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>FTC results</title>"
              f"<style>{CSS}</style></head><body>",
              "<h1>Fault-tolerant control of the ED-7220C: the paper's results, re-run</h1>",
+             f"<p class='stamp'>{html.escape(stamp())}</p>",
              "<p>Ali, Mehmood &amp; Iqbal, <i>Fault-tolerant scheme for robotic manipulator</i>, PLoS ONE "
              "2021, section 4 (Figs 10–18). Every number comes from the generated C: the firmware tick "
              "(<code>&lt;robot&gt;_ftc_tick</code>: two encoders per joint, observer velocity) or, in "
@@ -278,22 +294,28 @@ def report_html(results: list[dict], out: Path, wall: float) -> str:
              "<h2>Results</h2>",
              _table(RESULT_HEADERS, [[html.escape(c) for c in row] for row in result_rows(results)],
                     numeric_from=4),
-             f"<p>{html.escape(RESULT_NOTE)} {html.escape(CLAIMS_NOTE)}</p>"]
+             f"<p>{_inline(RESULT_NOTE)} {_inline(CLAIMS_NOTE)}</p>"]
     for r in results:
         fig = r["paper"].get("figure", r["scenario"])
         parts.append(f"<h2 id='{r['scenario']}'>{html.escape(fig)}: {html.escape(r['title'])}</h2>")
         parts.append(f"<p><b>What the paper shows.</b> {html.escape(r['paper'].get('shows', '—'))}</p>")
+        for label, v in r["variants"].items():
+            if v.get("diverged"):
+                d = v["divergence"]
+                parts.append(f"<p class='diverged'>Variant {html.escape(label)} DIVERGED at t = {d['time']:g} s "
+                             f"({html.escape(d['joint'])}: {html.escape(d['reason'])}); its metrics are not "
+                             "computed.</p>")
         parts.append("<p><b>What we measured</b> (focus joints, every variant):</p>" + _measured_html(r))
         parts.append("<p><b>Claims</b> (checked from metrics.json):</p>" + _claims_html(r))
         if r["paper"].get("differences"):
-            text = html.escape(r["paper"]["differences"])
+            text = _inline(r["paper"]["differences"])
             parts.append(f"<p class='note'><b>Where we differ.</b> {text}</p>")
         for name in r["plots"]:
             caption = html.escape(f"{plots.PLOT_DOC[Path(name).stem]}; data: {r['scenario']}/"
                                   f"{Path(name).stem}.csv")
             image = _png(out / r["scenario"] / name)
             parts.append(f"<figure>{image}<figcaption>{caption}</figcaption></figure>")
-    parts.append("</body></html>")
+    parts.append(f"<footer>{html.escape(stamp())}</footer></body></html>")
     return "\n".join(parts)
 
 

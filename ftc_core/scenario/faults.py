@@ -56,6 +56,15 @@ class Fault:
     def is_sensor(self) -> bool:
         return isinstance(self.model, SensorFault)
 
+    def active(self, t):
+        """Where (on the time grid t) the fault is on: its edges are where this switches."""
+        m = self.model
+        if self.is_sensor:
+            return m.active(t)
+        if m.kind == "intermittent":
+            return m.profile(t) != 0
+        return (t >= m.t0) & (t < m.t_end)
+
     def describe(self) -> str:
         m = self.model
         if self.is_sensor:

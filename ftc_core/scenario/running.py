@@ -30,6 +30,7 @@ class Run:
     result: object       # FtcResult (loop "tick") or SimulationResult (loop "controller")
     wall_time: float
     diverged: dict | None = None   # {"time", "joint", "reason"} of the first bad tick
+    params: object = None          # TickParams (loop "tick") or ControllerParams it ran with
 
 
 _ROBOTS: dict = {}
@@ -95,12 +96,13 @@ def run_variant(robot, scenario: Scenario, variant: Variant) -> Run:
                               friction=variant.friction, q_quantum=s["q_quantum"], noise_std=s["noise_std"],
                               seed=s["seed"])
     else:
+        params = controller
         result = simulate(robot, scenario.references, scenario.duration, controller, dt=scenario.dt,
                           faults=actuator, friction=variant.friction, q_quantum=s["q_quantum"],
                           q_noise_std=s["noise_std"], v_noise_std=s["velocity_noise_std"], seed=s["seed"])
     wall = time.perf_counter() - start
     limits = robot.limits
-    return Run(variant, result, wall, divergence(result, scenario.joints, limits.q_min, limits.q_max))
+    return Run(variant, result, wall, divergence(result, scenario.joints, limits.q_min, limits.q_max), params)
 
 
 def run(scenario: Scenario, progress: Callable[[str], None] | None = None, robot=None) -> list[Run]:
