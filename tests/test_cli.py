@@ -111,7 +111,7 @@ def test_compare_and_fault_from_the_command_line(sensor_run):
     assert on["faults"] == off["faults"] == ["sensor waist primary offset 0.3 rad at 2 s"]
     assert (on["sensor_ftc"], on["adapt_f"], off["sensor_ftc"], off["adapt_f"]) == (True, True, False, False)
     assert on["joints"]["waist"]["isolation_delay"] <= 0.005 and off["joints"]["waist"]["isolation_delay"] is None
-    assert data["plots"] == ["position.png", "torque.png", "residuals.png", "active_sensor.png"]
+    assert data["plots"] == ["position.png", "torque.png", "residuals.png", "isolation.png", "active_sensor.png"]
     for png in data["plots"]:
         _png_ok(out / png)
 
@@ -156,7 +156,7 @@ def test_compare_skips_the_files_claims(tmp_path):
     (["run", "{bad}"], "bad.toml: faults[0]: field 'joint': unknown joint 'elbw' (joints: waist, shoulder, "),
     (["run", "fig99"], "unknown scenario 'fig99' (built-in: fig10, "),
     (["run", "fig10", "--fault", "actuator:elbow:abrupt:t=20:mag=5"], "field 't0': 20 s is not before the end"),
-    (["run", "fig10", "--compare", "ftc=sometimes"], "--compare 'ftc=sometimes': values must be on or off"),
+    (["run", "fig10", "--compare", "ftc=sometimes"], "--compare 'ftc=sometimes': field 'ftc': values must be on or off"),
 ])
 def test_errors_are_one_line_with_exit_code_2(tmp_path, args, expected):
     bad = tmp_path / "bad.toml"

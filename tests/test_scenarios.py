@@ -203,7 +203,7 @@ BAD = [
     ("model check", GOOD.replace('kind = "abrupt"', 'kind = "intermittent"\nduty = 2.0'),
      "faults[0]: field 'duty': must be in (0, 1], got 2.0"),
     ("unknown robot", GOOD.replace('robot = "ed7220c"', 'robot = "ed7221"'),
-     "field 'robot': unknown robot 'ed7221' (robots: ed7220c)"),
+     "field 'robot': unknown robot 'ed7221' (robots: ed7220c;"),
     ("reference joint", GOOD.replace("elbow = { type", "elbw = { type"), "reference: field 'elbw': unknown joint"),
     ("reference field", GOOD.replace("duration = 2.0 }", "duration = -2.0 }"),
      "reference.elbow: field 'duration': must be > 0"),
@@ -223,8 +223,8 @@ BAD = [
     ("claim without a test", GOOD + '[[claims]]\ntext = "t"\nvariant = "ftc"\njoint = "elbow"\n'
      'metric = "rms_error_after"\n', "claims[0]: field 'min': a claim needs min, max, equals or never"),
     ("bandwidth size", GOOD + "[controller]\nbandwidth = [60.0, 60.0]\n",
-     "controller: field 'bandwidth': must have 5 entries, got 2"),
-    ("invalid TOML", GOOD + "duration = \n", "invalid TOML"),
+     "controller: field 'bandwidth': must be an array of 5 numbers, got array [60.0, 60.0]"),
+    ("invalid TOML", GOOD + "duration = \n", "not valid TOML"),
 ]
 
 
