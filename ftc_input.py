@@ -15,8 +15,9 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 import tomllib
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 REQUIRED = object()
 _KIND = {bool: "boolean", int: "integer", float: "float", str: "string", list: "array", dict: "table"}
@@ -185,3 +186,29 @@ class Table:
             return cls(**kwargs)
         except FieldError as exc:
             self.fail(exc.field, exc.message)
+
+
+def guarded(prog: str, body: Callable[[], int], prefix: str = "", environment: tuple = ()) -> int:
+    """Run a command's body so that no traceback reaches a user: an InputError prints its one
+    line (after `prefix`) and gives exit code 2, as do the `environment` errors (a missing
+    compiler, an unwritable folder); a bug gives one line and 3 ($FTC_DEBUG=1 re-raises it)."""
+    def first_line(exc) -> str:
+        return str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+
+    try:
+        return body()
+    except InputError as exc:
+        print(prefix + first_line(exc), file=sys.stderr)
+        return 2
+    except environment as exc:
+        print(f"{prog}: {first_line(exc)}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:
+        if os.environ.get("FTC_DEBUG"):
+            raise
+        print(f"{prog}: internal error: {type(exc).__name__}: {first_line(exc)} (FTC_DEBUG=1 shows the "
+              "traceback)", file=sys.stderr)
+        return 3

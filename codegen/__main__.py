@@ -6,12 +6,12 @@ import filecmp
 import sys
 import tempfile
 import time
+from importlib import import_module
 from pathlib import Path
 
-from importlib import import_module
+from ftc_input import guarded
 
 from .pipeline import REPO_DIR, generate
-from .robot_description import RobotFileError
 
 DEFAULT_ROBOTS = sorted((Path(__file__).parent / "robots").glob("*.toml"))
 # In a checkout: its generated/ (what ftc_core ships); installed: ./generated
@@ -47,7 +47,8 @@ def main(argv: list[str] | None = None) -> int:
               "pip install 'ftc-toolchain[codegen]'", file=sys.stderr)
         return 2
     progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
-    try:
+
+    def body() -> int:
         if args.check:
             return _check(args.robots, args.out)
         for robot in args.robots:
@@ -55,13 +56,9 @@ def main(argv: list[str] | None = None) -> int:
             out_dir, done = generate(robot, args.out, force=args.force, progress=progress)
             what = "generated" if done else "up to date"
             print(f"{out_dir}: {what} ({time.perf_counter() - start:.2f} s)")
-    except RobotFileError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        print(f"error: cannot write {args.out}: {exc}", file=sys.stderr)
-        return 2
-    return 0
+        return 0
+
+    return guarded("python -m codegen", body, prefix="error: ", environment=(OSError,))
 
 
 def _check(robots: list[Path], out_root: Path) -> int:

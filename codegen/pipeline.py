@@ -12,6 +12,8 @@ import os
 from importlib.metadata import version
 from pathlib import Path
 
+import ftc_input
+
 from .progress import Progress, stage
 from .robot_description import RobotDescription, load_robot
 
@@ -27,7 +29,7 @@ def fingerprint(robot: RobotDescription) -> str:
     """Everything the generated files depend on."""
     h = hashlib.sha256()
     h.update(robot.sha256.encode())
-    for path in sorted(CODEGEN_DIR.glob("*.py")):
+    for path in sorted(CODEGEN_DIR.glob("*.py")) + [Path(ftc_input.__file__)]:   # and the file reader
         h.update(path.name.encode() + b"\0" + path.read_bytes())
     for package in ("sympy", "casadi"):
         h.update(f"{package}={version(package)}".encode())

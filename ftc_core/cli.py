@@ -13,7 +13,6 @@ line; FTC_DEBUG=1 shows the traceback).  Nothing prints a traceback otherwise.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
@@ -145,29 +144,14 @@ def _report(args) -> int:
 
 
 def main(argv=None) -> int:
+    from ftc_input import guarded
+
     from .build import BuildError
 
     args = _parser().parse_args(argv)
-    try:
-        return {"list": _list, "run": _run, "report": _report}[args.command](args)
-    except InputError as error:
-        print(str(error).splitlines()[0], file=sys.stderr)
-        return 2
-    except (BuildError, FileNotFoundError) as error:       # no compiler, no generated model
-        print(f"ftc: {str(error).splitlines()[0]}", file=sys.stderr)
-        return 2
-    except OSError as error:                                # e.g. the disk filled while writing
-        print(f"ftc: cannot write the output: {error}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("ftc: interrupted", file=sys.stderr)
-        return 130
-    except Exception as error:                              # a bug: one line, never a traceback
-        if os.environ.get("FTC_DEBUG"):
-            raise
-        print(f"ftc: internal error: {type(error).__name__}: {str(error).splitlines()[0] if str(error) else ''} "
-              "(FTC_DEBUG=1 shows the traceback)", file=sys.stderr)
-        return 3
+    # environment: no compiler, no generated model, an output that cannot be written
+    return guarded("ftc", lambda: {"list": _list, "run": _run, "report": _report}[args.command](args),
+                   environment=(BuildError, FileNotFoundError, OSError))
 
 
 if __name__ == "__main__":
