@@ -18,6 +18,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+BUILTIN = sorted(p.stem for p in (ROOT / "scenarios").glob("*.toml"))
 SMALL = """title = "a user's own arm"
 robot = "myarm"
 duration = 1.0
@@ -56,7 +57,7 @@ def test_the_package_comes_from_the_wheel_with_its_data(installed):
     files = _run([py, "-c", code], cwd=work, env=env).stdout.split()
     assert all(Path(f).is_relative_to(venv) for f in files), files
     data = Path(files[0]).parent / "data"
-    assert sorted(p.stem for p in (data / "scenarios").glob("*.toml")) == [f"fig{k}" for k in range(10, 19)]
+    assert sorted(p.stem for p in (data / "scenarios").glob("*.toml")) == BUILTIN and "fig10" in BUILTIN
     assert (data / "generated" / "ed7220c" / "manifest.json").is_file()
 
 
@@ -64,7 +65,7 @@ def test_ftc_version_and_list(installed):
     venv, py, work, env = installed
     assert "0.1.0" in _run([venv / "bin" / "ftc", "--version"], cwd=work, env=env).stdout
     lines = _run([venv / "bin" / "ftc", "list"], cwd=work, env=env).stdout.splitlines()
-    assert [line.split()[0] for line in lines] == [f"fig{k}" for k in range(10, 19)]
+    assert [line.split()[0] for line in lines] == BUILTIN
 
 
 def test_ftc_run_and_report_from_another_folder(installed):
@@ -73,7 +74,7 @@ def test_ftc_run_and_report_from_another_folder(installed):
     data = json.loads((work / "out" / "fig10" / "metrics.json").read_text())
     assert len(data["variants"]) == 6 and all(c["passed"] for c in data["claims"])
     _run([venv / "bin" / "ftc", "report", "--out", "rep", "--quiet", "--check"], cwd=work, env=env)
-    assert list(json.loads((work / "rep" / "metrics.json").read_text())) == [f"fig{k}" for k in range(10, 19)]
+    assert list(json.loads((work / "rep" / "metrics.json").read_text())) == BUILTIN
     assert (work / "rep" / "results.md").read_text().startswith("| Figure |")
     assert "<img" in (work / "rep" / "report.html").read_text()
 
