@@ -3,7 +3,7 @@ scenarios and the generated ED-7220C ship inside it, `ftc_core.load()` finds the
 user's own generated folders (by path, --generated DIR, $FTC_GENERATED), and the compiled
 library goes to the user's cache directory, never into the installation.
 
-The wheel is built from this checkout (pip's build isolation, from the configured index);
+The wheel is built from a copy of this checkout (pip's build isolation, from the configured index);
 the fresh venv gets it with --no-deps, and the runtime's dependencies (numpy, control,
 matplotlib) through one .pth line naming this environment's site-packages -- after the
 venv's own, so ftc_core itself can only come from the wheel."""
@@ -36,7 +36,10 @@ def _run(cmd, **kw):
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory):
     root = tmp_path_factory.mktemp("install")
-    _run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", root / "wheels", ROOT])
+    source = root / "source"          # a clean copy: no stale build/ of the checkout goes into the wheel
+    shutil.copytree(ROOT, source, ignore=shutil.ignore_patterns(".venv", ".git", "build", "out", "*.egg-info",
+                                                                "__pycache__", ".pytest_cache"))
+    _run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", root / "wheels", source])
     wheel = next((root / "wheels").glob("ftc_toolchain-*.whl"))
     venv = root / "venv"
     _run([sys.executable, "-m", "venv", venv])
