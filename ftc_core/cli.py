@@ -44,7 +44,8 @@ def _parser() -> argparse.ArgumentParser:
                           f"KEY one of {', '.join(COMPARE_KEYS)}; ftc = adapt_f and sensor_ftc together")
     run.add_argument("--fault", action="append", default=[], metavar="SPEC", help=FAULT_HELP)
     run.add_argument("--replace-faults", action="store_true",
-                     help="run only the --fault faults: the file's own faults are dropped")
+                     help="run only the --fault faults: the file's own faults are dropped, and so are the "
+                          "variants that name them by id")
     rep = sub.add_parser("report", help="run every paper scenario: report.html, results.md, metrics.json")
     rep.add_argument("--out", type=Path, default=Path("out"), help="output folder (default out)")
     rep.add_argument("--only", action="append", default=[], metavar="NAME", help="only these scenarios")

@@ -244,6 +244,14 @@ def test_replace_faults_runs_only_the_command_line_ones(tmp_path):
     sc = load("fig10", extra_faults=["actuator:waist:abrupt:t=2:mag=3"], replace_faults=True)
     assert {f.describe() for v in sc.variants for f in v.faults} == {"actuator waist abrupt 3 N m at 2 s"}
     assert sc.modified and all(len(v.faults) in (0, 1) for v in sc.variants)
+    sc = load("fig15", compare=["ftc=on"], extra_faults=["sensor:elbow:backup:stuck:t=2"], replace_faults=True)
+    assert [f.describe() for f in sc.variants[0].faults] == ["sensor elbow backup stuck at 2 s"]
+
+
+def test_replace_faults_drops_the_variants_that_name_file_faults(capsys):
+    """fig15's faulty variants each name a file fault by id: none is left to take the new one."""
+    assert main(["run", "fig15", "--fault", "sensor:elbow:backup:stuck:t=2", "--replace-faults"]) == 2
+    assert "--replace-faults dropped" in _one_line_error(capsys, "--fault 'sensor:elbow:backup:stuck:t=2': no variant", None)
 
 
 def test_compare_labels_say_how_each_variant_runs():

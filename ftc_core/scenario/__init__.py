@@ -41,7 +41,8 @@ def load(name_or_path, *, extra_faults: Sequence[str] = (), compare: Sequence[st
     """Load and validate a scenario.
 
     extra_faults: --fault specs (parse_fault_spec), added to every variant that injects faults;
-    replace_faults: the file's faults are dropped, only extra_faults run; compare: --compare
+    replace_faults: the file's faults are dropped, only extra_faults run (in the variants that do
+    not name file faults by id, which are dropped too); compare: --compare
     specs, whose product replaces the file's variants (compare_variants); generated: folders
     to look for the robot in (before $FTC_GENERATED and the built-in models).  Any of these
     makes the file's claims unchecked."""
@@ -84,14 +85,19 @@ def load(name_or_path, *, extra_faults: Sequence[str] = (), compare: Sequence[st
         raw = top.tables("variants", [{"label": "base"}])
         if not raw:
             top.fail("variants", "must be a non-empty array of tables ([[variants]])")
-        variants = tuple(read_variant(t, f"{where}: variants[{k}]", base, faults) for k, t in enumerate(raw))
+        variants = tuple(read_variant(t, f"{where}: variants[{k}]", base, faults) for k, t in enumerate(raw)
+                         if not (replace_faults and isinstance(t.get("faults"), list)))   # named faults gone
+        if not variants:
+            raise ScenarioError("--replace-faults", None, f"every variant of {where} names its own faults: "
+                                                          "give the variants with --compare")
     labels = [v.label for v in variants]
     if len(set(labels)) != len(labels):
         top.fail("variants", f"duplicate label {next(l for l in labels if labels.count(l) > 1)!r}")
     for spec, f in given.items():
         if not any(f in v.faults for v in variants):
-            raise ScenarioError(f"--fault {spec!r}", None, "no variant of this scenario injects it (sensor faults need a "
-                                      "variant with loop = 'tick' that injects faults)")
+            why = ("--replace-faults dropped the variants that name file faults; give variants with --compare"
+                   if replace_faults else "sensor faults need a variant with loop = 'tick' that injects faults")
+            raise ScenarioError(f"--fault {spec!r}", None, f"no variant of this scenario injects it ({why})")
 
     return Scenario(
         name=path.stem, path=path, title=title, robot=robot, model=model, joints=joints, tau_max=limits["tau_max"],
