@@ -50,7 +50,7 @@ def test_library_is_cached_by_source_hash(robot, tmp_path, monkeypatch):
 
 def test_load_by_folder_path_and_unknown_robot(robot):
     assert ftc_core.load(robot.folder).name == "ed7220c"
-    with pytest.raises(FileNotFoundError, match="make codegen"):
+    with pytest.raises(FileNotFoundError, match="python -m codegen"):
         ftc_core.load("no_such_robot")
 
 
