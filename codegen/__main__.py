@@ -1,5 +1,5 @@
 """python -m codegen [robot.toml | ARM.urdf --tip LINK [--base LINK] [--name NAME] ...]
-                    [--out DIR] [--force] [--check] [--urdf OUT.urdf]"""
+                    [--out DIR] [--force] [--check] [--quiet] [--urdf OUT.urdf]"""
 from __future__ import annotations
 
 import argparse
@@ -7,12 +7,28 @@ import filecmp
 import sys
 import tempfile
 import time
+from importlib import import_module
 from pathlib import Path
+
+from ftc_input import guarded
 
 from .pipeline import REPO_DIR, generate
 from .robot_description import RobotDescription, RobotFileError, load_robot
 
 DEFAULT_ROBOTS = sorted((Path(__file__).parent / "robots").glob("*.toml"))
+# In a checkout: its generated/ (what ftc_core ships); installed: ./generated
+DEFAULT_OUT = REPO_DIR / "generated" if (REPO_DIR / "pyproject.toml").is_file() else Path("generated")
+NEEDS = ("sympy", "casadi")
+
+
+def _missing() -> list[str]:
+    missing = []
+    for name in NEEDS:
+        try:
+            import_module(name)
+        except ImportError:
+            missing.append(name)
+    return missing
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -20,22 +36,31 @@ def main(argv: list[str] | None = None) -> int:
                                  "Derive robot dynamics in SymPy and write C into OUT/<robot>/.")
     ap.add_argument("robots", nargs="*", type=Path, default=DEFAULT_ROBOTS,
                     help="robot description files (default: codegen/robots/*.toml)")
-    ap.add_argument("--out", type=Path, default=REPO_DIR / "generated", help="output root")
+    ap.add_argument("--out", type=Path, default=DEFAULT_OUT,
+                    help=f"output root (default {DEFAULT_OUT})")
     ap.add_argument("--force", action="store_true", help="regenerate even when up to date")
     ap.add_argument("--check", action="store_true",
                     help="regenerate into a temporary folder and fail if OUT differs")
+    ap.add_argument("--quiet", action="store_true", help="no per-stage progress on stderr")
     ap.add_argument("--tip", help="a URDF robot: the link the chain ends at")
     ap.add_argument("--base", help="a URDF robot: the link the chain starts at (default: the root)")
     ap.add_argument("--name", help="a URDF robot: its name (default: the URDF's, as a C identifier)")
     ap.add_argument("--urdf", type=Path, metavar="OUT", help="write the robot as URDF to OUT (no C)")
     args = ap.parse_args(argv)
-    try:
+    missing = _missing()
+    if missing:
+        print(f"python -m codegen needs the codegen extra (missing: {', '.join(missing)}): "
+              "pip install 'ftc-toolchain[codegen]'", file=sys.stderr)
+        return 2
+    progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
+
+    def body() -> int:
         if args.check:
             return _check(args.robots, args.out)
         robots = [_describe(path, args) for path in args.robots]
         if args.urdf:
             if len(robots) != 1:
-                raise RobotFileError(f"--urdf: give exactly one robot, got {len(robots)}")
+                raise RobotFileError("--urdf", None, f"give exactly one robot, got {len(robots)}")
             from .urdf_export import to_urdf
 
             args.urdf.write_text(to_urdf(robots[0]))
@@ -43,27 +68,25 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         for robot in robots:
             start = time.perf_counter()
-            out_dir, done = generate(robot, args.out, force=args.force,
-                                     progress=lambda line: print(line, file=sys.stderr, flush=True))
+            out_dir, done = generate(robot, args.out, force=args.force, progress=progress)
             what = "generated" if done else "up to date"
             print(f"{out_dir}: {what} ({time.perf_counter() - start:.2f} s)")
-    except RobotFileError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    return 0
+        return 0
+
+    return guarded("python -m codegen", body, prefix="error: ", environment=(OSError,))
 
 
 def _describe(path: Path, args) -> RobotDescription:
     """A robot file, TOML or (with --tip) URDF, loaded and validated."""
     if path.suffix.lower() == ".urdf":
         if not args.tip:
-            raise RobotFileError(f"{path}: --tip LINK is needed to pick the chain of a URDF")
+            raise RobotFileError(str(path), None, "--tip LINK is needed to pick the chain of a URDF")
         from .urdf_description import load_urdf
 
         return load_urdf(path, args.tip, args.base, args.name)
     for flag in ("tip", "base", "name"):
         if getattr(args, flag):
-            raise RobotFileError(f"--{flag}: applies to a .urdf file; a robot TOML names it in [robot]")
+            raise RobotFileError(f"--{flag}", None, "applies to a .urdf file; a robot TOML names it in [robot]")
     return load_robot(path)
 
 

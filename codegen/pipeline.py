@@ -9,11 +9,12 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import time
 from importlib.metadata import version
 from pathlib import Path
-from typing import Callable
 
+import ftc_input
+
+from .progress import Progress, stage
 from .robot_description import RobotDescription, RobotFileError, load_robot
 
 GENERATOR_VERSION = "0.1.0"
@@ -34,7 +35,7 @@ def fingerprint(robot: RobotDescription) -> str:
     """Everything the generated files depend on."""
     h = hashlib.sha256()
     h.update(robot.sha256.encode())
-    for path in sorted(CODEGEN_DIR.glob("*.py")):
+    for path in sorted(CODEGEN_DIR.glob("*.py")) + [Path(ftc_input.__file__)]:   # and the file reader
         h.update(path.name.encode() + b"\0" + path.read_bytes())
     for package in ("sympy", "casadi"):
         h.update(f"{package}={version(package)}".encode())
@@ -117,62 +118,55 @@ def rigid_body_model(robot: RobotDescription, formulation: str | None = None):
     return derive_lagrange(robot) if formulation == "lagrange" else RecursiveModel(robot)
 
 
-def build_programs(robot: RobotDescription, formulation: str | None = None,
-                   progress: Callable[[str], None] = lambda stage: None):
+def build_programs(robot: RobotDescription, progress: Progress = None, formulation: str | None = None):
     """The derived model and laws as Programs, in the order they appear in the C file."""
     from . import control_laws, dynamics, ftc_tick, plant
 
-    model = rigid_body_model(robot, formulation)
-    progress(f"rigid body ({type(model).__name__})")
-    fd = dynamics.forward_dynamics(model)
-    programs = [dynamics.mass_matrix(model), dynamics.coriolis_matrix(model), dynamics.gravity(model),
-                dynamics.energy(model), dynamics.friction(model), fd]
-    progress("model programs")
-    programs += [plant.plant_step(model, PLANT_SUBSTEPS), control_laws.controller_step(model),
-                 control_laws.error_dynamics(model, fd)]
-    progress("plant and control law")
-    programs.append(ftc_tick.ftc_tick(model))
-    progress("FTC tick")
-    return model, programs
+    with stage(progress, f"rigid body ({robot.n} joints)"):
+        model = rigid_body_model(robot, formulation)
+    programs = {}
+    builders = [
+        ("mass_matrix", lambda: dynamics.mass_matrix(model)),
+        ("coriolis_matrix", lambda: dynamics.coriolis_matrix(model)),
+        ("gravity", lambda: dynamics.gravity(model)),
+        ("energy", lambda: dynamics.energy(model)),
+        ("friction", lambda: dynamics.friction(model)),
+        ("forward_dynamics", lambda: dynamics.forward_dynamics(model)),
+        ("plant_step", lambda: plant.plant_step(model, PLANT_SUBSTEPS)),
+        ("controller_step", lambda: control_laws.controller_step(model)),
+        ("error_dynamics", lambda: control_laws.error_dynamics(model, programs["forward_dynamics"])),
+        ("ftc_tick", lambda: ftc_tick.ftc_tick(model)),
+    ]
+    for name, build in builders:
+        with stage(progress, f"derive {name}"):
+            programs[name] = build()
+    return model, list(programs.values())
 
 
 def check_size(robot: RobotDescription) -> None:
     if robot.n > MAX_JOINTS:
-        raise RobotFileError(f"{robot.source}: {robot.n} joints: this generator handles at most "
+        raise RobotFileError(robot.source, None, f"{robot.n} joints: this generator handles at most "
                              f"{MAX_JOINTS} (generation time and C size grow like n^2 to n^3)")
 
 
-def generate(robot: str | os.PathLike | RobotDescription, out_root: Path, force: bool = False,
-             progress: Callable[[str], None] | None = None) -> tuple[Path, bool]:
+def generate(robot_path: str | os.PathLike | RobotDescription, out_root: Path, force: bool = False,
+             progress: Progress = None) -> tuple[Path, bool]:
     """Write generated/<name>/ for one robot (a file, or a loaded description); returns
-    (folder, whether anything was done).  `progress` gets one line per stage."""
-    if not isinstance(robot, RobotDescription):
-        robot = load_robot(robot)
+    (folder, whether anything was done).  progress (if given) gets one line per stage."""
+    robot = robot_path if isinstance(robot_path, RobotDescription) else load_robot(robot_path)
+    robot_path = robot.source
     check_size(robot)
     out_dir = Path(out_root) / robot.name
     if not force and is_fresh(robot, out_dir):
         return out_dir, False
+    if progress:
+        progress(f"{robot_path}: generating {out_dir} ({robot.n} joints)")
     from .export import write_c
     from .lyapunov import prove
 
-    stage = _Stages(robot.name, progress)
-    model, programs = build_programs(robot, progress=stage)
+    model, programs = build_programs(robot, progress)
     meta = metadata(robot)
-    meta["controller"]["lyapunov_proof"] = prove(model)     # raises: nothing is written
-    stage("Lyapunov proof")
-    write_c(out_dir, robot.name, programs, meta)
-    stage("CasADi and C")
+    with stage(progress, "Lyapunov proof"):
+        meta["controller"]["lyapunov_proof"] = prove(model)     # raises: nothing is written
+    write_c(out_dir, robot.name, programs, meta, progress)
     return out_dir, True
-
-
-class _Stages:
-    """Reports each finished stage with its time."""
-
-    def __init__(self, name: str, progress: Callable[[str], None] | None):
-        self.name, self.progress, self.last = name, progress, time.perf_counter()
-
-    def __call__(self, what: str) -> None:
-        now = time.perf_counter()
-        if self.progress:
-            self.progress(f"{self.name}: {what} ({now - self.last:.1f} s)")
-        self.last = now

@@ -82,6 +82,15 @@ def status(claim: dict) -> str:
     return "known issue" if claim.get("known_issue") else "FAILS"
 
 
+def claim_value(claim: dict, digits: int = 3) -> str:
+    """What a claim measured, for people: the value, or why there is none."""
+    if claim.get("diverged"):
+        return "its variant diverged"
+    if claim["passed"] is None:
+        return f"not checked: {claim.get('skipped', 'not measured')}"
+    return fmt(claim["metric"], claim["value"], "versus" in claim, digits)
+
+
 def claims_summary(result: dict, baseline: bool = False) -> tuple[int, int, int]:
     """(holding, known issues, checked) claims of one scenario's metrics: its FTC claims, or with
     baseline=True its baselines (claims on the fault injection itself, without FTC)."""
@@ -121,6 +130,8 @@ ROLE = re.compile(r"^(fault-free|no ftc|ftc)(?: \((.+)\))?$")
 def value(variant: dict, joint: str, metric: str, units: bool = True, digits: int = 3) -> str:
     """One metric of a variant's joint, formatted; '—' where it does not apply (a sensor delay
     on a joint without a sensor fault, a recovery without a fault)."""
+    if variant.get("diverged"):
+        return f"diverged at {variant['divergence']['time']:g} s"
     m = variant["joints"][joint]
     if metric in ("detection_delay", "isolation_delay") and joint not in variant["fault_joints"]["sensor"]:
         return "—"
@@ -194,7 +205,7 @@ def results_markdown(results: list[dict]) -> str:
               if status(c) == "known issue"]
     if issues:
         lines += ["", "Claims that fail today (known issues):", ""]
-        lines += [f"- **{fig}:** {c['text']} — measured {fmt(c['metric'], c['value'], 'versus' in c, TABLE_DIGITS)}. "
+        lines += [f"- **{fig}:** {c['text']} — measured {claim_value(c, TABLE_DIGITS)}. "
                   f"{c['known_issue'][0].upper() + c['known_issue'][1:]}." for fig, c in issues]
     return "\n".join(lines) + "\n"
 
@@ -203,10 +214,11 @@ def results_markdown(results: list[dict]) -> str:
 
 CSS = """body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}
 table{border-collapse:collapse;margin:.6em 0;font-size:.85em}td,th{border:1px solid #ccc;padding:.25em .5em}
-th{background:#f3f3f3}td.num{text-align:right}.pass{color:#070}.fail{color:#b00;font-weight:bold}
+th{background:#f3f3f3}td.num{text-align:right;white-space:nowrap}.pass{color:#070}.fail{color:#b00;font-weight:bold}
 img{max-width:100%;border:1px solid #ddd;margin:.4em 0}h2{border-bottom:2px solid #ddd;margin-top:2em}
 .note{background:#f8f8f0;padding:.5em .8em;border-left:3px solid #cc9}figure{margin:1em 0}
-figcaption{font-size:.8em;color:#555}"""
+figcaption{font-size:.8em;color:#555}.diverged{color:#b00;font-weight:bold}
+footer,.stamp{font-size:.8em;color:#555}"""
 
 
 def _table(headers, rows, numeric_from=1) -> str:
@@ -230,7 +242,7 @@ def _claims_html(result) -> str:
                                          if state == "known issue" else "")
         checks = "baseline: the fault injection" if c.get("baseline") else c.get("checks", "ours")
         rows.append([f'<span class="{cls}">{state}</span>', text, html.escape(checks),
-                     html.escape(fmt(c["metric"], c["value"], "versus" in c))])
+                     html.escape(claim_value(c))])
     return _table(["", "claim", "checks", "measured"], rows, numeric_from=3)
 
 
@@ -240,6 +252,20 @@ def _measured_html(result) -> str:
             + [html.escape("; ".join(v["faults"]) or "none")]
             for label, v in result["variants"].items() for joint in result["focus"]]
     return _table(headers, rows, numeric_from=2)
+
+
+def _inline(text: str) -> str:
+    """Plain text with `code` spans, as HTML."""
+    return re.sub(r"`([^`]+)`", r"<code>\1</code>", html.escape(text))
+
+
+def stamp() -> str:
+    """What produced the page, and when: the version, the commit (in a checkout), the date."""
+    from datetime import datetime, timezone
+
+    from .version import describe
+
+    return f"ftc {describe()}; {datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}"
 
 
 def summary_text(results) -> str:
@@ -257,6 +283,7 @@ def report_html(results: list[dict], out: Path, wall: float) -> str:
     parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>FTC results</title>"
              f"<style>{CSS}</style></head><body>",
              "<h1>Fault-tolerant control of the ED-7220C: the paper's results, re-run</h1>",
+             f"<p class='stamp'>{html.escape(stamp())}</p>",
              "<p>Ali, Mehmood &amp; Iqbal, <i>Fault-tolerant scheme for robotic manipulator</i>, PLoS ONE "
              "2021, section 4 (Figs 10–18). Every number comes from the generated C: the firmware tick "
              "(<code>&lt;robot&gt;_ftc_tick</code>: two encoders per joint, observer velocity) or, in "
@@ -267,22 +294,28 @@ def report_html(results: list[dict], out: Path, wall: float) -> str:
              "<h2>Results</h2>",
              _table(RESULT_HEADERS, [[html.escape(c) for c in row] for row in result_rows(results)],
                     numeric_from=4),
-             f"<p>{html.escape(RESULT_NOTE)} {html.escape(CLAIMS_NOTE)}</p>"]
+             f"<p>{_inline(RESULT_NOTE)} {_inline(CLAIMS_NOTE)}</p>"]
     for r in results:
         fig = r["paper"].get("figure", r["scenario"])
         parts.append(f"<h2 id='{r['scenario']}'>{html.escape(fig)}: {html.escape(r['title'])}</h2>")
         parts.append(f"<p><b>What the paper shows.</b> {html.escape(r['paper'].get('shows', '—'))}</p>")
+        for label, v in r["variants"].items():
+            if v.get("diverged"):
+                d = v["divergence"]
+                parts.append(f"<p class='diverged'>Variant {html.escape(label)} DIVERGED at t = {d['time']:g} s "
+                             f"({html.escape(d['joint'])}: {html.escape(d['reason'])}); its metrics are not "
+                             "computed.</p>")
         parts.append("<p><b>What we measured</b> (focus joints, every variant):</p>" + _measured_html(r))
         parts.append("<p><b>Claims</b> (checked from metrics.json):</p>" + _claims_html(r))
         if r["paper"].get("differences"):
-            text = html.escape(r["paper"]["differences"])
+            text = _inline(r["paper"]["differences"])
             parts.append(f"<p class='note'><b>Where we differ.</b> {text}</p>")
         for name in r["plots"]:
             caption = html.escape(f"{plots.PLOT_DOC[Path(name).stem]}; data: {r['scenario']}/"
                                   f"{Path(name).stem}.csv")
             image = _png(out / r["scenario"] / name)
             parts.append(f"<figure>{image}<figcaption>{caption}</figcaption></figure>")
-    parts.append("</body></html>")
+    parts.append(f"<footer>{html.escape(stamp())}</footer></body></html>")
     return "\n".join(parts)
 
 
@@ -290,21 +323,33 @@ README_BEGIN = "<!-- results: generated by `ftc report --readme README.md`; do n
 README_END = "<!-- end of results -->"
 
 
+def check_readme(readme: Path) -> str:
+    """The README's text, if it can take the results table (else an --readme error)."""
+    from ftc_input import InputError
+
+    try:
+        text = readme.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"--readme {readme}", None, f"cannot read: {getattr(exc, 'strerror', None) or exc}") from None
+    if README_BEGIN not in text or README_END not in text:
+        raise InputError(f"--readme {readme}", None, f"no results markers ({README_BEGIN!r} ... {README_END!r})")
+    return text
+
+
 def splice_readme(readme: Path, results_md: str) -> None:
     """Put results.md between the README's markers (so the README's table is the report's)."""
-    text = readme.read_text()
-    if README_BEGIN not in text or README_END not in text:
-        raise ValueError(f"{readme}: no results markers ({README_BEGIN!r} ... {README_END!r})")
+    text = check_readme(readme)
     head, rest = text.split(README_BEGIN, 1)
     _, tail = rest.split(README_END, 1)
     readme.write_text(f"{head}{README_BEGIN}\n{results_md.rstrip()}\n{README_END}{tail}")
 
 
-def write_report(out: Path, names=None, progress: Callable[[str], None] | None = None) -> list[dict]:
+def write_report(out: Path, names=None, progress: Callable[[str], None] | None = None,
+                 generated=()) -> list[dict]:
     """Run every built-in scenario (or `names`) into out/<name>/ and write the report files."""
     start = time.perf_counter()
     names = names or scenario_mod.builtin_names()
-    scenarios = [scenario_mod.load(n) for n in names]       # validate all before running any
+    scenarios = [scenario_mod.load(n, generated=generated) for n in names]    # validate all before running any
     results = []
     for k, sc in enumerate(scenarios, 1):
         if progress:

@@ -76,7 +76,7 @@ def test_recursive_programs_equal_the_committed_c(robot):
     from codegen.export import to_casadi
     from codegen.pipeline import build_programs
 
-    _, programs = build_programs(load_robot(ROOT / "codegen" / "robots" / "ed7220c.toml"), "recursive")
+    _, programs = build_programs(load_robot(ROOT / "codegen" / "robots" / "ed7220c.toml"), formulation="recursive")
     funcs = {p.name: to_casadi(p, "r") for p in programs}
     q, qd, z = random_states(robot, 20, seed=11)
     rng = np.random.default_rng(2)

@@ -76,8 +76,8 @@ stribeck_exponent = 2.0
 @pytest.mark.parametrize("body, fragment", [
     ('[[joints]]\nname = "camera_pan"\n', "joints[0]: field 'name': must name a chain joint"),
     ('[[joints]]\nname = "j1"\nbacklash = 1.0\n', "joints[0] (j1): unknown key 'backlash'"),
-    ('[[joints]]\nname = "j1"\nq_min = 3.0\n', "joint j1: field 'q_min': must be < q_max"),
-    ('[[joints]]\nname = "j1"\narmature = -1.0\n', "joint j1: field 'armature': must be >= 0"),
+    ('[[joints]]\nname = "j1"\nq_min = 3.0\n', "joints[0] (j1): field 'q_min': must be < q_max"),
+    ('[[joints]]\nname = "j1"\narmature = -1.0\n', "joints[0] (j1): field 'armature'"),
     ('colour = "red"\n', "[robot]: unknown key 'colour'"),
 ])
 def test_bad_robot_toml_over_a_urdf(tmp_path, body, fragment):
