@@ -5,7 +5,7 @@ PYTHON := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 ROBOT ?=
 
-.PHONY: test codegen codegen-check bench demo results spread clean venv
+.PHONY: test codegen codegen-check bench bench-panel demo results spread panel panel-screenshot clean venv
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -14,7 +14,8 @@ $(STAMP): pyproject.toml
 
 venv: $(STAMP)
 
-# browser: Debian's headless Chromium for the report's screenshot test (mk/browser.mk)
+# browser: Debian's headless Chromium for the browser tests: the report's screenshot, the
+# front panel (mk/browser.mk)
 test: $(STAMP) browser
 	$(PYTHON) -m pytest -q
 
@@ -28,6 +29,10 @@ codegen-check: $(STAMP)
 bench: $(STAMP)
 	$(PYTHON) bench/run.py
 
+# the front panel's Run-to-plots latency in headless Chromium (12 s, three variants)
+bench-panel: $(STAMP) browser
+	$(PYTHON) bench/panel_latency.py
+
 # the README's main command: every paper scenario -> out/report.html, results.md, plots
 demo: $(STAMP)
 	$(VENV)/bin/ftc report --out out
@@ -40,6 +45,14 @@ results: $(STAMP)
 # (the tolerance of the README check in tests/test_cli.py)
 spread: $(STAMP)
 	$(PYTHON) tools/results_spread.py --out tests/results_spread.json
+
+# the front panel on http://127.0.0.1:8050/ (PANEL_ARGS: --robot, --port, --host, --scenario)
+panel: $(STAMP)
+	$(VENV)/bin/ftc panel $(PANEL_ARGS)
+
+# the README's screenshot, made by the browser test
+panel-screenshot: $(STAMP) browser
+	FTC_PANEL_SCREENSHOT=docs/panel.png $(PYTHON) -m pytest -q tests/test_panel_browser.py -k screenshot
 
 clean:
 	rm -rf out build .pytest_cache

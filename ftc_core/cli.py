@@ -4,6 +4,7 @@
     ftc run <name-or-file> [--out DIR] [--compare KEY=on,off]... [--fault SPEC]... [--replace-faults]
                            [--generated DIR]... [--check]
     ftc report [--out DIR] [--only NAME]... [--readme FILE] [--generated DIR]... [--check]
+    ftc panel [--robot NAME] [--port P] [--host H] [--scenario NAME]
 
 Progress goes to stderr (--quiet silences it; a diverged run is always reported).  Exit codes:
 0 done; 1 --check and a claim fails or a run diverged; 2 a bad scenario, fault spec, option or
@@ -54,6 +55,11 @@ def _parser() -> argparse.ArgumentParser:
     for p in (lst, run, rep):
         p.add_argument("--generated", action="append", default=[], type=Path, metavar="DIR",
                        help="look for robot models in DIR first (repeatable; also $FTC_GENERATED)")
+    pan = sub.add_parser("panel", help="the front panel: set up, run and compare in the browser")
+    pan.add_argument("--robot", help="open on a blank set-up for this robot (default: scenario fig16)")
+    pan.add_argument("--scenario", help="open on this shipped scenario")
+    pan.add_argument("--port", type=int, default=8050, help="port (default 8050)")
+    pan.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)")
     for p in (run, rep):
         p.add_argument("--check", action="store_true",
                        help="exit 1 if a claim fails (other than a documented known issue) or a run diverges")
@@ -144,6 +150,13 @@ def _report(args) -> int:
     return 1 if args.check and not ok else 0
 
 
+def _panel(args) -> int:
+    from .panel.app import serve
+
+    serve(args.robot, args.host, args.port, args.scenario)
+    return 0
+
+
 def main(argv=None) -> int:
     from ftc_input import guarded
 
@@ -151,8 +164,8 @@ def main(argv=None) -> int:
 
     args = _parser().parse_args(argv)
     # environment: no compiler, no generated model, an output that cannot be written
-    return guarded("ftc", lambda: {"list": _list, "run": _run, "report": _report}[args.command](args),
-                   environment=(BuildError, FileNotFoundError, OSError))
+    commands = {"list": _list, "run": _run, "report": _report, "panel": _panel}
+    return guarded("ftc", lambda: commands[args.command](args), environment=(BuildError, FileNotFoundError, OSError))
 
 
 if __name__ == "__main__":
