@@ -42,18 +42,24 @@ def _binned(y: np.ndarray, fill: float) -> np.ndarray:
 
 
 def envelope(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(t, y) reduced to each time bin's minimum and maximum, in time order; a bin of NaN
-    only (an invalid reading) stays NaN, a gap in the line."""
+    """(t, y) reduced to each time bin's minimum and maximum, in time order.  A bin with an
+    invalid (NaN) sample also gets a NaN: a gap in the line, as in the full trace."""
     y = np.asarray(y, dtype=float)
     if len(y) <= 2 * BINS:
         return t, y
+    invalid = np.isnan(y)
     size = _binned(y, np.nan).shape[1]
-    low = np.argmin(_binned(np.where(np.isnan(y), np.inf, y), np.inf), axis=1)
-    high = np.argmax(_binned(np.where(np.isnan(y), -np.inf, y), -np.inf), axis=1)
+    low = np.argmin(_binned(np.where(invalid, np.inf, y), np.inf), axis=1)
+    high = np.argmax(_binned(np.where(invalid, -np.inf, y), -np.inf), axis=1)
     start = size * np.arange(len(low))
-    first, second = start + np.minimum(low, high), start + np.maximum(low, high)
-    index = np.minimum(np.column_stack([first, second]).ravel(), len(y) - 1)
-    return t[index], y[index]
+    last = len(y) - 1
+    points = np.column_stack([start + np.minimum(low, high), start + np.maximum(low, high),
+                              np.minimum(start + size - 1, last)])
+    values = y[np.minimum(points, last)]
+    gap = _binned(invalid.astype(float), 0.0).any(axis=1)
+    values[:, 2] = np.nan
+    keep = np.column_stack([np.ones((len(low), 2), bool), gap]).ravel()
+    return t[np.minimum(points, last).ravel()[keep]], values.ravel()[keep]
 
 
 def band(t: np.ndarray, y: np.ndarray):

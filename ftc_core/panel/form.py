@@ -9,9 +9,10 @@ out (the loader's default).  `form_fields(table)` is the way back, for a loaded 
 """
 from __future__ import annotations
 
+import json
+import math
+import re
 import tomllib
-
-import tomli_w
 
 from ..faults import GROWTHS, KINDS as ACTUATOR_KINDS
 from ..scenario import ACTUATOR_KEYS, REFERENCE_TYPES, SENSOR_KEYS, VARIANT_KEYS
@@ -58,7 +59,7 @@ def cell_text(value) -> str:
         return ""
     if isinstance(value, str):
         return value
-    return tomli_w.dumps({"v": value}).strip()[len("v = "):]
+    return toml_value(value)
 
 
 def _row_table(row: dict, columns) -> dict:
@@ -134,6 +135,50 @@ def form_fields(table: dict, joints, base: dict) -> dict:
     return form
 
 
+BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
+SECTIONS = ("controller", "sensing", "reference")     # [table] sections; their values inline
+ARRAYS = ("faults", "variants", "claims")              # [[array]] sections
+
+
+def toml_value(value) -> str:
+    """One TOML value, inline: strings, booleans, numbers, arrays and tables."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return repr(value) if math.isfinite(value) else ("nan" if math.isnan(value) else
+                                                         "inf" if value > 0 else "-inf")
+    if isinstance(value, str):
+        return json.dumps(value, ensure_ascii=False)      # a TOML basic string
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{toml_key(k)} = {toml_value(v)}" for k, v in value.items()) + "}"
+    raise TypeError(f"no TOML value for {type(value).__name__}")
+
+
+def toml_key(key: str) -> str:
+    return key if BARE_KEY.match(key) else json.dumps(key, ensure_ascii=False)
+
+
+def _lines(table: dict) -> list[str]:
+    return [f"{toml_key(k)} = {toml_value(v)}" for k, v in table.items()]
+
+
 def toml_text(table: dict) -> str:
-    """The scenario file of a table (what the panel saves, and what it validates and runs)."""
-    return "# saved by the ftc front panel (ftc panel)\n" + tomli_w.dumps(table)
+    """The scenario file of a table (what the panel saves, and what it validates and runs),
+    laid out as the shipped ones: scalars, then [controller], [sensing], [reference] (a joint
+    per line), [[faults]], [[variants]], [[claims]] and [paper]."""
+    later = set(SECTIONS) | set(ARRAYS) | {"paper"}
+    out = ["# saved by the ftc front panel (ftc panel)"]
+    out += _lines({k: v for k, v in table.items() if k not in later})
+    for name in SECTIONS + ARRAYS + ("paper",):
+        if name not in table:
+            continue
+        if name in ARRAYS:
+            for entry in table[name]:
+                out += ["", f"[[{name}]]"] + _lines(entry)
+        else:
+            out += ["", f"[{name}]"] + _lines(table[name])
+    return "\n".join(out) + "\n"
