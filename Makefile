@@ -52,7 +52,7 @@ panel: $(STAMP)
 
 # the README's screenshot, made by the browser test
 panel-screenshot: $(STAMP) browser
-	FTC_PANEL_SCREENSHOT=docs/panel.png $(PYTHON) -m pytest -q tests/test_panel_browser.py -k screenshot
+	FTC_PANEL_SCREENSHOT=docs/panel.png $(PYTHON) -m pytest -q tests/test_panel_browser.py -k changing_a_fault
 
 clean:
 	rm -rf out build .pytest_cache

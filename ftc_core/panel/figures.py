@@ -174,7 +174,7 @@ def _names(outcome):
     return sc, [sc.joints[j] for j in sc.focus]
 
 
-def position(outcome, token: str) -> dict:
+def position(outcome, marked: list, token: str) -> dict:
     sc, names = _names(outcome)
     f = _Figure([p for n in names for p in (f"{n}: position", f"{n}: tracking error")],
                 [p for _ in names for p in ("q [rad]", "q - q_d [mrad]")])
@@ -184,10 +184,10 @@ def position(outcome, token: str) -> dict:
         for k, r in enumerate(outcome.runs):
             f.line(2 * i + 1, t, r.result.q[:, j], r.variant.label, _color(k))
             f.line(2 * i + 2, t, 1e3 * r.result.error[:, j], r.variant.label, _color(k))
-    return f.finish(marks(outcome), token, "Position and tracking error")
+    return f.finish(marked, token, "Position and tracking error")
 
 
-def torque(outcome, token: str) -> dict:
+def torque(outcome, marked: list, token: str) -> dict:
     sc, names = _names(outcome)
     f = _Figure([f"{n}: commanded torque (band: range in each bin, line: its mean)" for n in names],
                 ["tau [N m]"] * len(names))
@@ -201,10 +201,10 @@ def torque(outcome, token: str) -> dict:
                             "hoverinfo": "skip", "showlegend": False}, None)
             f.line(i + 1, mid, mean, label, color, raw=True)
         f.limits(i + 1, float(sc.tau_max[j]), "±tau_max")
-    return f.finish(marks(outcome), token, "Torque")
+    return f.finish(marked, token, "Torque")
 
 
-def estimates(outcome, token: str) -> dict:
+def estimates(outcome, marked: list, token: str) -> dict:
     sc, names = _names(outcome)
     f = _Figure([p for n in names for p in (f"{n}: additive fault f_hat vs true", f"{n}: loss of effectiveness "
                                             "rho_hat vs true")],
@@ -219,10 +219,10 @@ def estimates(outcome, token: str) -> dict:
         for k, r in enumerate(outcome.runs):
             f.line(2 * i + 1, t, r.result.f_hat[:, j], r.variant.label, _color(k))
             f.line(2 * i + 2, t, r.result.rho_hat[:, j], r.variant.label, _color(k))
-    return f.finish(marks(outcome), token, "Fault estimates")
+    return f.finish(marked, token, "Fault estimates")
 
 
-def sensors(outcome, token: str) -> dict:
+def sensors(outcome, marked: list, token: str) -> dict:
     sc, names = _names(outcome)
     ticks = [(k, r) for k, r in enumerate(outcome.runs) if r.variant.loop == "tick"]
     rows = ("residuals R = y - q_hat (solid primary, dotted backup)", "disagreement D = y_primary - y_backup",
@@ -231,7 +231,7 @@ def sensors(outcome, token: str) -> dict:
                                                                                        "eta [rad/s^2]", "active")])
     if not ticks:
         f.note("no firmware-tick variant (loop = 'tick'): no encoders, no residuals")
-        return f.finish(marks(outcome), token, "Sensor FTC")
+        return f.finish(marked, token, "Sensor FTC")
     robot = robot_for(sc)
     eta_scale = tick_params(robot, controller_gains(robot, sc), threshold=sc.threshold).thr_injection
     t = outcome.runs[0].result.t[:-1]
@@ -249,11 +249,13 @@ def sensors(outcome, token: str) -> dict:
         f.limits(base + 1, float(sc.threshold[j]), "threshold", "red")
         f.limits(base + 2, float(sc.threshold[j]), "threshold", "red")
         f.limits(base + 3, float(eta_scale[j]), "eta scale", "#c44")
-    return f.finish(marks(outcome), token, "Sensor FTC: residuals, thresholds and the active encoder")
+    return f.finish(marked, token, "Sensor FTC: residuals, thresholds and the active encoder")
 
 
 BUILDERS = {"position": position, "torque": torque, "estimates": estimates, "sensors": sensors}
 
 
 def all_figures(outcome, token: str) -> dict[str, dict]:
-    return {name: BUILDERS[name](outcome, token) for name in FIGURES}
+    """The FIGURES of a run; token: the run's, in each figure's layout.meta."""
+    marked = marks(outcome)
+    return {name: BUILDERS[name](outcome, marked, token) for name in FIGURES}
