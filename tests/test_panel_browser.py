@@ -121,6 +121,12 @@ def test_saved_scenario_gives_the_same_metrics_with_ftc_run(page, downloads, tmp
     assert [list(r.values()) for r in claim_rows(result)] == claims
     assert result["variants"]["ftc"]["faults"] == ["sensor waist primary offset 0.3 rad at 4 s"]
 
+    pb.set_cell(page, "faults", 0, "t0", "6.0")    # "Open a file…" the saved one: its t0 is back
+    pb.wait_for(lambda: pb.table_rows(page, "faults")[0][6] == "6.0", "an edit before opening the file")
+    page.find_element("css selector", "#upload input[type=file]").send_keys(str(saved))
+    pb.wait_for(lambda: pb.table_rows(page, "faults")[0][6] == "4.0", "the opened file's fault time")
+    assert [r[1] for r in pb.table_rows(page, "variants")] == ["ftc", "no ftc", "fault-free"]
+
     pb.click(page, "results")                      # what ftc run writes, zipped
     archive = wait_download(downloads, "-results.zip", timeout=240)
     names = set(zipfile.ZipFile(archive).namelist())

@@ -44,9 +44,12 @@ def _field(key: str) -> html.Div:
                      html.Span(" " + UNITS.get(key, ""), style={"color": "#666", "fontSize": "12px"})])
 
 
-def _table(id_: str, columns, choices: dict, *, editable_first=True, deletable=True, conditional=()):
-    cols = [{"id": c, "name": c, "presentation": "dropdown" if c in choices or id_ == "faults" and c in
-             ("type", "joint", "encoder", "kind", "growth") else "input",
+FAULT_CHOICE_COLUMNS = ("type", "joint", "encoder", "kind", "growth")   # their choices: fault_dropdowns
+
+
+def _table(id_: str, columns, choices: dict, *, editable_first=True, deletable=True, conditional=(),
+           choice_columns=()):
+    cols = [{"id": c, "name": c, "presentation": "dropdown" if c in choices or c in choice_columns else "input",
              "editable": editable_first or k > 0} for k, c in enumerate(columns)]
     return dash_table.DataTable(
         id=id_, columns=cols, data=[], editable=True, row_deletable=deletable,
@@ -73,7 +76,6 @@ def _kind_conditional():
 
 
 def setup_column(robots, scenarios) -> html.Div:
-    switches = dict(CHOICES)
     return html.Div(style={"width": "600px", "flex": "none", "paddingRight": "10px"}, children=[
         html.H2("ftc front panel", style={"margin": "4px 0"}),
         html.Div(style=BOX, children=[
@@ -104,18 +106,19 @@ def setup_column(robots, scenarios) -> html.Div:
         html.Div(style=BOX, children=[html.B("sensing"), *(_field(k) for k in SENSING_FIELDS)]),
         html.Div(style=BOX, children=[
             html.B("reference per joint (blank type: hold 0)"),
-            _table("reference", REFERENCE_COLUMNS, {"type": switches["reference type"]}, editable_first=False,
+            _table("reference", REFERENCE_COLUMNS, {"type": CHOICES["reference type"]}, editable_first=False,
                    deletable=False)]),
         html.Div(style=BOX, children=[
             html.B("faults"), " ", html.Button("+ actuator fault", id="add-actuator", n_clicks=0),
             html.Button("+ sensor fault", id="add-sensor", n_clicks=0),
-            _table("faults", FAULT_COLUMNS, {}, conditional=_kind_conditional())]),
+            _table("faults", FAULT_COLUMNS, {}, conditional=_kind_conditional(),
+                   choice_columns=FAULT_CHOICE_COLUMNS)]),
         html.Div(style=BOX, children=[
             html.B("variants (overlaid; blank: the configuration's)"), " ",
             html.Button("+ variant", id="add-variant", n_clicks=0),
             html.Button("ftc / no ftc / fault-free", id="preset-variants", n_clicks=0),
             _table("variants", VARIANT_COLUMNS, {"loop": ("tick", "controller"),
-                                                 **{k: switches["switch"] for k in VARIANT_COLUMNS[3:]}})]),
+                                                 **{k: CHOICES["switch"] for k in VARIANT_COLUMNS[3:]}})]),
         html.Div(id="claims-note", style={"fontSize": "12px", "color": "#555"}),
         dcc.Store(id="extras", data={}),
     ])
