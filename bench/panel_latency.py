@@ -5,9 +5,11 @@
 Opens `ftc panel` on fig16 with the three preset variants (ftc, no ftc, fault-free; 12 s of
 the firmware tick at 1 kHz each), clicks Run N + 1 times (the first warms the page) and takes
 the time from the click to the last graph's 'plotly_afterplot' of that run (the driver of
-tests/panel_browser.py; the same one the browser test uses).  Prints one line and writes
-out/panel_latency.json with every run, the median and the load average.  The issue's target:
-<= 1 s.  Wall time: on a loaded machine it is the load's figure, not the panel's.
+tests/panel_browser.py; the same one the browser test uses), and the CPU seconds of the run:
+the server's callback (its thread) and the browser's renderer process (Chrome's ProcessTime).
+Prints one line and writes out/panel_latency.json with every run, the medians and the load
+average.  The issue's target: <= 1 s.  On a loaded machine the wall time is the load's figure;
+the CPU seconds are what it is on an idle one.
 """
 from __future__ import annotations
 
@@ -39,7 +41,9 @@ def main() -> int:
     args.out.write_text(json.dumps(result, indent=2) + "\n")
     print(f"panel: Run to plots drawn (fig16, 3 variants x 12 s): median {result['median_ms']:.0f} ms, "
           f"max {result['max_ms']:.0f} ms over {args.runs} runs (target <= 1000 ms; load average "
-          f"{before:.1f} on {os.cpu_count()} cores) -> {args.out.relative_to(ROOT)}")
+          f"{before:.1f} on {os.cpu_count()} cores); CPU per run {result['cpu_s']:.2f} s "
+          f"(server {result['server_cpu_s']:.2f} s + browser {result['browser_cpu_s']:.2f} s) "
+          f"-> {args.out.relative_to(ROOT)}")
     return 0
 
 

@@ -151,14 +151,25 @@ def token(driver) -> str:
     return driver.execute_script("return document.getElementById('run-token').textContent;")
 
 
+def renderer_cpu(driver) -> float:
+    """CPU seconds the page's renderer process has used (Chrome's Performance.getMetrics)."""
+    metrics = driver.execute_cdp_cmd("Performance.getMetrics", {})["metrics"]
+    return next(m["value"] for m in metrics if m["name"] == "ProcessTime")
+
+
 def run_and_time(driver) -> dict:
-    """Click Run; when every graph has drawn this run: {token, latency_ms} (click to the last
-    graph's afterplot)."""
+    """Click Run; when every graph has drawn this run: {token, latency_ms (click to the last
+    graph's afterplot), server_cpu_s (the callback's), browser_cpu_s (the renderer's meanwhile)}."""
     before = token(driver)
+    driver.execute_cdp_cmd("Performance.enable", {})
     driver.execute_script("window.__drawn = {};")
     driver.execute_script(WATCH_PLOTS, list(GRAPHS))
+    start = renderer_cpu(driver)
     driver.execute_script(CLICK, "run")
-    return wait_for(lambda: driver.execute_script(DRAWN, list(GRAPHS), before), "the run's plots")
+    done = wait_for(lambda: driver.execute_script(DRAWN, list(GRAPHS), before), "the run's plots")
+    done["browser_cpu_s"] = renderer_cpu(driver) - start
+    done["server_cpu_s"] = float(driver.execute_script("return document.getElementById('run-cpu').textContent;"))
+    return done
 
 
 def click(driver, element_id: str) -> None:
@@ -205,13 +216,21 @@ def resources(driver) -> list[str]:
 
 def latency(runs: int = 5) -> dict:
     """The Run-to-plots latency of fig16 with the three preset variants (ftc, no ftc,
-    fault-free; 12 s at 1 kHz), in ms: every run's and their median."""
+    fault-free; 12 s at 1 kHz): every run's wall time (ms), their median and max, and the
+    median CPU seconds of the server's callback and of the browser's renderer."""
     with tempfile.TemporaryDirectory() as downloads, panel_server() as url, chromium(Path(downloads)) as driver:
         open_panel(driver, url)
         click(driver, "preset-variants")
         wait_for(lambda: len(table_rows(driver, "variants")) == 3, "three variants")
-        times = [run_and_time(driver)["latency_ms"] for _ in range(runs + 1)][1:]   # the first warms the page
-        return {"runs_ms": times, "median_ms": statistics.median(times), "max_ms": max(times)}
+        return summarise([run_and_time(driver) for _ in range(runs + 1)][1:])    # the first warms the page
+
+
+def summarise(runs: list[dict]) -> dict:
+    times = [r["latency_ms"] for r in runs]
+    server = statistics.median(r["server_cpu_s"] for r in runs)
+    browser = statistics.median(r["browser_cpu_s"] for r in runs)
+    return {"runs_ms": times, "median_ms": statistics.median(times), "max_ms": max(times),
+            "server_cpu_s": server, "browser_cpu_s": browser, "cpu_s": server + browser}
 
 
 if __name__ == "__main__":

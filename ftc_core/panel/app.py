@@ -10,6 +10,7 @@ import base64
 import io
 import json
 import tempfile
+import time
 import uuid
 import zipfile
 from pathlib import Path
@@ -144,22 +145,27 @@ def create_app(start: str | None = "fig16", robot: str | None = None) -> dash.Da
 
     @app.callback(*(Output(f"fig-{n}", "figure") for n in figures.FIGURES), Output("metrics", "data"),
                   Output("claims", "data"), Output("status", "children"), Output("run-token", "children"),
-                  Output("message", "children", allow_duplicate=True),
+                  Output("run-cpu", "children"), Output("message", "children", allow_duplicate=True),
                   Input("run", "n_clicks"), *FORM_STATE, prevent_initial_call=True)
     def run(clicks, *values):
+        """Run the set-up: the figures, the tables, and the run's token and CPU seconds (this
+        thread's: a figure that does not grow with the machine's load, unlike wall time)."""
+        cpu = time.thread_time()
         fields = _form(values)
         try:
             outcome = runner.evaluate(form.scenario_table(fields), fields["extras"].get("name"))
         except runner.SetupError as error:
-            return *([no_update] * (len(figures.FIGURES) + 4)), str(error)
+            return *([no_update] * (len(figures.FIGURES) + 5)), str(error)
         token = f"run{clicks}-{uuid.uuid4().hex[:8]}"
         figs = figures.all_figures(outcome, token)
         sc, s = outcome.scenario, outcome.seconds
         status = (f"{len(outcome.runs)} variants × {sc.duration:g} s: validated in {s['validate']:.2f} s, "
                   f"simulated in {s['simulate']:.2f} s, measured in {s['metrics']:.2f} s")
         focus = [sc.joints[j] for j in sc.focus]
-        return (*(figs[n] for n in figures.FIGURES), metric_rows(outcome.metrics, focus),
-                claim_rows(outcome.metrics), status, token, "")
+        rows, claims = metric_rows(outcome.metrics, focus), claim_rows(outcome.metrics)
+        cpu = time.thread_time() - cpu
+        return (*(figs[n] for n in figures.FIGURES), rows, claims, f"{status}; {cpu:.2f} s CPU", token,
+                f"{cpu:.4f}", "")
 
     @app.callback(Output("save-file", "data"), Output("message", "children", allow_duplicate=True),
                   Input("save", "n_clicks"), *FORM_STATE, prevent_initial_call=True)

@@ -133,7 +133,8 @@ def results_column() -> html.Div:
             dcc.Download(id="save-file"), dcc.Download(id="results-file"),
             html.Span(id="status", style={"marginLeft": "12px", "color": "#555"}),
             html.Div(id="message", role="alert", style={"color": "#a00", "fontWeight": "bold", "whiteSpace": "pre-wrap"}),
-            html.Div(id="run-token", style={"display": "none"})]),
+            html.Div(id="run-token", style={"display": "none"}),
+            html.Div(id="run-cpu", style={"display": "none"})]),
         html.Div(style=BOX, children=[
             html.B("metrics"),
             dash_table.DataTable(id="metrics", columns=[{"id": "variant", "name": "variant"},
