@@ -160,3 +160,15 @@ def test_an_unknown_robot_is_one_line_and_exit_2():
     assert done.returncode == 2
     assert done.stderr.strip().startswith("--robot: unknown robot 'nope' (robots: ")
     assert len(done.stderr.strip().splitlines()) == 1
+
+
+def test_a_file_with_an_unknown_robot_is_refused_in_the_loaders_words(tmp_path):
+    table = tomllib.loads(scenario.resolve("fig10").read_text())
+    table["robot"] = "nope"
+    bad = tmp_path / "mine.toml"
+    bad.write_text(form.toml_text(table))
+    with pytest.raises(scenario.ScenarioError) as loader:
+        scenario.load(bad)
+    with pytest.raises(runner.SetupError) as panel:
+        app._fill(table, "mine")
+    assert str(panel.value) == str(loader.value).replace(str(bad), "mine.toml")

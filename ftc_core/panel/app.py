@@ -52,11 +52,14 @@ def _form(values) -> dict:
     return dict(zip(layout.FORM, values))
 
 
-def _fill(table: dict, name: str) -> list:
-    """The page's fields of a scenario table, in FORM order."""
-    robot = table.get("robot") if isinstance(table.get("robot"), str) else ""
-    robot = robot if robot in robots() else robots()[0]
-    fields = form.form_fields({**table, "robot": robot}, joints_of(robot), base_configuration(robot))
+def _fill(table: dict, name: str | None) -> list:
+    """The page's fields of a scenario table, in FORM order.  Its robot must be one of
+    generated/ (the page's choices); otherwise SetupError in the loader's words."""
+    robot = table.get("robot")
+    if robot not in robots():
+        raise runner.SetupError(f"{runner.file_name(name)}: field 'robot': unknown robot {robot!r} "
+                                f"(robots: {', '.join(robots())})")
+    fields = form.form_fields(table, joints_of(robot), base_configuration(robot))
     fields["extras"]["name"] = name
     return [fields[k] for k in layout.FORM]
 
@@ -99,6 +102,7 @@ def create_app(start: str | None = "fig16", robot: str | None = None) -> dash.Da
     find(app.layout, "focus").options = joints_of(initial[1])
 
     @app.callback(*FORM_OUTPUT, Output("faults", "dropdown"), Output("focus", "options"),
+                  Output("status", "children", allow_duplicate=True),
                   Output("message", "children", allow_duplicate=True),
                   Input("load", "n_clicks"), Input("upload", "contents"), Input("robot", "value"),
                   State("scenario", "value"), State("upload", "filename"), *FORM_STATE, prevent_initial_call=True)
@@ -116,10 +120,10 @@ def create_app(start: str | None = "fig16", robot: str | None = None) -> dash.Da
                 stem = name
                 fields = _fill(runner.read_file(scenario.resolve(name).read_text(), name), name)
         except (runner.SetupError, scenario.ScenarioError, UnicodeDecodeError, ValueError) as error:
-            return *([no_update] * len(FORM_OUTPUT)), no_update, no_update, str(error).splitlines()[0]
+            return *([no_update] * len(FORM_OUTPUT)), no_update, no_update, no_update, str(error).splitlines()[0]
         joints = joints_of(fields[1])
-        note = f"loaded {stem}" if stem else ""
-        return *fields, layout.fault_dropdowns(joints), joints, note
+        note = f"loaded {runner.file_name(stem)}" if stem else f"robot {fields[1]}: joints {', '.join(joints)}"
+        return *fields, layout.fault_dropdowns(joints), joints, note, ""
 
     @app.callback(Output("faults", "data"), Input("add-actuator", "n_clicks"), Input("add-sensor", "n_clicks"),
                   State("faults", "data"), State("robot", "value"), prevent_initial_call=True)
