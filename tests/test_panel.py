@@ -6,6 +6,7 @@ import json
 import subprocess
 import sys
 import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,7 +15,7 @@ from ftc_core import scenario
 from ftc_core.panel import app, figures, form, runner
 from ftc_core.panel.figures import BINS, band, envelope
 
-ROOT = scenario.SCENARIO_DIR.parent
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def fields_of(name: str) -> dict:

@@ -13,10 +13,16 @@ import json
 import math
 import re
 import tomllib
+from dataclasses import fields
 
-from ..faults import GROWTHS, KINDS as ACTUATOR_KINDS
-from ..scenario import ACTUATOR_KEYS, REFERENCE_TYPES, SENSOR_KEYS, VARIANT_KEYS
-from ..sensor_faults import ENCODERS, KINDS as SENSOR_KINDS
+from ..faults import GROWTHS, KINDS as ACTUATOR_KINDS, ActuatorFault
+from ..sensor_faults import ENCODERS, KINDS as SENSOR_KINDS, SensorFault
+
+try:                    # the scenario loader's tables: the scenario package ...
+    from ..scenario.schema import REFERENCE_TYPES
+    from ..scenario.variants import VARIANT_KEYS
+except ImportError:     # ... or ftc_core/scenario.py
+    from ..scenario import REFERENCE_TYPES, VARIANT_KEYS
 
 # the form's plain inputs: top-level keys, then [controller] and [sensing] keys
 TOP_FIELDS = ("duration", "dt")
@@ -28,8 +34,8 @@ CONTROLLER_SWITCHES = ("friction_comp", "adapt_f", "adapt_rho", "sensor_ftc")
 # the tables' columns: reference (one row per joint), faults, variants
 REFERENCE_COLUMNS = ("joint", "type") + tuple(dict.fromkeys(
     k for _, keys in REFERENCE_TYPES.values() for k in keys))
-FAULT_COLUMNS = tuple(dict.fromkeys(("type", "id", "joint", "encoder", "kind", "t0", "magnitude")
-                                    + ACTUATOR_KEYS + SENSOR_KEYS))
+FAULT_COLUMNS = tuple(dict.fromkeys(("type", "id", "joint", "encoder", "kind", "t0", "magnitude")   # and every
+                                    + tuple(f.name for m in (ActuatorFault, SensorFault) for f in fields(m))))  # model field
 VARIANT_COLUMNS = VARIANT_KEYS
 TEXT_COLUMNS = {"joint", "type", "id", "encoder", "kind", "growth", "label"}   # never read as TOML
 CHOICES = {"fault type": ("actuator", "sensor"), "actuator kind": ACTUATOR_KINDS,
