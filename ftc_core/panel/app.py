@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import base64
 import io
-import json
 import tempfile
 import time
 import uuid
@@ -19,8 +18,8 @@ import dash
 from dash import Input, Output, State, ctx, dcc, no_update
 
 from .. import report, scenario
-from ..robot import REPO_GENERATED
 from . import figures, form, layout, runner
+from .models import joints_of, robots
 
 PRESET_VARIANTS = [{"label": "ftc"}, {"label": "no ftc", "adapt_f": "false", "sensor_ftc": "false"},
                    {"label": "fault-free", "faults": "false"}]
@@ -29,15 +28,6 @@ NEW_FAULT = {"actuator": {"type": "actuator", "kind": "abrupt", "t0": "5.0", "ma
                         "magnitude": "0.3"}}
 FORM_STATE = [State(cid, prop) for cid, prop in layout.FORM.values()]
 FORM_OUTPUT = [Output(cid, prop) for cid, prop in layout.FORM.values()]
-
-
-def robots() -> list[str]:
-    return sorted(p.parent.name for p in REPO_GENERATED.glob("*/manifest.json"))
-
-
-def joints_of(robot: str) -> list[str]:
-    manifest = json.loads((REPO_GENERATED / robot / "manifest.json").read_text())
-    return [j["name"] for j in manifest["joints"]]
 
 
 def base_configuration(robot: str) -> dict:
