@@ -56,19 +56,15 @@ def test_a_cell_is_read_as_a_toml_value_or_kept_as_typed(text, value):
         assert form.cell_value(form.cell_text(value)) == value
 
 
-@pytest.mark.parametrize("edit, message", [
-    (lambda f: f.update(duration="abc"), "fig16.toml: field 'duration': must be a number, got string 'abc'"),
-    (lambda f: f["faults"][0].update(joint="elbw"),
-     "fig16.toml: faults[0]: field 'joint': unknown joint 'elbw' (joints: waist, shoulder, elbow, wrist_pitch, "
-     "wrist_roll)"),
-    (lambda f: f["faults"][0].update(kind="bent"),
-     "fig16.toml: faults[0]: field 'kind': must be one of 'offset', 'drift', 'spikes', 'dropouts', 'stuck', "
-     "'gain', 'nan', 'out_of_range', got 'bent'"),
-    (lambda f: f.update(bandwidth="[60, 60]"), "fig16.toml: controller: field 'bandwidth': must have 5 entries, "
-                                                "got 2"),
-    (lambda f: f["reference"][0].update(times="[1.0, 4.0, 7.0]"), None),
+# the start of each message: the file and the field (the loader words the rest)
+@pytest.mark.parametrize("edit, start", [
+    (lambda f: f.update(duration="abc"), "fig16.toml: field 'duration': "),
+    (lambda f: f["faults"][0].update(joint="elbw"), "fig16.toml: faults[0]: field 'joint': "),
+    (lambda f: f["faults"][0].update(kind="bent"), "fig16.toml: faults[0]: field 'kind': "),
+    (lambda f: f.update(bandwidth="[60, 60]"), "fig16.toml: controller: field 'bandwidth': "),
+    (lambda f: f["reference"][0].update(times="[1.0, 4.0, 7.0]"), "fig16.toml: reference.waist: "),
 ])
-def test_a_bad_field_gets_the_loaders_message_for_the_same_file(edit, message, tmp_path):
+def test_a_bad_field_gets_the_loaders_message_for_the_same_file(edit, start, tmp_path):
     fields = fields_of("fig16")
     edit(fields)
     table = form.scenario_table(fields)
@@ -79,8 +75,8 @@ def test_a_bad_field_gets_the_loaders_message_for_the_same_file(edit, message, t
     with pytest.raises(runner.SetupError) as panel:
         runner.validate(table, "fig16")
     assert str(panel.value) == str(loader.value).replace(str(bad), "fig16.toml")
-    if message:
-        assert str(panel.value) == message
+    assert str(panel.value).startswith(start) and len(str(panel.value)) > len(start) + 5
+    assert "\n" not in str(panel.value)
 
 
 def test_claims_are_kept_while_their_variants_are_in_the_set_up():

@@ -19,7 +19,6 @@ import pytest
 import panel_browser as pb
 
 pytestmark = pytest.mark.skipif(pb.available() is not None, reason=pb.available() or "")
-OFFSET = "field 'duration': must be a number, got string 'abc'"
 
 
 @pytest.fixture(scope="module")
@@ -144,7 +143,8 @@ def test_a_bad_value_is_shown_as_the_loaders_message_and_the_server_keeps_servin
     bad.write_text(scenario.resolve("fig16").read_text().replace("duration = 12.0", 'duration = "abc"'))
     with pytest.raises(scenario.ScenarioError) as loader:
         scenario.load(bad)
-    assert shown == str(loader.value).replace(str(bad), "fig16.toml") == f"fig16.toml: {OFFSET}"
+    assert shown == str(loader.value).replace(str(bad), "fig16.toml")
+    assert shown.startswith("fig16.toml: field 'duration': ") and "abc" in shown
     assert pb.token(page) == first                 # the plots stay those of the last run
     pb.set_input(page, "field-duration", "12")
     assert pb.run_and_time(page)["token"] != first
