@@ -152,8 +152,13 @@ def _report(args) -> int:
 
 def _panel(args) -> int:
     from .panel.app import serve
+    from .panel.runner import SetupError
 
-    serve(args.robot, args.host, args.port, args.scenario)
+    try:
+        serve(args.robot, args.host, args.port, args.scenario)
+    except SetupError as error:
+        print(str(error), file=sys.stderr)
+        return 2
     return 0
 
 

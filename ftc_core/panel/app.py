@@ -47,8 +47,9 @@ def _fill(table: dict, name: str | None) -> list:
     generated/ (the page's choices); otherwise SetupError in the loader's words."""
     robot = table.get("robot")
     if robot not in robots():
-        raise runner.SetupError(f"{runner.file_name(name)}: field 'robot': unknown robot {robot!r} "
-                                f"(robots: {', '.join(robots())})")
+        runner.validate(table, name)               # the loader's message on the robot (or before it)
+        raise runner.SetupError(f"{runner.file_name(name)}: field 'robot': {robot!r} is not one of the "
+                                f"panel's robots ({', '.join(robots())})")
     fields = form.form_fields(table, joints_of(robot), base_configuration(robot))
     fields["extras"]["name"] = name
     return [fields[k] for k in layout.FORM]
@@ -211,7 +212,7 @@ def serve(robot: str | None = None, host: str = "127.0.0.1", port: int = 8050, s
     page opens on the shipped scenario `start`; with only `robot`, on a blank set-up for it;
     with neither, on fig16."""
     if robot is not None and robot not in robots():
-        raise scenario.ScenarioError(f"--robot: unknown robot {robot!r} (robots: {', '.join(robots())})")
+        raise runner.SetupError(f"--robot: unknown robot {robot!r} (robots: {', '.join(robots())})")
     app = create_app(start or (None if robot else "fig16"), robot)
     runner.warm_up(find(app.layout, "robot").value)
     print(f"ftc panel: http://{host}:{port}/  (Ctrl-C stops it)", flush=True)
