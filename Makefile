@@ -26,8 +26,9 @@ codegen: $(STAMP)
 codegen-check: $(STAMP)
 	$(PYTHON) -m codegen --check
 
-bench: $(STAMP)
+bench: $(STAMP) browser
 	$(PYTHON) bench/run.py
+	$(PYTHON) bench/panel_latency.py
 
 # the front panel's Run-to-plots latency in headless Chromium (12 s, three variants)
 bench-panel: $(STAMP) browser
