@@ -18,11 +18,8 @@ from dataclasses import fields
 from ..faults import GROWTHS, KINDS as ACTUATOR_KINDS, ActuatorFault
 from ..sensor_faults import ENCODERS, KINDS as SENSOR_KINDS, SensorFault
 
-try:                    # the scenario loader's tables: the scenario package ...
-    from ..scenario.schema import REFERENCE_TYPES
-    from ..scenario.variants import VARIANT_KEYS
-except ImportError:     # ... or ftc_core/scenario.py
-    from ..scenario import REFERENCE_TYPES, VARIANT_KEYS
+from ..scenario.schema import REFERENCE_TYPES          # the loader's own tables
+from ..scenario.variants import VARIANT_KEYS
 
 # the form's plain inputs: top-level keys, then [controller] and [sensing] keys
 TOP_FIELDS = ("duration", "dt")

@@ -3,17 +3,7 @@ from __future__ import annotations
 
 import json
 
-try:
-    from ..locate import find_model, known_models
-except ImportError:     # a runtime without ftc_core/locate.py: the repository's generated/ only
-    from ..robot import REPO_GENERATED
-
-    def known_models() -> list[str]:
-        return sorted(p.parent.name for p in REPO_GENERATED.glob("*/manifest.json"))
-
-    def find_model(name: str):
-        folder = REPO_GENERATED / name
-        return folder if (folder / "manifest.json").is_file() else None
+from ..locate import find_model, known_models
 
 
 def robots() -> list[str]:
