@@ -1,8 +1,10 @@
 """Compile a generated/<robot>/ folder into a shared library, once per source hash.
 
-The library is cached under $FTC_CORE_CACHE (default ~/.cache/ftc_core), named by the
-SHA-256 of the C sources and the compiler command, so an edited or regenerated folder
-is rebuilt and an unchanged one is loaded at once.  Written to a temporary name and
+The library holds the generated C and the robot's CPython extension (ftc_core.extension,
+written from the manifest), so the same file serves ctypes (the loops) and Python calls.
+It is cached under $FTC_CORE_CACHE (default ~/.cache/ftc_core), named by the SHA-256 of
+the C sources, the compiler command and the Python/numpy ABI, so an edited or regenerated
+folder is rebuilt and an unchanged one is loaded at once.  Written to a temporary name and
 renamed, so concurrent test workers never load a half-written file.
 """
 from __future__ import annotations
@@ -11,8 +13,14 @@ import hashlib
 import os
 import shutil
 import subprocess
+import sys
+import sysconfig
 import tempfile
 from pathlib import Path
+
+import numpy as np
+
+from . import extension
 
 CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Wno-unused-parameter"]
 
@@ -44,17 +52,24 @@ def shared_library(folder: Path) -> Path:
     if not srcs:
         raise BuildError(f"{folder}: no C sources")
     cc = compiler()
-    digest = hashlib.sha256(" ".join([cc, *CFLAGS]).encode())
+    ext_source = extension.folder_source(folder)
+    includes = [str(folder), sysconfig.get_paths()["include"], np.get_include()]
+    digest = hashlib.sha256(" ".join([cc, *CFLAGS, sys.version, np.__version__, *includes[1:]]).encode())
     for src in srcs + sorted(folder.glob("*.h")):
         digest.update(src.name.encode() + b"\0" + src.read_bytes())
+    digest.update(b"extension\0" + ext_source.encode())
     target = cache_dir() / f"{folder.name}-{digest.hexdigest()[:20]}.so"
     if target.exists():
         return target
     target.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.NamedTemporaryFile(dir=target.parent, suffix=".so", delete=False) as tmp:
         tmp_path = Path(tmp.name)
-    cmd = [cc, *CFLAGS, "-I", str(folder), *map(str, srcs), "-o", str(tmp_path), "-lm"]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    with tempfile.TemporaryDirectory(dir=target.parent) as work:
+        ext_c = Path(work) / f"{extension.module_name(folder.name)}.c"
+        ext_c.write_text(ext_source)
+        cmd = [cc, *CFLAGS, *(f"-I{i}" for i in includes), *map(str, srcs), str(ext_c),
+               "-o", str(tmp_path), "-lm"]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         tmp_path.unlink(missing_ok=True)
         raise BuildError(f"compiling {folder} failed:\n{' '.join(cmd)}\n{proc.stderr}")

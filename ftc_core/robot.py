@@ -8,9 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import locate
+from . import extension, locate
 from .build import shared_library
-from .cfunction import CFunction, check_input
+from .cfunction import check_input
 
 
 @dataclass(frozen=True)
@@ -34,10 +34,13 @@ class Robot:
         self.joint_names: tuple[str, ...] = tuple(j["name"] for j in joints)
         self.limits = JointLimits(*(np.array([j[k] for j in joints])
                                     for k in ("q_min", "q_max", "qd_max", "tau_max")))
-        self._lib = ctypes.CDLL(str(shared_library(self.folder)))
-        prefix = self.name + "_"
-        self.functions = {name[len(prefix):]: CFunction(self._lib, name, entry)
-                          for name, entry in self.manifest["functions"].items()}
+        library = shared_library(self.folder)
+        self._lib = ctypes.CDLL(str(library))
+        # {name without the robot prefix: function}, called as f(*inputs, out=None) (one point,
+        # or k points when input 0 has a leading axis) and f.batch(...); see ftc_core/extension.c
+        self.functions = extension.load(library, self.name).functions
+        self._zeros = np.zeros(self.n)
+        self._zeros.flags.writeable = False
         self._rollout = self._lib[f"{self.name}_plant_rollout"]
         self._rollout.restype = ctypes.c_int
         self._rollout.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int, ctypes.c_double,
@@ -87,19 +90,19 @@ class Robot:
 
     def energy(self, q, qd, z=None):
         """[kinetic, potential, bristle] energy in J."""
-        return self.functions["energy"](q, qd, np.zeros(self.n) if z is None else z)
+        return self.functions["energy"](q, qd, self._zeros if z is None else z)
 
     def friction(self, qd, z):
         """(z', F): LuGre bristle rate and friction torque."""
         return self.functions["friction"](qd, z)
 
     def forward_dynamics(self, q, qd, tau, z, friction: bool | float = True):
-        return self.functions["forward_dynamics"](q, qd, tau, z, float(friction))
+        return self.functions["forward_dynamics"](q, qd, tau, z, friction)
 
     # --- the discrete plant ---------------------------------------------------------
     def plant_step(self, x, tau, dt: float, friction: bool | float = True):
         """x after one period dt with tau held (x = [q, qd, z])."""
-        return self.functions["plant_step"](x, tau, dt, float(friction))
+        return self.functions["plant_step"](x, tau, dt, friction)
 
     def rollout(self, x0, tau, dt: float, friction: bool | float = True) -> np.ndarray:
         """States x_0..x_N under torques tau (N, n), in one C call; returns (N + 1, nx)."""
