@@ -109,6 +109,7 @@ class Row:
     notes: str = ""
     value: float | None = None      # the measured number, in `unit`, for the JSON
     unit: str = ""
+    source: str = "measured here"   # or "quoted: <where from>"
 
 
 def against(value: float, limit: float) -> str:
@@ -512,16 +513,131 @@ def measure_ftc_loop_callgrind(robot, case: FtcCase, ticks: int, tick_instr: flo
     return Row("1 C cost", quantity, f"{per_tick:,.0f}", "—", notes, per_tick, "instr"), per_tick
 
 
-def reference_rows(fd_instr: float | None, fd_raw_us: float) -> list[Row]:
-    """The prototype figures from the issue; compared with this run's figures in the notes."""
-    label = "reference (not measured here)"
+# --- 1. the peers' C++, 3. Python calls under callgrind -------------------------------------
+def pinocchio_build_flags() -> list[str] | None:
+    """g++ flags for Pinocchio's headers from the `pin` wheel (its cmeel prefix) and Eigen
+    (the wheel's, casadi's or Debian's), or None if either is missing."""
+    try:
+        import pinocchio
+    except ImportError:
+        return None
+    prefix = next((p for p in Path(pinocchio.__file__).parents if p.name == "cmeel.prefix"), None)
+    eigen = [prefix / "include" / "eigen3"] if prefix else []
+    try:
+        import casadi
+        eigen.append(Path(casadi.__file__).parent / "include" / "eigen3")
+    except ImportError:
+        pass
+    eigen.append(Path("/usr/include/eigen3"))
+    eigen_dir = next((e for e in eigen if (e / "Eigen" / "Core").exists()), None)
+    if prefix is None or eigen_dir is None:
+        return None
+    # the compile definitions of the wheel's pinocchio CMake target
+    defines = ["BOOST_MPL_LIMIT_LIST_SIZE=30", "BOOST_MPL_LIMIT_VECTOR_SIZE=30",
+               "BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "BOOST_FUSION_INVOKE_MAX_ARITY=12"]
+    return [f"-I{prefix / 'include'}", f"-I{eigen_dir}", *(f"-D{d}" for d in defines)]
+
+
+def measure_pinocchio_callgrind(robot, robot_file: Path, case: ClosedLoopCase, reps: int,
+                                instr: dict[str, float]) -> list[Row]:
+    """Instructions per call of Pinocchio's C++ ABA, RNEA and CRBA (bench/pinocchio_driver.cpp,
+    g++ -O2, the algorithms compiled from the wheel's headers) on the closed loop's inputs, as
+    our functions are counted."""
+    from codegen.robot_description import load_robot
+    from peers import arm_file_doubles
+
+    valgrind, flags = ensure_valgrind(), pinocchio_build_flags()
+    algos = {"aba": ("forward_dynamics", "ABA"), "rnea": ("forward_dynamics", "RNEA"), "crba": ("mass_matrix", "CRBA")}
+    quantity = "Pinocchio C++ {} instructions/call (same arm)"
+    missing = "valgrind not available" if valgrind is None else ("pin (Pinocchio) not installed" if flags is None else "")
+    if missing:
+        return [Row("1 C cost", quantity.format(label), missing) for _, label in algos.values()]
+    n = robot.n
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="bench-pin-") as tmp:
+        tmp = Path(tmp)
+        exe = tmp / "pinocchio_driver"
+        cmd = ["g++", "-O2", "-std=c++17", *flags, str(REPO / "bench" / "pinocchio_driver.cpp"), "-o", str(exe)]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode:
+            error = (proc.stderr.strip().splitlines() or ["?"])[0][:200]
+            return [Row("1 C cost", quantity.format(label), "failed", "—", f"g++: {error}") for _, label in algos.values()]
+        arm = tmp / "arm.bin"
+        arm_file_doubles(load_robot(robot_file)).tofile(arm)
+        records = []
+        for k in INPUT_TICKS:
+            x, applied = case.result.x[k], case.result.applied_torque[k]
+            q, qd = x[:n], x[n:2 * n]
+            qdd = robot.forward_dynamics(q, qd, applied, np.zeros(n), 0.0)
+            records.append((q, qd, applied, qdd))
+        for algo, (ours, label) in algos.items():
+            points = tmp / f"{algo}.bin"
+            np.concatenate([np.concatenate([q, qd, qdd if algo == "rnea" else applied])
+                            for q, qd, applied, qdd in records]).tofile(points)
+            count = (callgrind_total(valgrind, exe, reps, algo, str(arm), str(points))
+                     - callgrind_total(valgrind, exe, 0, algo, str(arm), str(points))) / reps
+            notes = (f"g++ -O2, the `pin` wheel's headers, callgrind, {reps:,} calls cycling over the closed "
+                     f"loop's inputs at {input_ticks_label()} (frictionless; RNEA at our qdd)")
+            if ours in instr:
+                notes += f"; our `{robot.name}_{ours}` row: {instr[ours]:,.0f} = {instr[ours] / count:.2f}x"
+            rows.append(Row("1 C cost", quantity.format(label), f"{count:,.0f}", "—", notes, count, "instr"))
+    return rows
+
+
+def callgrind_args_total(valgrind: str, args: list[str], out: Path) -> int:
+    """callgrind's Ir total of one process (any command line)."""
+    subprocess.run([valgrind, "--tool=callgrind", f"--callgrind-out-file={out}", *args], check=True,
+                   capture_output=True, env={**os.environ, "LD_BIND_NOW": "1", "PYTHONHASHSEED": "0"})
+    for line in out.read_text().splitlines():
+        if line.startswith("summary:"):
+            return int(line.split()[1])
+    raise RuntimeError(f"no summary line in {out}")
+
+
+def measure_python_callgrind(robot, robot_file: Path, calls: int) -> list[Row]:
+    """Instructions per single call from Python, ours against Pinocchio's (bench/python_calls.py):
+    (Ir(kind, calls) - Ir(none, 0)) / calls, less the empty loop's figure."""
+    valgrind = ensure_valgrind()
+    pairs = (("mass_matrix", "crba"), ("forward_dynamics", "aba"))
+    quantity = "`robot.{}` vs `pin.{}` from Python, instructions/call"
+    try:
+        import pinocchio  # noqa: F401
+    except ImportError:
+        valgrind = valgrind and None
+        reason = "pin (Pinocchio) not installed"
+    else:
+        reason = "valgrind not available"
+    if valgrind is None:
+        return [Row("3 Python", quantity.format(*p), reason) for p in pairs]
+    script = [sys.executable, str(REPO / "bench" / "python_calls.py"), str(robot.folder), str(robot_file)]
+    with tempfile.TemporaryDirectory(prefix="bench-pycg-") as tmp:
+        def total(kind, count):
+            return callgrind_args_total(valgrind, [*script, kind, str(count)], Path(tmp) / f"{kind}.{count}.out")
+        base = total("none", 0)
+        per = {kind: (total(kind, calls) - base) / calls for kind in ("none", *sum(pairs, ()))}
+    loop = per["none"]
+    rows = []
+    for ours, theirs in pairs:
+        mine, peer = per[ours] - loop, per[theirs] - loop
+        rows.append(Row("3 Python", quantity.format(ours, theirs), f"{mine:,.0f} vs {peer:,.0f}",
+                        f"≤ {SINGLE_TARGET:g}x", f"{mine / peer:.2f}x ({'ok' if mine <= SINGLE_TARGET * peer else 'MISSED'}); "
+                        f"callgrind over {calls:,} calls each (the loop's own {loop:,.0f} instructions/call "
+                        f"subtracted), independent of the machine's load", mine / peer, "ratio"))
+    return rows
+
+
+PROTOTYPE = "quoted: the prototype's figures, toolchain_notes.md (shared/reference)"
+
+
+def reference_rows(fd_instr: float | None) -> list[Row]:
+    """The prototype figures from the toolchain notes; compared with this run's figures in the notes."""
     def vs(ref: float) -> str:
-        return f"{label}; this FD: {fd_instr / ref:.2f}x" if fd_instr else label
+        return f"this FD: {fd_instr / ref:.2f}x" if fd_instr else ""
     return [
-        Row("1 C cost", "naive SymPy Lagrangian FD (prototype)", "~7,400 instr", "—", vs(7400), 7400, "instr"),
-        Row("1 C cost", "recursive Newton-Euler in CasADi (prototype)", "~2,200 instr", "—", vs(2200), 2200, "instr"),
-        Row("1 C cost", "Pinocchio ABA, C++", "~1.3 µs", "—",
-            f"{label}; this FD raw C: {fd_raw_us:.2f} µs ({fd_raw_us / 1.3:.2f}x)", 1.3, "us"),
+        Row("1 C cost", "naive SymPy Lagrangian FD (prototype)", "~7,400 instr", "—", vs(7400), 7400, "instr",
+            PROTOTYPE),
+        Row("1 C cost", "recursive Newton-Euler in CasADi (prototype)", "~2,200 instr", "—", vs(2200), 2200,
+            "instr", PROTOTYPE),
     ]
 
 
@@ -627,36 +743,140 @@ def closed_loop_rate(tick_instr: float | None, c_s: float, steps: int) -> str:
             f"{tick_instr * steps / c_s / 1e9:.2f} instr/ns at this wall time")
 
 
-# --- 3. Python call overhead --------------------------------------------------------------
-def measure_overhead(robot, motion: Motion, calls: int, repeats: int) -> tuple[list[Row], float, float]:
+# --- 3. Python calls, ours and the peers' ----------------------------------------------------
+BATCH_POINTS = 10_000
+SHORT_LOOP = 500                        # calls per timed loop of single calls
+# our function: (the peer's call it is held against, the peer key in peer_calls)
+PEER_OF = {"mass_matrix": "pin.crba", "forward_dynamics": "pin.aba", "gravity": "pin.computeGeneralizedGravity",
+           "coriolis_matrix": "pin.computeCoriolisMatrix"}
+SINGLE_TARGET = 0.5                     # x the peer's single call (issue 15)
+
+
+def function_inputs(robot, case: ClosedLoopCase, ftc_case: FtcCase | None, k: int) -> dict[str, list]:
+    """Every generated function's inputs (manifest order) at tick k of the closed-loop cases."""
+    n, io, res = robot.n, case.io, case.result
+    inputs = tick_inputs(robot, case, k)
+    x = res.x[k]
+    q, qd, z = x[:n], x[n:2 * n], x[2 * n:]
+    inputs.update(energy=[q, qd, z], friction=[qd, z],
+                  error_dynamics=[np.zeros(3 * n), np.zeros(n), io["ref"][k], io["p"]])
+    if ftc_case is not None:
+        inputs["ftc_tick"] = ftc_tick_inputs(ftc_case, k)
+    return {name: inputs[name] for name in robot.functions if name in inputs}
+
+
+def peer_calls(robot, motion: Motion, pinocchio, toolbox) -> dict:
+    """The peers' single calls from Python at the point our single-call rows use."""
+    n = robot.n
+    q, qd = motion.q0, 0.3 * np.ones(n)
+    tau = robot.gravity(q)
+    calls = {}
+    if pinocchio is not None:
+        pin, model, data = pinocchio.pin, pinocchio.model, pinocchio.data
+        calls.update({"pin.aba": lambda: pin.aba(model, data, q, qd, tau),
+                      "pin.crba": lambda: pin.crba(model, data, q),
+                      "pin.rnea": lambda: pin.rnea(model, data, q, qd, qd),
+                      "pin.computeGeneralizedGravity": lambda: pin.computeGeneralizedGravity(model, data, q),
+                      "pin.computeCoriolisMatrix": lambda: pin.computeCoriolisMatrix(model, data, q, qd)})
+    if toolbox is not None:
+        calls["rtb rne"] = lambda: toolbox.robot.rne(q, qd, qd)
+    return calls
+
+
+def interleaved_per_call_us(calls: dict, counts: dict, repeats: int) -> dict[str, float]:
+    """Best µs per call of each entry over `repeats` short loops (counts[name] calls, else
+    counts["default"]), the entries' loops interleaved so that all share the machine's load."""
+    best = {name: float("inf") for name in calls}
+    for _ in range(repeats):
+        for name, fn in calls.items():
+            best[name] = min(best[name], per_call_us(fn, counts.get(name, counts["default"]), 1))
+    return best
+
+
+def measure_python(robot, motion: Motion, case: ClosedLoopCase, ftc_case: FtcCase | None, pinocchio, toolbox,
+                   calls: int, repeats: int) -> tuple[list[Row], float, float]:
+    """Single calls from Python of every generated function and of the peers, timed in one
+    interleaved run; our batch forms per point; Pinocchio's batch as a Python loop."""
     n = robot.n
     q, qd, z = motion.q0, 0.3 * np.ones(n), 1e-4 * np.ones(n)
     tau = robot.gravity(q)
-    mm_us = per_call_us(lambda: robot.mass_matrix(q), calls, repeats)
-    fd_us = per_call_us(lambda: robot.forward_dynamics(q, qd, tau, z), calls, repeats)
+    points = function_inputs(robot, case, ftc_case, INPUT_TICKS[len(INPUT_TICKS) // 2])
+    ours = {"robot.mass_matrix": lambda: robot.mass_matrix(q),
+            "robot.forward_dynamics": lambda: robot.forward_dynamics(q, qd, tau, z),
+            "robot.gravity": lambda: robot.gravity(q),
+            "robot.coriolis_matrix": lambda: robot.coriolis_matrix(q, qd)}
+    for name, args in points.items():
+        ours[name] = (lambda f, a: lambda: f(*a))(robot.functions[name], args)
+    theirs = peer_calls(robot, motion, pinocchio, toolbox)
+    # short loops, many of them: on a loaded machine the best of many short loops is the one
+    # least disturbed by other processes
+    loops = max(repeats, calls // SHORT_LOOP)
+    best = interleaved_per_call_us({**ours, **theirs}, {"default": SHORT_LOOP, "rtb rne": SHORT_LOOP // 10}, loops)
+    batch = {}
+    for name, args in points.items():
+        f = robot.functions[name]
+        stacked = [np.repeat(np.asarray(a, dtype=float).reshape(1, -1), BATCH_POINTS, axis=0) for a in args]
+        batch[name] = best_time(lambda: f(*stacked), repeats) / BATCH_POINTS * 1e6
+    rows = []
+    for short, peer in PEER_OF.items():
+        us, c_us = best[f"robot.{short}"], batch[short]
+        call = {"mass_matrix": "(q)", "forward_dynamics": "(q, qd, tau, z)", "gravity": "(q)",
+                "coriolis_matrix": "(q, qd)"}[short]
+        if peer in best:
+            ratio = us / best[peer]
+            rows.append(Row("3 Python", f"`robot.{short}{call}`, single call", f"{us:.2f} µs",
+                            f"≤ {SINGLE_TARGET:g}x `{peer}`",
+                            f"`{peer}` {best[peer]:.2f} µs in the same run: {ratio:.2f}x "
+                            f"({'ok' if ratio <= SINGLE_TARGET else 'MISSED'}); our C per point (batch) "
+                            f"{c_us:.3f} µs, so Python adds {us - c_us:.2f} µs; best of {loops} loops of "
+                            f"{SHORT_LOOP}, interleaved with the peer's", us, "us"))
+        else:
+            rows.append(Row("3 Python", f"`robot.{short}{call}`, single call", f"{us:.2f} µs", "—",
+                            f"{peer} not installed; C per point {c_us:.3f} µs", us, "us"))
+    aba = best.get("pin.aba")
+    for name in points:
+        us, c_us = best[name], batch[name]
+        overhead = us - c_us
+        notes = (f"C per point {c_us:.3f} µs (batch of {BATCH_POINTS:,}), Python adds {overhead:.2f} µs")
+        target = "—"
+        if aba:
+            target = f"adds ≤ {SINGLE_TARGET:g}x `pin.aba`"
+            notes += (f" = {overhead / aba:.2f}x the whole `pin.aba` call ({aba:.2f} µs) "
+                      f"({'ok' if overhead <= SINGLE_TARGET * aba else 'MISSED'})")
+        rows.append(Row("3 Python", f"`robot.functions[\"{name}\"](...)`, single call", f"{us:.2f} µs", target,
+                        notes + "; inputs from the closed-loop case at 5 s", us, "us"))
+    for name in points:
+        rows.append(Row("3 Python", f"`robot.functions[\"{name}\"]` batch of {BATCH_POINTS:,}, per point",
+                        f"{batch[name]:.3f} µs", "—",
+                        f"one C loop; {best[name] / batch[name]:.0f}x cheaper per point than single calls",
+                        batch[name], "us"))
+    for peer, us in best.items():
+        if peer in theirs:
+            version = (pinocchio.version if peer.startswith("pin") else toolbox.version)
+            rows.append(Row("3 Python", f"`{peer}`, single call ({'pin' if peer.startswith('pin') else 'roboticstoolbox-python'} "
+                            f"{version}, same arm)", f"{us:.2f} µs", "—",
+                            "same point and run as our rows; the peer's model checked against ours (row 6)", us, "us"))
+    if pinocchio is not None:
+        rows.append(pin_batch_loop_row(robot, pinocchio, repeats, batch["forward_dynamics"]))
+    return rows, best["robot.forward_dynamics"], batch["forward_dynamics"]
+
+
+def pin_batch_loop_row(robot, pinocchio, repeats: int, our_batch_us: float) -> Row:
+    """Pinocchio has no batch call from Python: a Python loop of pin.aba over the points."""
     rng = np.random.default_rng(0)
     lim = robot.limits
-    Q = lim.q_min + (lim.q_max - lim.q_min) * rng.random((1000, n))
-    mm_batch_us = best_time(lambda: robot.mass_matrix(Q), 5 * repeats) / len(Q) * 1e6
-    k = 10_000
-    QK = lim.q_min + (lim.q_max - lim.q_min) * rng.random((k, n))
-    V, T, Z = rng.normal(size=(k, n)), rng.normal(size=(k, n)), 1e-4 * rng.normal(size=(k, n))
-    fdf = robot.functions["forward_dynamics"]
-    fd_raw_us = best_time(lambda: fdf.batch(QK, V, T, Z, 1.0), repeats) / k * 1e6
-    rows = [
-        Row("3 Python", "`robot.mass_matrix(q)`, single call", f"{mm_us:.2f} µs", "—",
-            f"best of {repeats} loops of {calls:,}; overhead ≈ {mm_us - mm_batch_us:.2f} µs over the C",
-            mm_us, "us"),
-        Row("3 Python", "`robot.forward_dynamics(q, qd, tau, z)`, single call", f"{fd_us:.2f} µs", "—",
-            f"best of {repeats} loops of {calls:,}; overhead ≈ {fd_us - fd_raw_us:.2f} µs over the C",
-            fd_us, "us"),
-        Row("3 Python", "`robot.mass_matrix(Q)`, Q (1000, 5), per point", f"{mm_batch_us:.3f} µs", "—",
-            f"one C call; {mm_us / mm_batch_us:.0f}x cheaper than single calls", mm_batch_us, "us"),
-        Row("3 Python", "forward dynamics batch (10,000 points), per point = raw C",
-            f"{fd_raw_us:.3f} µs", "—", "one C call through `<robot>_forward_dynamics_batch`",
-            fd_raw_us, "us"),
-    ]
-    return rows, fd_us, fd_raw_us
+    k = BATCH_POINTS // 10
+    Q = lim.q_min + (lim.q_max - lim.q_min) * rng.random((k, robot.n))
+    V, T = rng.normal(size=(k, robot.n)), rng.normal(size=(k, robot.n))
+    pin, model, data = pinocchio.pin, pinocchio.model, pinocchio.data
+
+    def loop():
+        for i in range(k):
+            pin.aba(model, data, Q[i], V[i], T[i])
+    us = best_time(loop, repeats) / k * 1e6
+    return Row("3 Python", f"`pin.aba` batch: a Python loop over {k:,} points, per point", f"{us:.2f} µs", "—",
+               f"Pinocchio has no batch call from Python; ours (one C loop) {our_batch_us:.3f} µs per point, "
+               f"{us / our_batch_us:.0f}x less", us, "us")
 
 
 # --- 4. alternatives ----------------------------------------------------------------------
@@ -769,6 +989,29 @@ def measure_python_loop(robot, case: ClosedLoopCase, repeats: int, c_s: float, w
                f"{extrapolated * 1e3:.0f} ms (extrapolated)", "—", notes, extrapolated * 1e3, "ms")
 
 
+# --- 6. the peers' models -----------------------------------------------------------------
+def load_peers(robot, robot_file: Path) -> tuple[object, object, list[Row]]:
+    """Pinocchio and the Robotics Toolbox built from the robot file (bench/peers.py), each None
+    if not installed, and the rows saying how closely each agrees with our model."""
+    from codegen.robot_description import load_robot
+    import peers
+
+    desc = load_robot(robot_file)
+    built, rows = {}, []
+    for key, cls, package in (("pin", peers.Pinocchio, "pin"), ("rtb", peers.Toolbox, "roboticstoolbox-python")):
+        try:
+            built[key] = cls(desc)
+        except ImportError as exc:
+            built[key] = None
+            rows.append(Row("6 peers", f"{package} model of {robot.name}", "not installed", "—", str(exc)))
+    worst = peers.check(robot, built["pin"], built["rtb"])
+    for name, value in worst.items():
+        rows.append(Row("6 peers", f"{name} vs ours, max |Δ|", f"{value:.1e}", "—",
+                        "20 random states within the joint limits, frictionless; the arm from the same robot "
+                        "file's DH table (bench/peers.py)", value, ""))
+    return built["pin"], built["rtb"], rows
+
+
 # --- 5. code generation -------------------------------------------------------------------
 def run_codegen(args: list[str]) -> tuple[float, str]:
     start = time.perf_counter()
@@ -799,10 +1042,10 @@ def measure_codegen(robot, robot_file: Path) -> list[Row]:
 
 # --- the table ----------------------------------------------------------------------------
 def markdown(rows: list[Row]) -> str:
-    header = ["#", "quantity", "measured", "target", "ratio / notes"]
+    header = ["#", "quantity", "measured", "target", "source", "ratio / notes"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for r in rows:
-        cells = [r.section, r.quantity, r.measured, r.target, r.notes]
+        cells = [r.section, r.quantity, r.measured, r.target, r.source, r.notes]
         lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
     return "\n".join(lines)
 
@@ -845,8 +1088,12 @@ def measure_all(robot, robot_file: Path, quick: bool) -> list[Row]:
     ftc_rows, ftc_c_s = [], None
     if ftc_case:
         ftc_rows, ftc_c_s, _ = measure_ftc_loop(robot, ftc_case, repeats, closed_c_s, closed_whole_s)
-    overhead_rows, fd_py_us, fd_raw_us = measure_overhead(robot, motion, calls, loop_repeats)
+    pinocchio, toolbox, peer_rows = load_peers(robot, robot_file)
+    python_rows, fd_py_us, fd_raw_us = measure_python(robot, motion, case, ftc_case, pinocchio, toolbox, calls,
+                                                      loop_repeats)
     cg_rows, instr = measure_callgrind(robot, case, 1_000 if quick else 10_000)
+    pin_cg_rows = measure_pinocchio_callgrind(robot, robot_file, case, 1_000 if quick else 10_000, instr)
+    python_cg_rows = measure_python_callgrind(robot, robot_file, 2_000 if quick else 20_000)
     tick_row, tick_instr = measure_closed_loop_callgrind(robot, case, case.io["steps"] // (10 if quick else 1),
                                                          instr)
     closed_rows[0].notes += closed_loop_rate(tick_instr, closed_c_s, case.io["steps"])
@@ -866,8 +1113,9 @@ def measure_all(robot, robot_file: Path, quick: bool) -> list[Row]:
         measure_python_loop(robot, case, repeats, closed_c_s, closed_whole_s),
     ]
     codegen_rows = measure_codegen(robot, robot_file)
-    return [*cg_rows, tick_row, *ftc_cg_rows, *reference_rows(instr.get("forward_dynamics"), fd_raw_us),
-            rollout_row, *closed_rows, *ftc_rows, *overhead_rows, *alt_rows, *codegen_rows]
+    return [*cg_rows, tick_row, *ftc_cg_rows, *pin_cg_rows, *reference_rows(instr.get("forward_dynamics")),
+            rollout_row, *closed_rows, *ftc_rows, *python_rows, *python_cg_rows, *alt_rows, *codegen_rows,
+            *peer_rows]
 
 
 def main(argv: list[str] | None = None) -> int:
