@@ -33,6 +33,9 @@ def check_seed(seed) -> int:
 def normals(lib, prefix: str, seed: int, stream: int, rows: int, std) -> np.ndarray:
     """(rows, cols) noise std[c] * z from the generated <prefix>_normal_fill."""
     std = np.ascontiguousarray(np.atleast_1d(np.asarray(std, dtype=float)))
+    if not std.any():                  # no noise: zeros, without drawing (std * z would be +-0)
+        check_seed(seed)
+        return np.zeros((rows, std.size))
     out = np.empty((rows, std.size))
     fill = lib[f"{prefix}_normal_fill"]
     fill.restype = ctypes.c_int

@@ -95,12 +95,30 @@ class Sinusoid:
     def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         t = np.asarray(t, dtype=float)
         w = 2.0 * math.pi * self.frequency
-        sin, cos = np.sin(w * t + self.phase), np.cos(w * t + self.phase)
-        if self.ramp > 0:
+        angle = w * t + self.phase
+        sin, cos = np.sin(angle), np.cos(angle)
+        a = self.amplitude
+        if not self.ramp > 0:
+            return self._faded(sin, cos, w, 1.0, 0.0, 0.0)
+        flat = t.ravel()
+        fading = int(np.searchsorted(flat, self.ramp)) if flat.size and np.all(flat[1:] >= flat[:-1]) else None
+        if fading is None:                     # unsorted times: the blend everywhere
             b, db, ddb = blend(t / self.ramp)
-            db, ddb = db / self.ramp, ddb / self.ramp**2
-        else:
-            b, db, ddb = 1.0, 0.0, 0.0
+            return self._faded(sin, cos, w, b, db / self.ramp, ddb / self.ramp**2)
+        # sorted times: the blend only where it is not yet 1 (from t = ramp on it is exactly
+        # s = 1, s' = s'' = 0, and the full formulas reduce to these, to the bit)
+        sin, cos = sin.ravel(), cos.ravel()
+        q, qd, qdd = np.empty_like(flat), np.empty_like(flat), np.empty_like(flat)
+        b, db, ddb = blend(flat[:fading] / self.ramp)
+        q[:fading], qd[:fading], qdd[:fading] = self._faded(sin[:fading], cos[:fading], w, b, db / self.ramp,
+                                                            ddb / self.ramp**2)
+        q[fading:] = self.offset + a * sin[fading:]
+        qd[fading:] = a * (w * cos[fading:])
+        qdd[fading:] = a * -(w**2 * sin[fading:])
+        return q.reshape(t.shape), qd.reshape(t.shape), qdd.reshape(t.shape)
+
+    def _faded(self, sin, cos, w, b, db, ddb):
+        """q, qd, qdd with the amplitude scaled by the blend b (db, ddb: its time derivatives)."""
         a = self.amplitude
         q = self.offset + a * b * sin
         qd = a * (db * sin + b * w * cos)  # product rule: (b sin)' = b' sin + b w cos
@@ -147,5 +165,8 @@ def reference(joints: Sequence[JointReference], t: np.ndarray) -> np.ndarray:
         raise ValueError(f"t must be 1-D, got shape {t.shape}")
     if not joints:
         raise ValueError("reference: need at least one joint")
-    q, qd, qdd = zip(*(joint.evaluate(t) for joint in joints))
-    return np.hstack([np.stack(q, axis=1), np.stack(qd, axis=1), np.stack(qdd, axis=1)])
+    n = len(joints)
+    out = np.empty((t.size, 3 * n))
+    for j, joint in enumerate(joints):
+        out[:, j], out[:, n + j], out[:, 2 * n + j] = joint.evaluate(t)
+    return out

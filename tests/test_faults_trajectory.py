@@ -249,3 +249,14 @@ def test_runtime_modules_do_not_import_sympy_or_casadi():
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                             cwd=Path(__file__).resolve().parents[1])
     assert result.stdout.strip() == "[]"
+
+
+def test_ramped_sinusoid_same_on_sorted_and_unsorted_times():
+    """Sorted times take the fast path (the blend only up to the ramp's end); any other order
+    the blend everywhere: both give the same reference."""
+    wave = Sinusoid(0.2, 0.3, 0.7, phase=0.4, ramp=1.5)
+    t = 1e-3 * np.arange(4001)
+    order = np.random.default_rng(0).permutation(t.size)
+    for fast, full in zip(wave.evaluate(t), wave.evaluate(t[order])):
+        np.testing.assert_allclose(fast[order], full, rtol=0, atol=1e-15)
+        assert fast.shape == t.shape
