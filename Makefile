@@ -26,7 +26,13 @@ codegen: $(STAMP)
 codegen-check: $(STAMP)
 	$(PYTHON) -m codegen --check
 
-bench: $(STAMP) browser
+BENCH_STAMP := $(VENV)/.bench-stamp
+
+$(BENCH_STAMP): $(STAMP)
+	$(PYTHON) -m pip install -q -e '.[dev,bench]'
+	touch $(BENCH_STAMP)
+
+bench: $(BENCH_STAMP) browser
 	$(PYTHON) bench/run.py
 	$(PYTHON) bench/panel_latency.py
 

@@ -1,15 +1,18 @@
 """Instructions of single calls from Python, ours and Pinocchio's, for callgrind (bench/run.py).
 
-    python bench/python_calls.py FOLDER ROBOT_FILE KIND CALLS
+    valgrind --tool=callgrind --dump-before=getppid python bench/python_calls.py FOLDER ROBOT_FILE CALLS
 
 Loads the generated FOLDER and builds Pinocchio's model of ROBOT_FILE (bench/peers.py), then
-makes CALLS calls of KIND: none (an empty lambda: the loop itself), mass_matrix,
-forward_dynamics (`robot.<kind>(...)`), crba or aba (`pinocchio.<kind>(model, data, ...)`).
-Every kind does the same set-up, so (Ir(KIND, CALLS) - Ir(any, 0)) / CALLS less the `none`
-figure is the instructions of one call, whatever the machine's load.
+for each kind of KINDS in order makes CALLS calls of it: none (an empty lambda: the loop
+itself), mass_matrix, forward_dynamics (`robot.<kind>(...)`), crba, aba
+(`pinocchio.<kind>(model, data, ...)`).  os.getppid() marks the start of each kind and the
+end of the last, so that callgrind dumps one file per kind (the set-up is dump 1, kind i is
+dump i + 2).  Dump / CALLS less the `none` figure is the instructions of one call, whatever
+the machine's load.
 """
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -25,7 +28,7 @@ from peers import Pinocchio  # noqa: E402
 KINDS = ("none", "mass_matrix", "forward_dynamics", "crba", "aba")
 
 
-def main(folder: str, robot_file: str, kind: str, calls: int) -> None:
+def main(folder: str, robot_file: str, calls: int) -> None:
     robot = ftc_core.load(folder)
     pin = Pinocchio(load_robot(robot_file))
     n = robot.n
@@ -33,14 +36,21 @@ def main(folder: str, robot_file: str, kind: str, calls: int) -> None:
     qd, z = 0.3 * np.ones(n), 1e-4 * np.ones(n)
     tau = robot.gravity(q)
     model, data = pin.model, pin.data
-    fn = {"none": lambda: None,
-          "mass_matrix": lambda: robot.mass_matrix(q),
-          "forward_dynamics": lambda: robot.forward_dynamics(q, qd, tau, z),
-          "crba": lambda: pin.pin.crba(model, data, q),
-          "aba": lambda: pin.pin.aba(model, data, q, qd, tau)}[kind]
-    for _ in range(calls):
-        fn()
+    crba, aba = pin.pin.crba, pin.pin.aba
+    fns = {"none": lambda: None,
+           "mass_matrix": lambda: robot.mass_matrix(q),
+           "forward_dynamics": lambda: robot.forward_dynamics(q, qd, tau, z),
+           "crba": lambda: crba(model, data, q),
+           "aba": lambda: aba(model, data, q, qd, tau)}
+    mark = os.getppid
+    for kind in KINDS:
+        fn = fns[kind]
+        fn()                        # first call outside the count (lazy set-up)
+        mark()
+        for _ in range(calls):
+            fn()
+    mark()
 
 
 if __name__ == "__main__":
-    main(sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4]))
+    main(sys.argv[1], sys.argv[2], int(sys.argv[3]))

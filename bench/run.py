@@ -18,7 +18,7 @@ Prints a markdown table and writes it as JSON to out/bench.json.  What is measur
    the driver built with -DFTC_LOOP gives the instructions per tick of <robot>_ftc_loop on
    that case.  Valgrind is apt-installed when missing
    and we are root; otherwise those rows say "valgrind not available".  The prototype's
-   figures from the issue are listed beside them, labelled "reference (not measured here)".
+   figures from the toolchain notes are listed beside them, labelled "quoted" in the source column.
 2. Rollout: 10 s at 1 kHz with LuGre friction, `robot.rollout` (one C call, 10,000
    plant steps) from a non-trivial pose; wall time (time.perf_counter), best of 7.  The
    torques (gravity compensation + PD onto a per-joint cosine, see Motion) are recorded
@@ -33,9 +33,14 @@ Prints a markdown table and writes it as JSON to out/bench.json.  What is measur
    degree, 1e-4 rad noise each, seed 3) and one sensor fault (shoulder primary +0.3 rad offset
    at 5 s); best of 7 of the <robot>_ftc_loop C call alone (robot.ftc_loop shimmed the same
    way) and of the whole simulate_ftc(...) call.
-3. Python overhead: us per single `robot.mass_matrix(q)` / `robot.forward_dynamics(...)`
-   (best of loops of 20,000 calls) and per point of the batch forms (one C call for many
-   points; the batch forward dynamics doubles as the raw-C time per call).
+3. Python calls (through the robot's CPython extension): us per single call of every generated
+   function and of Pinocchio's aba, crba, rnea, gravity and Coriolis calls and the Robotics
+   Toolbox's rne on the same arm (bench/peers.py), interleaved in one run; per point of the
+   batch forms; Pinocchio's batch as a Python loop; and the instructions per call from Python,
+   ours against Pinocchio's, under callgrind (bench/python_calls.py).  Pinocchio's C++ ABA, RNEA
+   and CRBA are counted under callgrind like our C (bench/pinocchio_driver.cpp, row 1), and the
+   whole simulate(...) / simulate_ftc(...) against their C call in instructions
+   (bench/whole_runs.py, row 2).  Row 6 checks each peer's model against ours.
 4. Alternatives: (a) `sympy.lambdify` (numpy, cse=True) of M, C, G from the Lagrangian
    model (s_i -> sin q_i, c_i -> cos q_i) and of the LuGre terms of codegen/friction.py,
    qdd = numpy.linalg.solve(M, tau - C qd - G - F); (b) scipy `solve_ivp` (RK45, rtol 1e-6,
@@ -538,6 +543,32 @@ def pinocchio_build_flags() -> list[str] | None:
     return [f"-I{prefix / 'include'}", f"-I{eigen_dir}", *(f"-D{d}" for d in defines)]
 
 
+def pinocchio_driver(flags: list[str]) -> Path:
+    """bench/pinocchio_driver.cpp built with g++ -O2 (minutes: Pinocchio's headers are heavy),
+    cached beside ftc_core's libraries by the hash of the source, the flags and the compiler."""
+    import hashlib
+
+    from ftc_core.build import cache_dir
+
+    source = REPO / "bench" / "pinocchio_driver.cpp"
+    cmd = ["g++", "-O2", "-std=c++17", *flags, str(source)]
+    version = subprocess.run(["g++", "--version"], capture_output=True, text=True).stdout
+    digest = hashlib.sha256("\0".join([*cmd, version]).encode() + source.read_bytes()).hexdigest()[:20]
+    exe = cache_dir() / f"bench-pinocchio-driver-{digest}"
+    if exe.exists():
+        return exe
+    exe.parent.mkdir(parents=True, exist_ok=True)
+    tmp = exe.with_name(exe.name + f".{os.getpid()}.tmp")
+    print("bench: compiling bench/pinocchio_driver.cpp (once) ...", file=sys.stderr)
+    proc = subprocess.run([*cmd, "-o", str(tmp)], capture_output=True, text=True)
+    if proc.returncode:
+        tmp.unlink(missing_ok=True)
+        error = next((line for line in proc.stderr.splitlines() if "error" in line), "?")[:200]
+        raise RuntimeError(f"g++: {error}")
+    os.replace(tmp, exe)
+    return exe
+
+
 def measure_pinocchio_callgrind(robot, robot_file: Path, case: ClosedLoopCase, reps: int,
                                 instr: dict[str, float]) -> list[Row]:
     """Instructions per call of Pinocchio's C++ ABA, RNEA and CRBA (bench/pinocchio_driver.cpp,
@@ -554,14 +585,12 @@ def measure_pinocchio_callgrind(robot, robot_file: Path, case: ClosedLoopCase, r
         return [Row("1 C cost", quantity.format(label), missing) for _, label in algos.values()]
     n = robot.n
     rows = []
+    try:
+        exe = pinocchio_driver(flags)
+    except RuntimeError as exc:
+        return [Row("1 C cost", quantity.format(label), "failed", "—", str(exc)) for _, label in algos.values()]
     with tempfile.TemporaryDirectory(prefix="bench-pin-") as tmp:
         tmp = Path(tmp)
-        exe = tmp / "pinocchio_driver"
-        cmd = ["g++", "-O2", "-std=c++17", *flags, str(REPO / "bench" / "pinocchio_driver.cpp"), "-o", str(exe)]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-        if proc.returncode:
-            error = (proc.stderr.strip().splitlines() or ["?"])[0][:200]
-            return [Row("1 C cost", quantity.format(label), "failed", "—", f"g++: {error}") for _, label in algos.values()]
         arm = tmp / "arm.bin"
         arm_file_doubles(load_robot(robot_file)).tofile(arm)
         records = []
@@ -584,45 +613,80 @@ def measure_pinocchio_callgrind(robot, robot_file: Path, case: ClosedLoopCase, r
     return rows
 
 
-def callgrind_args_total(valgrind: str, args: list[str], out: Path) -> int:
-    """callgrind's Ir total of one process (any command line)."""
-    subprocess.run([valgrind, "--tool=callgrind", f"--callgrind-out-file={out}", *args], check=True,
-                   capture_output=True, env={**os.environ, "LD_BIND_NOW": "1", "PYTHONHASHSEED": "0"})
-    for line in out.read_text().splitlines():
-        if line.startswith("summary:"):
-            return int(line.split()[1])
-    raise RuntimeError(f"no summary line in {out}")
+def inclusive_cost(valgrind: str, dump: Path, function: str) -> int:
+    """Instructions inside `function` and its callees in one callgrind dump."""
+    annotate = shutil.which("callgrind_annotate") or str(Path(valgrind).with_name("callgrind_annotate"))
+    text = subprocess.run([annotate, "--inclusive=yes", "--threshold=100", str(dump)], capture_output=True,
+                          text=True, check=True).stdout
+    for line in text.splitlines():
+        if line.rstrip().endswith(f":{function}") or f":{function} [" in line:
+            return int(line.split()[0].replace(",", ""))
+    raise RuntimeError(f"{function} not in {dump}")
+
+
+def measure_whole_runs_callgrind(robot) -> list[Row]:
+    """Whole simulate(...) / simulate_ftc(...) against their one C call, in instructions: one
+    callgrind run of bench/whole_runs.py (a dump per counted run)."""
+    import whole_runs
+
+    valgrind = ensure_valgrind()
+    quantity = "whole `{}(...)` / its `{}` C call, callgrind instructions"
+    names = {"closed_loop": "simulate", "ftc_loop": "simulate_ftc"}
+    if valgrind is None:
+        return [Row("2 whole runs", quantity.format(names[c], c), "valgrind not available") for c in whole_runs.CASES]
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="bench-whole-") as tmp:
+        out = Path(tmp) / "whole.out"
+        subprocess.run([valgrind, "--tool=callgrind", "--dump-before=getppid", f"--callgrind-out-file={out}",
+                        sys.executable, str(REPO / "bench" / "whole_runs.py"), str(robot.folder)], check=True,
+                       capture_output=True, env={**os.environ, "LD_BIND_NOW": "1", "PYTHONHASHSEED": "0"})
+        for i, case in enumerate(whole_runs.CASES):
+            dump = out.with_name(f"{out.name}.{2 * i + 3}")
+            total = next(int(line.split()[1]) for line in dump.read_text().splitlines() if line.startswith("summary:"))
+            c_call = inclusive_cost(valgrind, dump, f"{robot.name}_{case}")
+            ratio = total / c_call
+            rows.append(Row("2 whole runs", quantity.format(names[case], f"{robot.name}_{case}"), f"{ratio:.3f}x",
+                            "≤ 1.1x", f"{total:,} instructions in all, {c_call:,} in the C call; the rest is "
+                            f"Python set-up (references, faults, noise, arrays) {total - c_call:,}; "
+                            f"{'ok' if ratio <= 1.1 else 'MISSED'}; independent of the machine's load",
+                            ratio, "ratio"))
+    return rows
 
 
 def measure_python_callgrind(robot, robot_file: Path, calls: int) -> list[Row]:
-    """Instructions per single call from Python, ours against Pinocchio's (bench/python_calls.py):
-    (Ir(kind, calls) - Ir(none, 0)) / calls, less the empty loop's figure."""
+    """Instructions per single call from Python, ours against Pinocchio's: one callgrind run of
+    bench/python_calls.py, one dump per kind of call, less the empty loop's figure."""
+    import python_calls
+
     valgrind = ensure_valgrind()
     pairs = (("mass_matrix", "crba"), ("forward_dynamics", "aba"))
     quantity = "`robot.{}` vs `pin.{}` from Python, instructions/call"
     try:
         import pinocchio  # noqa: F401
-    except ImportError:
-        valgrind = valgrind and None
-        reason = "pin (Pinocchio) not installed"
-    else:
         reason = "valgrind not available"
+    except ImportError:
+        valgrind, reason = None, "pin (Pinocchio) not installed"
     if valgrind is None:
         return [Row("3 Python", quantity.format(*p), reason) for p in pairs]
-    script = [sys.executable, str(REPO / "bench" / "python_calls.py"), str(robot.folder), str(robot_file)]
     with tempfile.TemporaryDirectory(prefix="bench-pycg-") as tmp:
-        def total(kind, count):
-            return callgrind_args_total(valgrind, [*script, kind, str(count)], Path(tmp) / f"{kind}.{count}.out")
-        base = total("none", 0)
-        per = {kind: (total(kind, calls) - base) / calls for kind in ("none", *sum(pairs, ()))}
+        out = Path(tmp) / "calls.out"
+        subprocess.run([valgrind, "--tool=callgrind", "--dump-before=getppid", f"--callgrind-out-file={out}",
+                        sys.executable, str(REPO / "bench" / "python_calls.py"), str(robot.folder), str(robot_file),
+                        str(calls)], check=True, capture_output=True,
+                       env={**os.environ, "LD_BIND_NOW": "1", "PYTHONHASHSEED": "0"})
+        per = {}
+        for i, kind in enumerate(python_calls.KINDS):
+            text = out.with_name(f"{out.name}.{i + 2}").read_text()
+            total = next(int(line.split()[1]) for line in text.splitlines() if line.startswith("summary:"))
+            per[kind] = total / calls
     loop = per["none"]
     rows = []
     for ours, theirs in pairs:
         mine, peer = per[ours] - loop, per[theirs] - loop
         rows.append(Row("3 Python", quantity.format(ours, theirs), f"{mine:,.0f} vs {peer:,.0f}",
                         f"≤ {SINGLE_TARGET:g}x", f"{mine / peer:.2f}x ({'ok' if mine <= SINGLE_TARGET * peer else 'MISSED'}); "
-                        f"callgrind over {calls:,} calls each (the loop's own {loop:,.0f} instructions/call "
-                        f"subtracted), independent of the machine's load", mine / peer, "ratio"))
+                        f"callgrind, {calls:,} calls each in one process (the empty loop's {loop:,.0f} "
+                        f"instructions/call subtracted): independent of the machine's load", mine / peer, "ratio"))
     return rows
 
 
@@ -1093,7 +1157,8 @@ def measure_all(robot, robot_file: Path, quick: bool) -> list[Row]:
                                                       loop_repeats)
     cg_rows, instr = measure_callgrind(robot, case, 1_000 if quick else 10_000)
     pin_cg_rows = measure_pinocchio_callgrind(robot, robot_file, case, 1_000 if quick else 10_000, instr)
-    python_cg_rows = measure_python_callgrind(robot, robot_file, 2_000 if quick else 20_000)
+    python_cg_rows = measure_python_callgrind(robot, robot_file, 1_000 if quick else 10_000)
+    whole_cg_rows = measure_whole_runs_callgrind(robot)
     tick_row, tick_instr = measure_closed_loop_callgrind(robot, case, case.io["steps"] // (10 if quick else 1),
                                                          instr)
     closed_rows[0].notes += closed_loop_rate(tick_instr, closed_c_s, case.io["steps"])
@@ -1114,7 +1179,7 @@ def measure_all(robot, robot_file: Path, quick: bool) -> list[Row]:
     ]
     codegen_rows = measure_codegen(robot, robot_file)
     return [*cg_rows, tick_row, *ftc_cg_rows, *pin_cg_rows, *reference_rows(instr.get("forward_dynamics")),
-            rollout_row, *closed_rows, *ftc_rows, *python_rows, *python_cg_rows, *alt_rows, *codegen_rows,
+            rollout_row, *closed_rows, *ftc_rows, *whole_cg_rows, *python_rows, *python_cg_rows, *alt_rows, *codegen_rows,
             *peer_rows]
 
 
