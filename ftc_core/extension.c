@@ -113,7 +113,7 @@ typedef struct {
 /* A Python float, int or bool for a scalar input, without building an array. */
 static int take_number(PyObject* obj, const ftc_port* p, ftc_input* in) {
   if (!port_scalar(p)) return 0;
-  if (PyFloat_CheckExact(obj)) {
+  if (PyFloat_Check(obj)) {          /* float, numpy.float64 */
     in->value = PyFloat_AS_DOUBLE(obj);
   } else if (PyLong_Check(obj)) {
     in->value = PyLong_AsDouble(obj);
