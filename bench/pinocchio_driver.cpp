@@ -1,7 +1,7 @@
 // Callgrind driver for Pinocchio's C++ ABA, RNEA and CRBA on a standard-DH arm, counted as
 // count_driver.c counts ours: instructions per call = (Ir(reps) - Ir(0)) / reps.
 //
-//   g++ -O2 -std=c++17 -I<pin include> -I<eigen> pinocchio_driver.cpp -o driver
+//   g++ -O2 -DNDEBUG -std=c++17 -I<pin include> -I<eigen> pinocchio_driver.cpp -o driver (flags: bench/run.py)
 //   driver ALGO REPS ARM POINTS       ALGO: aba, rnea or crba
 // ARM: native doubles [n, gx, gy, gz], then per joint [a, alpha, d, theta_offset, mass,
 //   com x y z, inertia ixx iyy izz ixy ixz iyz (about the COM, in DH frame i), armature].
@@ -53,7 +53,7 @@ static pinocchio::Model dh_model(const std::vector<double>& arm) {
   JointIndex parent = 0;
   SE3 placement = SE3::Identity();       // of the next joint in its parent's frame
   for (int i = 0; i < n; ++i) {
-    const double* j = &arm[4 + 17 * i];
+    const double* j = &arm[4 + 15 * i];
     const double a = j[0], alpha = j[1], d = j[2], offset = j[3], mass = j[4];
     Eigen::Matrix3d inertia;
     inertia << j[8], j[11], j[12], j[11], j[9], j[13], j[12], j[13], j[10];

@@ -5,10 +5,11 @@
 Loads the generated FOLDER and builds Pinocchio's model of ROBOT_FILE (bench/peers.py), then
 for each kind of KINDS in order makes CALLS calls of it: none (an empty lambda: the loop
 itself), mass_matrix, forward_dynamics (`robot.<kind>(...)`), crba, aba
-(`pinocchio.<kind>(model, data, ...)`).  os.getppid() marks the start of each kind and the
-end of the last, so that callgrind dumps one file per kind (the set-up is dump 1, kind i is
-dump i + 2).  Dump / CALLS less the `none` figure is the instructions of one call, whatever
-the machine's load.
+(`pinocchio.<kind>(model, data, ...)`), and mass_matrix_batch, forward_dynamics_batch: one
+batch call over CALLS points (per point, the cost of the C).  os.getppid() marks the start and
+the end of each kind's calls, so that callgrind dumps one file per kind: kind i is dump 2i + 2
+(dump 1 is the set-up, the other odd ones the first call of each kind, left out).  Dump / CALLS
+less the `none` figure is the instructions of one call, whatever the machine's load.
 """
 from __future__ import annotations
 
@@ -25,7 +26,8 @@ import ftc_core  # noqa: E402
 from codegen.robot_description import load_robot  # noqa: E402
 from peers import Pinocchio  # noqa: E402
 
-KINDS = ("none", "mass_matrix", "forward_dynamics", "crba", "aba")
+KINDS = ("none", "mass_matrix", "forward_dynamics", "crba", "aba", "mass_matrix_batch", "forward_dynamics_batch")
+BATCHES = {"mass_matrix_batch", "forward_dynamics_batch"}   # one call over CALLS points
 
 
 def main(folder: str, robot_file: str, calls: int) -> None:
@@ -37,19 +39,22 @@ def main(folder: str, robot_file: str, calls: int) -> None:
     tau = robot.gravity(q)
     model, data = pin.model, pin.data
     crba, aba = pin.pin.crba, pin.pin.aba
+    Q, V, T, Z = (np.tile(v, (calls, 1)) for v in (q, qd, tau, z))
     fns = {"none": lambda: None,
            "mass_matrix": lambda: robot.mass_matrix(q),
            "forward_dynamics": lambda: robot.forward_dynamics(q, qd, tau, z),
            "crba": lambda: crba(model, data, q),
-           "aba": lambda: aba(model, data, q, qd, tau)}
+           "aba": lambda: aba(model, data, q, qd, tau),
+           "mass_matrix_batch": lambda: robot.mass_matrix(Q),
+           "forward_dynamics_batch": lambda: robot.forward_dynamics(Q, V, T, Z)}
     mark = os.getppid
     for kind in KINDS:
         fn = fns[kind]
         fn()                        # first call outside the count (lazy set-up)
         mark()
-        for _ in range(calls):
+        for _ in range(1 if kind in BATCHES else calls):
             fn()
-    mark()
+        mark()
 
 
 if __name__ == "__main__":

@@ -537,15 +537,17 @@ def pinocchio_build_flags() -> list[str] | None:
     eigen_dir = next((e for e in eigen if (e / "Eigen" / "Core").exists()), None)
     if prefix is None or eigen_dir is None:
         return None
-    # the compile definitions of the wheel's pinocchio CMake target
+    # the compile definitions of the wheel's pinocchio CMake target, and NDEBUG as in its
+    # release build (Eigen's and Pinocchio's argument checks off)
     defines = ["BOOST_MPL_LIMIT_LIST_SIZE=30", "BOOST_MPL_LIMIT_VECTOR_SIZE=30",
-               "BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "BOOST_FUSION_INVOKE_MAX_ARITY=12"]
+               "BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "BOOST_FUSION_INVOKE_MAX_ARITY=12", "NDEBUG"]
     return [f"-I{prefix / 'include'}", f"-I{eigen_dir}", *(f"-D{d}" for d in defines)]
 
 
 def pinocchio_driver(flags: list[str]) -> Path:
     """bench/pinocchio_driver.cpp built with g++ -O2 (minutes: Pinocchio's headers are heavy),
     cached beside ftc_core's libraries by the hash of the source, the flags and the compiler."""
+    import fcntl
     import hashlib
 
     from ftc_core.build import cache_dir
@@ -555,17 +557,19 @@ def pinocchio_driver(flags: list[str]) -> Path:
     version = subprocess.run(["g++", "--version"], capture_output=True, text=True).stdout
     digest = hashlib.sha256("\0".join([*cmd, version]).encode() + source.read_bytes()).hexdigest()[:20]
     exe = cache_dir() / f"bench-pinocchio-driver-{digest}"
-    if exe.exists():
-        return exe
     exe.parent.mkdir(parents=True, exist_ok=True)
-    tmp = exe.with_name(exe.name + f".{os.getpid()}.tmp")
-    print("bench: compiling bench/pinocchio_driver.cpp (once) ...", file=sys.stderr)
-    proc = subprocess.run([*cmd, "-o", str(tmp)], capture_output=True, text=True)
-    if proc.returncode:
-        tmp.unlink(missing_ok=True)
-        error = next((line for line in proc.stderr.splitlines() if "error" in line), "?")[:200]
-        raise RuntimeError(f"g++: {error}")
-    os.replace(tmp, exe)
+    with open(exe.with_name(exe.name + ".lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)          # a concurrent bench waits for this build
+        if exe.exists():
+            return exe
+        tmp = exe.with_name(exe.name + f".{os.getpid()}.tmp")
+        print("bench: compiling bench/pinocchio_driver.cpp (once, minutes) ...", file=sys.stderr)
+        proc = subprocess.run([*cmd, "-o", str(tmp)], capture_output=True, text=True)
+        if proc.returncode:
+            tmp.unlink(missing_ok=True)
+            error = next((line for line in proc.stderr.splitlines() if "error" in line), "?")[:200]
+            raise RuntimeError(f"g++: {error}")
+        os.replace(tmp, exe)
     return exe
 
 
@@ -624,9 +628,11 @@ def inclusive_cost(valgrind: str, dump: Path, function: str) -> int:
     raise RuntimeError(f"{function} not in {dump}")
 
 
-def measure_whole_runs_callgrind(robot) -> list[Row]:
+def measure_whole_runs_callgrind(robot, case: ClosedLoopCase, ftc_case: FtcCase | None) -> list[Row]:
     """Whole simulate(...) / simulate_ftc(...) against their one C call, in instructions: one
-    callgrind run of bench/whole_runs.py (a dump per counted run)."""
+    callgrind run of bench/whole_runs.py on the row-2 cases (a dump per counted run)."""
+    import pickle
+
     import whole_runs
 
     valgrind = ensure_valgrind()
@@ -634,18 +640,25 @@ def measure_whole_runs_callgrind(robot) -> list[Row]:
     names = {"closed_loop": "simulate", "ftc_loop": "simulate_ftc"}
     if valgrind is None:
         return [Row("2 whole runs", quantity.format(names[c], c), "valgrind not available") for c in whole_runs.CASES]
+    if ftc_case is None:
+        return [Row("2 whole runs", quantity.format("simulate_ftc", "ftc_loop"), "no firmware tick")]
+    arguments = {"closed_loop": ((case.references, SIM_SECONDS, case.params), dict(dt=DT, **SENSING)),
+                 "ftc_loop": ((ftc_case.references, SIM_SECONDS, ftc_case.params),
+                              dict(dt=DT, sensor_faults=ftc_case.sensor_faults, **FTC_SENSING))}
     rows = []
     with tempfile.TemporaryDirectory(prefix="bench-whole-") as tmp:
-        out = Path(tmp) / "whole.out"
+        out, cases = Path(tmp) / "whole.out", Path(tmp) / "cases.pickle"
+        cases.write_bytes(pickle.dumps(arguments))
         subprocess.run([valgrind, "--tool=callgrind", "--dump-before=getppid", f"--callgrind-out-file={out}",
-                        sys.executable, str(REPO / "bench" / "whole_runs.py"), str(robot.folder)], check=True,
-                       capture_output=True, env={**os.environ, "LD_BIND_NOW": "1", "PYTHONHASHSEED": "0"})
-        for i, case in enumerate(whole_runs.CASES):
-            dump = out.with_name(f"{out.name}.{2 * i + 3}")
+                        sys.executable, str(REPO / "bench" / "whole_runs.py"), str(robot.folder), str(cases)],
+                       check=True, capture_output=True,
+                       env={**os.environ, "LD_BIND_NOW": "1", "PYTHONHASHSEED": "0"})
+        for i, loop in enumerate(whole_runs.CASES):
+            dump = out.with_name(f"{out.name}.{2 * i + 2}")
             total = next(int(line.split()[1]) for line in dump.read_text().splitlines() if line.startswith("summary:"))
-            c_call = inclusive_cost(valgrind, dump, f"{robot.name}_{case}")
+            c_call = inclusive_cost(valgrind, dump, f"{robot.name}_{loop}")
             ratio = total / c_call
-            rows.append(Row("2 whole runs", quantity.format(names[case], f"{robot.name}_{case}"), f"{ratio:.3f}x",
+            rows.append(Row("2 whole runs", quantity.format(names[loop], f"{robot.name}_{loop}"), f"{ratio:.3f}x",
                             "≤ 1.1x", f"{total:,} instructions in all, {c_call:,} in the C call; the rest is "
                             f"Python set-up (references, faults, noise, arrays) {total - c_call:,}; "
                             f"{'ok' if ratio <= 1.1 else 'MISSED'}; independent of the machine's load",
@@ -653,7 +666,7 @@ def measure_whole_runs_callgrind(robot) -> list[Row]:
     return rows
 
 
-def measure_python_callgrind(robot, robot_file: Path, calls: int) -> list[Row]:
+def measure_python_callgrind(robot, robot_file: Path, calls: int, instr: dict[str, float]) -> list[Row]:
     """Instructions per single call from Python, ours against Pinocchio's: one callgrind run of
     bench/python_calls.py, one dump per kind of call, less the empty loop's figure."""
     import python_calls
@@ -676,11 +689,19 @@ def measure_python_callgrind(robot, robot_file: Path, calls: int) -> list[Row]:
                        env={**os.environ, "LD_BIND_NOW": "1", "PYTHONHASHSEED": "0"})
         per = {}
         for i, kind in enumerate(python_calls.KINDS):
-            text = out.with_name(f"{out.name}.{i + 2}").read_text()
+            text = out.with_name(f"{out.name}.{2 * i + 2}").read_text()
             total = next(int(line.split()[1]) for line in text.splitlines() if line.startswith("summary:"))
             per[kind] = total / calls
     loop = per["none"]
     rows = []
+    for short in ("mass_matrix", "forward_dynamics"):
+        point = per[f"{short}_batch"]
+        c_row = instr.get(short)
+        notes = f"one call over {calls:,} points, callgrind"
+        if c_row:
+            notes += f"; the `{robot.name}_{short}` row (the C alone): {c_row:,.0f}, so {point / c_row:.2f}x"
+        rows.append(Row("3 Python", f"`robot.{short}` batch, instructions per point", f"{point:,.0f}", "—",
+                        notes, point, "instr"))
     for ours, theirs in pairs:
         mine, peer = per[ours] - loop, per[theirs] - loop
         rows.append(Row("3 Python", quantity.format(ours, theirs), f"{mine:,.0f} vs {peer:,.0f}",
@@ -1157,8 +1178,8 @@ def measure_all(robot, robot_file: Path, quick: bool) -> list[Row]:
                                                       loop_repeats)
     cg_rows, instr = measure_callgrind(robot, case, 1_000 if quick else 10_000)
     pin_cg_rows = measure_pinocchio_callgrind(robot, robot_file, case, 1_000 if quick else 10_000, instr)
-    python_cg_rows = measure_python_callgrind(robot, robot_file, 1_000 if quick else 10_000)
-    whole_cg_rows = measure_whole_runs_callgrind(robot)
+    python_cg_rows = measure_python_callgrind(robot, robot_file, 1_000 if quick else 10_000, instr)
+    whole_cg_rows = measure_whole_runs_callgrind(robot, case, ftc_case)
     tick_row, tick_instr = measure_closed_loop_callgrind(robot, case, case.io["steps"] // (10 if quick else 1),
                                                          instr)
     closed_rows[0].notes += closed_loop_rate(tick_instr, closed_c_s, case.io["steps"])
