@@ -609,7 +609,7 @@ def measure_pinocchio_callgrind(robot, robot_file: Path, case: ClosedLoopCase, r
                             for q, qd, applied, qdd in records]).tofile(points)
             count = (callgrind_total(valgrind, exe, reps, algo, str(arm), str(points))
                      - callgrind_total(valgrind, exe, 0, algo, str(arm), str(points))) / reps
-            notes = (f"g++ -O2, the `pin` wheel's headers, callgrind, {reps:,} calls cycling over the closed "
+            notes = (f"g++ -O2 -DNDEBUG, the `pin` wheel's headers, callgrind, {reps:,} calls cycling over the closed "
                      f"loop's inputs at {input_ticks_label()} (frictionless; RNEA at our qdd)")
             if ours in instr:
                 notes += f"; our `{robot.name}_{ours}` row: {instr[ours]:,.0f} = {instr[ours] / count:.2f}x"
@@ -617,15 +617,9 @@ def measure_pinocchio_callgrind(robot, robot_file: Path, case: ClosedLoopCase, r
     return rows
 
 
-def inclusive_cost(valgrind: str, dump: Path, function: str) -> int:
-    """Instructions inside `function` and its callees in one callgrind dump."""
-    annotate = shutil.which("callgrind_annotate") or str(Path(valgrind).with_name("callgrind_annotate"))
-    text = subprocess.run([annotate, "--inclusive=yes", "--threshold=100", str(dump)], capture_output=True,
-                          text=True, check=True).stdout
-    for line in text.splitlines():
-        if line.rstrip().endswith(f":{function}") or f":{function} [" in line:
-            return int(line.split()[0].replace(",", ""))
-    raise RuntimeError(f"{function} not in {dump}")
+def dump_total(dump: Path) -> int:
+    """The instructions of one callgrind dump."""
+    return next(int(line.split()[1]) for line in dump.read_text().splitlines() if line.startswith("summary:"))
 
 
 def measure_whole_runs_callgrind(robot, case: ClosedLoopCase, ftc_case: FtcCase | None) -> list[Row]:
@@ -654,13 +648,12 @@ def measure_whole_runs_callgrind(robot, case: ClosedLoopCase, ftc_case: FtcCase 
                        check=True, capture_output=True,
                        env={**os.environ, "LD_BIND_NOW": "1", "PYTHONHASHSEED": "0"})
         for i, loop in enumerate(whole_runs.CASES):
-            dump = out.with_name(f"{out.name}.{2 * i + 2}")
-            total = next(int(line.split()[1]) for line in dump.read_text().splitlines() if line.startswith("summary:"))
-            c_call = inclusive_cost(valgrind, dump, f"{robot.name}_{loop}")
+            before, c_call, after = (dump_total(out.with_name(f"{out.name}.{4 * i + k}")) for k in (2, 3, 4))
+            total = before + c_call + after
             ratio = total / c_call
             rows.append(Row("2 whole runs", quantity.format(names[loop], f"{robot.name}_{loop}"), f"{ratio:.3f}x",
-                            "≤ 1.1x", f"{total:,} instructions in all, {c_call:,} in the C call; the rest is "
-                            f"Python set-up (references, faults, noise, arrays) {total - c_call:,}; "
+                            "≤ 1.1x", f"{total:,} instructions in all, {c_call:,} in the C call; before it "
+                            f"{before:,} (references, faults, noise, arrays), after it {after:,}; "
                             f"{'ok' if ratio <= 1.1 else 'MISSED'}; independent of the machine's load",
                             ratio, "ratio"))
     return rows

@@ -5,10 +5,11 @@
 CASES is a pickle written by bench/run.py: {"closed_loop": (args, kwargs) of simulate,
 "ftc_loop": (args, kwargs) of simulate_ftc}, the robot left out (so that this process imports
 only what the runs need, not the gain design's python-control and scipy).  Runs each case
-once to warm up, then once between two os.getppid() marks, so that callgrind dumps one file
-per counted run (dump 2: simulate, dump 4: simulate_ftc; the odd ones are the warm-ups).  In each dump the inclusive cost of
-<robot>_closed_loop / <robot>_ftc_loop is the C call, the dump's total the whole call: their
-ratio is the Python set-up's share, whatever the machine's load.
+once to warm up, then once more with os.getppid() marks around it and around its C call (the
+robot's closed_loop / ftc_loop method, shimmed), so that callgrind dumps the counted run in
+three files: the Python before the C call, the C call, the Python after it.  Case i's are
+dumps 4i + 2, 4i + 3 and 4i + 4 (4i + 1 holds the set-up and the warm-up).  Their sum over
+the middle one is what the whole call costs against its C call, whatever the machine's load.
 """
 from __future__ import annotations
 
@@ -33,7 +34,10 @@ def main(folder: str, cases: str) -> None:
         args, kwargs = arguments[loop]
         run(robot, *args, **kwargs)
         mark()
+        c_call = getattr(robot, loop)
+        setattr(robot, loop, lambda io: (mark(), c_call(io), mark())[1])
         run(robot, *args, **kwargs)
+        delattr(robot, loop)
         mark()
 
 
