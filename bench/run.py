@@ -607,8 +607,13 @@ def measure_pinocchio_callgrind(robot, robot_file: Path, case: ClosedLoopCase, r
             points = tmp / f"{algo}.bin"
             np.concatenate([np.concatenate([q, qd, qdd if algo == "rnea" else applied])
                             for q, qd, applied, qdd in records]).tofile(points)
-            count = (callgrind_total(valgrind, exe, reps, algo, str(arm), str(points))
-                     - callgrind_total(valgrind, exe, 0, algo, str(arm), str(points))) / reps
+            def total(calls: int) -> int:           # the driver's command line: ALGO REPS ARM POINTS
+                out = tmp / f"{algo}.{calls}.callgrind"
+                subprocess.run([valgrind, "--tool=callgrind", f"--callgrind-out-file={out}", str(exe), algo,
+                                str(calls), str(arm), str(points)], check=True, capture_output=True,
+                               env={**os.environ, "LD_BIND_NOW": "1"})
+                return dump_total(out)
+            count = (total(reps) - total(0)) / reps
             notes = (f"g++ -O2 -DNDEBUG, the `pin` wheel's headers, callgrind, {reps:,} calls cycling over the closed "
                      f"loop's inputs at {input_ticks_label()} (frictionless; RNEA at our qdd)")
             if ours in instr:
@@ -822,7 +827,7 @@ def closed_loop_rate(tick_instr: float | None, c_s: float, steps: int) -> str:
 
 
 # --- 3. Python calls, ours and the peers' ----------------------------------------------------
-BATCH_POINTS = 10_000
+BATCH_POINTS = 1_000                    # points per timed batch call
 SHORT_LOOP = 500                        # calls per timed loop of single calls
 # our function: (the peer's call it is held against, the peer key in peer_calls)
 PEER_OF = {"mass_matrix": "pin.crba", "forward_dynamics": "pin.aba", "gravity": "pin.computeGeneralizedGravity",
@@ -890,11 +895,11 @@ def measure_python(robot, motion: Motion, case: ClosedLoopCase, ftc_case: FtcCas
     # least disturbed by other processes
     loops = max(repeats, calls // SHORT_LOOP)
     best = interleaved_per_call_us({**ours, **theirs}, {"default": SHORT_LOOP, "rtb rne": SHORT_LOOP // 10}, loops)
-    batch = {}
+    batch = {}                      # many short batches: the best is the least disturbed by load
     for name, args in points.items():
         f = robot.functions[name]
         stacked = [np.repeat(np.asarray(a, dtype=float).reshape(1, -1), BATCH_POINTS, axis=0) for a in args]
-        batch[name] = best_time(lambda: f(*stacked), repeats) / BATCH_POINTS * 1e6
+        batch[name] = best_time(lambda: f(*stacked), loops) / BATCH_POINTS * 1e6
     rows = []
     for short, peer in PEER_OF.items():
         us, c_us = best[f"robot.{short}"], batch[short]
@@ -943,7 +948,7 @@ def pin_batch_loop_row(robot, pinocchio, repeats: int, our_batch_us: float) -> R
     """Pinocchio has no batch call from Python: a Python loop of pin.aba over the points."""
     rng = np.random.default_rng(0)
     lim = robot.limits
-    k = BATCH_POINTS // 10
+    k = 1_000
     Q = lim.q_min + (lim.q_max - lim.q_min) * rng.random((k, robot.n))
     V, T = rng.normal(size=(k, robot.n)), rng.normal(size=(k, robot.n))
     pin, model, data = pinocchio.pin, pinocchio.model, pinocchio.data
