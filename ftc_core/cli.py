@@ -5,6 +5,7 @@
                            [--generated DIR]... [--check]
     ftc report [--out DIR] [--only NAME]... [--readme FILE] [--generated DIR]... [--check]
     ftc panel [--robot NAME] [--port P] [--host H] [--scenario NAME]
+    ftc campaign SPEC.toml [--runs N] [--seed S] [--out DIR] [--scheduler ADDRESS] [--resume]
 
 Progress goes to stderr (--quiet silences it; a diverged run is always reported).  Exit codes:
 0 done; 1 --check and a claim fails or a run diverged; 2 a bad scenario, fault spec, option or
@@ -60,6 +61,8 @@ def _parser() -> argparse.ArgumentParser:
     pan.add_argument("--scenario", help="open on this shipped scenario")
     pan.add_argument("--port", type=int, default=8050, help="port (default 8050)")
     pan.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)")
+    from .campaign.cli import add_parser as add_campaign
+    add_campaign(sub)
     for p in (run, rep):
         p.add_argument("--check", action="store_true",
                        help="exit 1 if a claim fails (other than a documented known issue) or a run diverges")
@@ -162,6 +165,12 @@ def _panel(args) -> int:
     return 0
 
 
+def _campaign(args) -> int:
+    from .campaign.cli import main as campaign_main
+
+    return campaign_main(args)
+
+
 def main(argv=None) -> int:
     from ftc_input import guarded
 
@@ -169,7 +178,7 @@ def main(argv=None) -> int:
 
     args = _parser().parse_args(argv)
     # environment: no compiler, no generated model, an output that cannot be written
-    commands = {"list": _list, "run": _run, "report": _report, "panel": _panel}
+    commands = {"list": _list, "run": _run, "report": _report, "panel": _panel, "campaign": _campaign}
     return guarded("ftc", lambda: commands[args.command](args), environment=(BuildError, FileNotFoundError, OSError))
 
 

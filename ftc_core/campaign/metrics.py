@@ -1,0 +1,306 @@
+"""Per-run metrics of a campaign: one row of DIR/runs.parquet per (run, configuration).
+
+Every run is simulated as up to three variants on the same motion, encoder noise and plant:
+  - the run itself (its fault, the configuration);
+  - its fault-free twin (no fault);
+  - its FTC-off twin (the fault; sensor faults: sensor_ftc off, so the primary always feeds
+    back; actuator faults: adapt_f and adapt_rho off, the nominal law).
+Windows: "before" is [0, onset), "after" [onset, end] (times of ticks and states on the 1 kHz
+grid).  A fault-free run has no onset: its "before" is the whole run and its "after" fields
+are null.  Errors are the true joint angle minus the reference, not the reading.
+
+Row columns (run level):
+
+| column | type | definition |
+|---|---|---|
+| `run`, `config` | int, str | run index, configuration label: the row's key |
+| `fault_free`, `fault_class`, `joint`, `encoder` | | the drawn fault (null when fault-free; encoder null for actuator faults) |
+| `onset` | s | fault time |
+| `magnitude` | class unit | N m (additive actuator), rho (loe), rad (offset, spikes, out of range), rad/s (drift), relative (gain) |
+| `fault_params`, `motion`, `references` | str | JSON: the fault's extra parameters; the motion generator; each joint's reference |
+| `noise_seed` | int | the C loop's encoder-noise seed |
+| `mass_scale`, `inertia_scale`, `friction_scale` | list | the plant's per-joint scale factors from the controller's model |
+| `diverged`, `diverged_no_ftc`, `diverged_fault_free` | bool | some joint's true error exceeded `diverged` (0.5 rad) or went non-finite, in the run / its twins |
+| `healthy_latched` | int | encoders latched failed that had no fault injected (all joints) |
+| `false_alarms` | int | sum over joints of `false_alarms` |
+| `c_time` | s | wall time inside the C loops for this row (every variant) |
+
+Per joint `<joint>.<metric>`:
+
+| metric | unit | definition |
+|---|---|---|
+| `rms_before`, `max_before` | rad | RMS and max of \\|e\\| before the fault |
+| `rms_after`, `max_after` | rad | after the fault |
+| `rms_after_fault_free` | rad | the fault-free twin over the same window |
+| `rms_after_no_ftc`, `max_after_no_ftc` | rad | the FTC-off twin over the same window |
+| `saturation_time` | s | time the torque command spent at ±tau_max (whole run) |
+| `chatter` | N m | RMS of τ minus its centred moving average over `chatter_window` (20 ms), whole run |
+| `detected` | bool | sensor fault on this joint: the tick suspected one of its encoders at or after the onset (an invalid reading or \\|R\\| beyond thr_residual for a tick, i.e. a suspect counter > 0, or \\|y_p − y_b\\| > thr_disagree) |
+| `detection_delay` | s | from the onset to that tick |
+| `visible` | bool | the faulty encoder's reading was ≥ `visible_error` (10 mrad) from the true angle, or NaN, for ≥ `visible_time` (20 ms) without a break |
+| `visible_delay` | s | from the onset to the start of the first such stretch (the reading crossing 10 mrad) |
+| `detection_after_visible` | s | detection time minus that crossing (negative: detected before it) |
+| `reading_error_at_detection` | rad | \\|y − q\\| of the faulty encoder at detection (null for a NaN reading) |
+| `isolated_encoder` | str | the first encoder of this joint latched failed at or after the onset |
+| `isolation_correct` | bool | that is the faulty encoder |
+| `isolation_delay` | s | from the onset to the latch of the faulty encoder |
+| `isolable` | bool | see below |
+| `healthy_latched` | int | latches of this joint's encoders that had no fault injected on them |
+| `unisolated_reports` | int | times the tick raised `unisolated` on this joint |
+| `false_alarms` | int | latches and unisolated reports with no sensor fault on this joint and encoder before them (as in metrics.json) |
+| `peak_D_before`, `peak_D_after` | rad | max \\|y_primary − y_backup\\| over valid readings |
+| `peak_R_before`, `peak_R_after` | rad | max over both encoders of the residual \\|R\\| = \\|y − q̂\\| |
+| `peak_eta_before`, `peak_eta_after` | rad/s² | max over both encoders of the filtered injection \\|η\\| |
+| `f_error_rms` | N m | RMS of f̂ − f after the onset (whole run when fault-free) |
+| `rho_hat_end`, `rho_error_end` | – | ρ̂ at the end and \\|ρ̂ − ρ\\| there |
+| `rho_hat_max` | – | max ρ̂ over the run |
+
+**Isolable** (sensor faults): a fault two encoders can blame on one of them through the model.
+Invalid readings (NaN, dropouts, out of range) always are, by the range check.  Otherwise the
+faulty reading q + e, fed to the model, must change the torque it predicts by at least
+`isolable_torque` × tau_max on some joint, for `visible_time` without a break: gravity,
+G(q with q_j + e) − G(q), and steady-state friction at the reading's velocity,
+F_ss(q̇_j + ė) − F_ss(q̇_j) with F_ss(v) = sgn(v) g(v) + σ₂ v.  e is the fault's own error
+(gain, offset, drift, stuck), without noise, on the run's true trajectory.  An offset on a
+joint at rest whose angle enters no gravity term is therefore not isolable; the same offset
+on a loaded shoulder is.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+RUN_FIELDS = [  # (name, type): the run-level columns, in order
+    ("run", "int"), ("config", "str"), ("fault_free", "bool"), ("fault_class", "str"), ("joint", "str"),
+    ("encoder", "str"), ("onset", "float"), ("magnitude", "float"), ("fault_params", "str"),
+    ("motion", "str"), ("references", "str"), ("noise_seed", "int"), ("mass_scale", "list"),
+    ("inertia_scale", "list"), ("friction_scale", "list"), ("diverged", "bool"), ("diverged_no_ftc", "bool"),
+    ("diverged_fault_free", "bool"), ("healthy_latched", "int"), ("false_alarms", "int"), ("c_time", "float")]
+JOINT_FIELDS = [
+    ("rms_before", "float"), ("max_before", "float"), ("rms_after", "float"), ("max_after", "float"),
+    ("rms_after_fault_free", "float"), ("rms_after_no_ftc", "float"), ("max_after_no_ftc", "float"),
+    ("saturation_time", "float"), ("chatter", "float"), ("detected", "bool"), ("detection_delay", "float"),
+    ("visible", "bool"), ("visible_delay", "float"), ("detection_after_visible", "float"),
+    ("reading_error_at_detection", "float"), ("isolated_encoder", "str"), ("isolation_correct", "bool"),
+    ("isolation_delay", "float"), ("isolable", "bool"), ("healthy_latched", "int"),
+    ("unisolated_reports", "int"), ("false_alarms", "int"),
+    ("peak_D_before", "float"), ("peak_D_after", "float"), ("peak_R_before", "float"), ("peak_R_after", "float"),
+    ("peak_eta_before", "float"), ("peak_eta_after", "float"), ("f_error_rms", "float"), ("rho_hat_end", "float"),
+    ("rho_error_end", "float"), ("rho_hat_max", "float")]
+ENCODER_TAGS = {"primary": "p", "backup": "b"}
+
+
+def columns(joint_names) -> list[tuple[str, str]]:
+    return RUN_FIELDS + [(f"{name}.{m}", kind) for name in joint_names for m, kind in JOINT_FIELDS]
+
+
+@dataclass
+class Trace:
+    """What the metrics read of one variant over the whole run (N ticks, N + 1 states)."""
+
+    e: np.ndarray          # (N + 1, n) true error q - q_d
+    q: np.ndarray          # (N + 1, n) true angle
+    qd: np.ndarray         # (N + 1, n) true velocity
+    tau: np.ndarray        # (N, n) commanded torque
+    sat: np.ndarray        # (N, n) torque at its limit
+    y: np.ndarray          # (N, 2n) readings [primary, backup]
+    diag: dict             # name -> (N, n): Rp, Rb, etap, etab, D, failp, failb, unisolated
+    cnt: dict              # "p", "b" -> (N, n) suspect counters after each tick
+    f_hat: np.ndarray      # (N + 1, n)
+    rho_hat: np.ndarray    # (N + 1, n)
+    f_true: np.ndarray     # (N, n)
+    loe: np.ndarray        # (N, n)
+
+    @classmethod
+    def of(cls, res) -> "Trace":
+        names = ("Rp", "Rb", "etap", "etab", "D", "failp", "failb", "unisolated")
+        return cls(res.error, res.q, res.qd, res.tau, res.saturated, res.y,
+                   {k: res.diag_block(k) for k in names},
+                   {t: res.state_block("cnt" + t)[1:] for t in ("p", "b")}, res.f_hat, res.rho_hat,
+                   res.fault_torque, res.loe)
+
+    def joined(self, tail: "Trace", k0: int) -> "Trace":
+        """This trace's first k0 ticks, then `tail` (a run started from this one's state k0)."""
+        def cat(a, b, states):
+            return np.concatenate([a[:k0 + 1] if states else a[:k0], b[1:] if states else b])
+        return Trace(*(cat(getattr(self, f), getattr(tail, f), f in ("e", "q", "qd", "f_hat", "rho_hat"))
+                       for f in ("e", "q", "qd", "tau", "sat", "y")),
+                     {k: cat(v, tail.diag[k], False) for k, v in self.diag.items()},
+                     {k: cat(v, tail.cnt[k], False) for k, v in self.cnt.items()},
+                     *(cat(getattr(self, f), getattr(tail, f), f in ("f_hat", "rho_hat"))
+                       for f in ("f_hat", "rho_hat", "f_true", "loe")))
+
+
+def _rms(x) -> float | None:
+    return float(np.sqrt(np.mean(np.square(x)))) if np.size(x) else None
+
+
+def _max(x) -> float | None:
+    x = np.asarray(x)
+    if not x.size:
+        return None
+    finite = x[np.isfinite(x)]
+    return float(np.abs(finite).max()) if finite.size == x.size else math.inf
+
+
+def _value(x):
+    """A parquet/JSON value: non-finite floats become null."""
+    if isinstance(x, (float, np.floating)):
+        return float(x) if math.isfinite(x) else None
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+def _rising(flag: np.ndarray) -> np.ndarray:
+    return np.flatnonzero(np.diff(np.concatenate([[0], flag.astype(int)])) == 1)
+
+
+def _first_stretch(flag: np.ndarray, length: int) -> int | None:
+    """First index of a run of at least `length` consecutive True values."""
+    if length <= 1:
+        return int(np.argmax(flag)) if flag.any() else None
+    run = np.convolve(flag.astype(int), np.ones(length, dtype=int), mode="valid")
+    hits = np.flatnonzero(run >= length)
+    return int(hits[0]) if hits.size else None
+
+
+def diverged(trace: Trace | None, bound: float) -> bool | None:
+    if trace is None:
+        return None
+    e = trace.e
+    return bool(not np.all(np.isfinite(e)) or np.abs(e).max() > bound)
+
+
+def chatter(tau: np.ndarray, window: int) -> np.ndarray:
+    """Per joint RMS of tau minus its centred moving average over `window` ticks."""
+    if window < 2 or tau.shape[0] < window:
+        return np.zeros(tau.shape[1])
+    kernel = np.ones(window) / window
+    out = []
+    for j in range(tau.shape[1]):
+        avg = np.convolve(tau[:, j], kernel, mode="valid")
+        lo = (window - 1) // 2
+        out.append(np.sqrt(np.mean((tau[lo:lo + avg.size, j] - avg) ** 2)))
+    return np.array(out)
+
+
+def steady_friction(v: np.ndarray, f: dict) -> np.ndarray:
+    """Steady-state LuGre friction sgn(v) g(v) + sigma2 v (z at its fixed point)."""
+    g = f["fc"] + (f["fs"] - f["fc"]) * np.exp(-np.abs(v / f["vs"]) ** f["stribeck_exponent"])
+    return np.sign(v) * g + f["sigma2"] * v
+
+
+def fault_error(sensors, col: int, q: np.ndarray) -> np.ndarray:
+    """The sensor fault's own reading error on the true angle q (N,), without noise."""
+    e = (sensors.gain[:, col] - 1) * q + sensors.offset[:, col]
+    stuck = sensors.stuck[:, col] > 0.5
+    if stuck.any():
+        held = q.copy()
+        for k in np.flatnonzero(stuck):
+            held[k] = held[k - 1] if k else q[0]
+        e = np.where(stuck, held - q, e)
+    return e
+
+
+def isolable(robot, campaign, kind: str, joint: int, e: np.ndarray, q: np.ndarray, qd: np.ndarray,
+             k0: int) -> bool:
+    """See the module docstring: the model-visible torque of the fault error e (N,) from tick k0."""
+    if kind in ("nan", "dropouts", "out_of_range"):
+        return True
+    dt = campaign.dt
+    window = slice(k0, e.size)
+    e_w, q_w, qd_w = e[window], q[window], qd[window]
+    q_read = q_w.copy()
+    q_read[:, joint] += e_w
+    tau_max = np.array(campaign.limits["tau_max"])
+    dg = np.abs(robot.gravity(q_read) - robot.gravity(q_w)) / tau_max
+    f = robot.manifest["joints"][joint]["friction"]
+    de = np.gradient(e_w, dt) if e_w.size > 1 else np.zeros_like(e_w)
+    df = np.abs(steady_friction(qd_w[:, joint] + de, f) - steady_friction(qd_w[:, joint], f)) / tau_max[joint]
+    visible = (dg.max(axis=1) >= campaign.detection["isolable_torque"]) | \
+              (df >= campaign.detection["isolable_torque"])
+    return _first_stretch(visible, int(round(campaign.detection["visible_time"] / dt))) is not None
+
+
+def joint_metrics(campaign, config, run, j: int, main: Trace, ff: Trace, off: Trace | None, k0: int | None,
+                  sensors, robot) -> dict:
+    """The JOINT_FIELDS of joint j (see the module docstring)."""
+    dt = campaign.dt
+    n_ticks = main.tau.shape[0]
+    split = k0 if k0 is not None else n_ticks + 1
+    e = main.e[:, j]
+    out = {"rms_before": _rms(e[:split]), "max_before": _max(e[:split])}
+    faulty = k0 is not None
+    out["rms_after"] = _rms(e[k0:]) if faulty else None
+    out["max_after"] = _max(e[k0:]) if faulty else None
+    out["rms_after_fault_free"] = _rms(ff.e[k0:, j]) if faulty else None
+    out["rms_after_no_ftc"] = _rms(off.e[k0:, j]) if off is not None else None
+    out["max_after_no_ftc"] = _max(off.e[k0:, j]) if off is not None else None
+    out["saturation_time"] = float(main.sat[:, j].sum() * dt)
+    out["chatter"] = float(chatter(main.tau[:, j:j + 1], int(round(campaign.detection["chatter_window"] / dt)))[0])
+
+    mine = (not run.fault_free and run.encoder is not None and run.joint == j)
+    tick = np.arange(n_ticks)
+    failed = {enc: main.diag["fail" + tag][:, j] > 0.5 for enc, tag in ENCODER_TAGS.items()}
+    first = {enc: (int(_rising(f)[0]) if f.any() else None) for enc, f in failed.items()}
+    thr = config.threshold[j]
+    d = main.diag["D"][:, j]
+    suspect = (main.cnt["p"][:, j] > 0) | (main.cnt["b"][:, j] > 0) | (np.abs(d) > thr)
+    out.update(dict.fromkeys(("detected", "detection_delay", "visible", "visible_delay", "detection_after_visible",
+                              "reading_error_at_detection", "isolated_encoder", "isolation_correct",
+                              "isolation_delay", "isolable")))
+    if mine:
+        col = j + (0 if run.encoder == "primary" else main.q.shape[1])
+        late = suspect & (tick >= k0)
+        k_det = int(np.argmax(late)) if late.any() else None
+        out["detected"] = k_det is not None
+        reading_error = np.abs(main.y[:, col] - main.q[:-1, j])
+        reading_error[~np.isfinite(main.y[:, col])] = math.inf
+        if k_det is not None:
+            out["detection_delay"] = (k_det - k0) * dt
+            out["reading_error_at_detection"] = _value(reading_error[k_det])
+        k_vis = _first_stretch(reading_error[k0:] >= campaign.detection["visible_error"],
+                               int(round(campaign.detection["visible_time"] / dt)))
+        out["visible"] = k_vis is not None
+        if k_vis is not None:
+            out["visible_delay"] = k_vis * dt
+            if k_det is not None:
+                out["detection_after_visible"] = (k_det - k0 - k_vis) * dt
+        latched = {enc: k for enc, k in first.items() if k is not None and k >= k0}
+        if latched:
+            out["isolated_encoder"] = min(latched, key=latched.get)
+            out["isolation_correct"] = out["isolated_encoder"] == run.encoder
+        if run.encoder in latched:
+            out["isolation_delay"] = (latched[run.encoder] - k0) * dt
+        out["isolable"] = isolable(robot, campaign, run.fault_class.split("_", 1)[1], j,
+                                   fault_error(sensors, col, ff.q[:-1, j]), ff.q[:-1], ff.qd[:-1], k0)
+    healthy = 0
+    false_alarms = 0
+    for enc, flag in failed.items():
+        injected = mine and run.encoder == enc
+        for k in _rising(flag):
+            healthy += not injected
+            false_alarms += not (injected and k >= k0)
+    unisolated = main.diag["unisolated"][:, j] > 0.5
+    starts = _rising(unisolated)
+    false_alarms += sum(1 for k in starts if not (mine and k >= k0))
+    out.update(healthy_latched=healthy, unisolated_reports=int(starts.size), false_alarms=int(false_alarms))
+
+    valid = np.isfinite(main.y[:, j]) & np.isfinite(main.y[:, j + main.q.shape[1]])
+    for name, series in (("D", np.abs(d) * valid),
+                         ("R", np.maximum(np.abs(main.diag["Rp"][:, j]), np.abs(main.diag["Rb"][:, j]))),
+                         ("eta", np.maximum(np.abs(main.diag["etap"][:, j]), np.abs(main.diag["etab"][:, j])))):
+        series = np.nan_to_num(series, nan=0.0)
+        out[f"peak_{name}_before"] = float(series[:min(split, n_ticks)].max(initial=0.0))
+        out[f"peak_{name}_after"] = float(series[k0:].max(initial=0.0)) if faulty else None
+    window = slice(k0, None) if faulty else slice(None)
+    out["f_error_rms"] = _rms(main.f_hat[:-1, j][window] - main.f_true[:, j][window])
+    out["rho_hat_end"] = float(main.rho_hat[-1, j])
+    out["rho_error_end"] = float(abs(main.rho_hat[-1, j] - main.loe[-1, j]))
+    out["rho_hat_max"] = float(main.rho_hat[:, j].max())
+    return {k: _value(v) for k, v in out.items()}

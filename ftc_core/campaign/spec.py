@@ -1,0 +1,336 @@
+"""A campaign SPEC.toml -> a validated Campaign.
+
+The whole file is checked before anything runs; a bad one raises CampaignError with one line
+naming the file and the field (the scenario files' reader, ftc_core.scenario._Table, does the
+field checks), e.g.
+    campaigns/bad.toml: classes.sensor_offset: field 'magnitude': must have 2 entries, got 3
+campaigns/ed7220c.toml is a commented example of every key.
+"""
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..scenario import CONTROLLER_KEYS, LABEL, ScenarioError, _display, _robot, _show, _Table
+
+ACTUATOR_CLASSES = ("abrupt", "incipient", "intermittent", "loe")
+SENSOR_CLASSES = ("offset", "drift", "stuck", "gain", "spikes", "dropouts", "nan", "out_of_range")
+CLASSES = tuple(f"actuator_{k}" for k in ACTUATOR_CLASSES) + tuple(f"sensor_{k}" for k in SENSOR_CLASSES)
+# what each class's magnitude means; classes without one (stuck, NaN, dropouts) take none
+MAGNITUDE_UNIT = {"actuator_abrupt": "tau_max", "actuator_incipient": "tau_max",
+                  "actuator_intermittent": "tau_max", "actuator_loe": "rho", "sensor_offset": "rad",
+                  "sensor_drift": "rad/s", "sensor_gain": "relative", "sensor_spikes": "rad",
+                  "sensor_out_of_range": "rad"}
+# the classes' extra ranges (drawn uniformly), and their defaults
+CLASS_RANGES = {"actuator_incipient": {"time_constant": (0.2, 2.0)},
+                "actuator_intermittent": {"period": (0.5, 2.0), "duty": (0.2, 0.8)},
+                "sensor_spikes": {"period": (0.5, 1.5), "duty": (0.02, 0.1)},
+                "sensor_dropouts": {"period": (0.5, 1.5), "duty": (0.02, 0.1)}}
+SIGNED = {"actuator_abrupt", "actuator_incipient", "actuator_intermittent", "sensor_offset",
+          "sensor_drift", "sensor_gain", "sensor_spikes", "sensor_out_of_range"}
+MOTIONS = ("sinusoid", "waypoints", "hold")
+ENCODERS = ("primary", "backup")
+
+TOP_KEYS = ("title", "robot", "duration", "dt", "runs", "seed", "fault_free_fraction", "friction", "joints",
+            "encoders", "onset", "classes", "motion", "sensing", "model_error", "detection", "configs")
+MOTION_KEYS = ("range",) + MOTIONS
+MOTION_TABLE_KEYS = {"sinusoid": ("weight", "frequency", "speed", "ramp"),
+                     "waypoints": ("weight", "speed", "dwell"), "hold": ("weight",)}
+SENSING_KEYS = ("counts_per_degree", "noise_std")
+MODEL_ERROR_KEYS = ("mass", "inertia", "friction")
+DETECTION_KEYS = ("visible_error", "visible_time", "diverged", "isolable_torque", "chatter_window")
+CONFIG_KEYS = ("label",) + CONTROLLER_KEYS
+
+
+class CampaignError(ScenarioError):
+    """A campaign that cannot run; the message is one line naming the file and the field."""
+
+
+def _range(table: _Table, key: str, default=None, low: float | None = None, high: float | None = None):
+    """[lo, hi] with lo <= hi, both finite (and within [low, high])."""
+    if default is not None and not table.has(key):
+        return tuple(default)
+    pair = table.numbers(key, size=2)
+    lo, hi = float(pair[0]), float(pair[1])
+    if lo > hi:
+        table.fail(key, f"must be [low, high] with low <= high, got [{lo:g}, {hi:g}]")
+    if low is not None and lo < low:
+        table.fail(key, f"must be >= {low:g}, got [{lo:g}, {hi:g}]")
+    if high is not None and hi > high:
+        table.fail(key, f"must be <= {high:g}, got [{lo:g}, {hi:g}]")
+    return lo, hi
+
+
+def _count(table: _Table, key: str, default: int, low: int) -> int:
+    value = table.data.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        table.fail(key, f"must be an integer >= {low}, got {_show(value)}")
+    return value
+
+
+@dataclass(frozen=True)
+class FaultClass:
+    name: str                 # one of CLASSES
+    weight: float
+    magnitude: tuple          # (lo, hi) in MAGNITUDE_UNIT, or () for classes without one
+    signed: bool              # draw the sign at random
+    ranges: dict              # time_constant / period / duty: (lo, hi)
+
+    @property
+    def actuator(self) -> bool:
+        return self.name.startswith("actuator_")
+
+    @property
+    def kind(self) -> str:
+        return self.name.split("_", 1)[1]
+
+
+@dataclass(frozen=True)
+class Config:
+    """One controller configuration (the scenario files' [controller] keys)."""
+
+    label: str
+    bandwidth: tuple
+    threshold: tuple
+    adapt_f: bool
+    adapt_rho: bool
+    gamma_rho: float
+    friction_comp: bool
+    sensor_ftc: bool
+
+
+@dataclass(frozen=True)
+class Campaign:
+    path: str
+    title: str
+    robot: str
+    joint_names: tuple
+    limits: dict              # q_min, q_max, qd_max, tau_max: tuples per joint
+    duration: float
+    dt: float
+    runs: int                 # default --runs
+    seed: int                 # default --seed
+    fault_free_fraction: float
+    friction: bool
+    joints: tuple             # indices the faults go on
+    encoders: tuple
+    onset: tuple              # (lo, hi) s
+    classes: tuple            # FaultClass, weight > 0 only
+    motion_range: float       # motions stay in this central fraction of each joint's range
+    motions: dict             # name -> {"weight", ...ranges}
+    q_quantum: float
+    noise_std: float
+    model_error: dict         # mass, inertia, friction: relative half-widths
+    detection: dict           # visible_error, visible_time, diverged, isolable_torque, chatter_window
+    configs: tuple            # Config
+
+    @property
+    def steps(self) -> int:
+        return int(round(self.duration / self.dt))
+
+
+def load(path) -> Campaign:
+    path = Path(path)
+    where = _display(path)
+    if not path.is_file():
+        raise CampaignError(f"{where}: no such campaign file")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as error:
+        raise CampaignError(f"{where}: invalid TOML: {error}") from None
+    try:
+        return _campaign(data, path, where)
+    except CampaignError:
+        raise
+    except ScenarioError as error:          # raised by the shared field reader
+        raise CampaignError(str(error)) from None
+
+
+def _campaign(data: dict, path: Path, where: str) -> Campaign:
+    top = _Table(data, where, TOP_KEYS)
+    robot, manifest = _robot(top, path)
+    names = tuple(j["name"] for j in manifest["joints"])
+    limits = {k: tuple(float(j[k]) for j in manifest["joints"]) for k in ("q_min", "q_max", "qd_max", "tau_max")}
+    duration = top.number("duration", above=0)
+    dt = top.number("dt", 1e-3, above=0)
+    if dt > duration:
+        top.fail("dt", f"the servo period {dt:g} s is longer than the run ({duration:g} s)")
+    onset = _range(top, "onset", low=0)
+    if onset[1] >= duration:
+        top.fail("onset", f"must end before the run does ({duration:g} s), got [{onset[0]:g}, {onset[1]:g}]")
+    fraction = top.number("fault_free_fraction", 0.1, low=0)
+    if fraction > 1:
+        top.fail("fault_free_fraction", f"must be <= 1, got {fraction:g}")
+    return Campaign(
+        path=where, title=top.text("title"), robot=robot, joint_names=names, limits=limits,
+        duration=duration, dt=dt, runs=_count(top, "runs", 1000, 1), seed=_count(top, "seed", 1, 0),
+        fault_free_fraction=fraction, friction=top.boolean("friction", True),
+        joints=_joints(top, names), encoders=_encoders(top), onset=onset,
+        classes=_classes(top, data, fraction), motion_range=_motion_range(top), motions=_motions(top),
+        **_sensing(top), model_error=_model_error(top), detection=_detection(top),
+        configs=_configs(top, data, len(names)))
+
+
+def _joints(top: _Table, names) -> tuple:
+    if not top.has("joints"):
+        return tuple(range(len(names)))
+    chosen = top.data["joints"]
+    if not isinstance(chosen, list) or not chosen or not all(isinstance(n, str) for n in chosen):
+        top.fail("joints", f"must be a non-empty list of joint names, got {_show(chosen)}")
+    for name in chosen:
+        if name not in names:
+            top.fail("joints", f"unknown joint {name!r} (joints: {', '.join(names)})")
+    if len(set(chosen)) != len(chosen):
+        top.fail("joints", "lists a joint twice")
+    return tuple(names.index(n) for n in chosen)
+
+
+def _encoders(top: _Table) -> tuple:
+    chosen = top.data.get("encoders", list(ENCODERS))
+    if not isinstance(chosen, list) or not chosen or any(e not in ENCODERS for e in chosen) \
+            or len(set(chosen)) != len(chosen):
+        top.fail("encoders", f"must be a non-empty list of distinct 'primary', 'backup', got {chosen!r}")
+    return tuple(chosen)
+
+
+def _classes(top: _Table, data: dict, fault_free_fraction: float) -> tuple:
+    section = top.table("classes", CLASSES)
+    out = []
+    for name in CLASSES:
+        if name not in section.data:
+            continue
+        allowed = ("weight", "signed") + (("magnitude",) if name in MAGNITUDE_UNIT else ()) + \
+            tuple(CLASS_RANGES.get(name, {}))
+        table = _Table(section.data[name], f"{section.where}.{name}", allowed)
+        weight = table.number("weight", 1.0, low=0)
+        magnitude = ()
+        if name in MAGNITUDE_UNIT:
+            high = {"actuator_loe": 0.95, "actuator_abrupt": 1.0, "actuator_incipient": 1.0,
+                    "actuator_intermittent": 1.0}.get(name)
+            magnitude = _range(table, "magnitude", low=0, high=high)
+        ranges = {}
+        for key, default in CLASS_RANGES.get(name, {}).items():
+            ranges[key] = _range(table, key, default, low=0, high=1 if key == "duty" else None)
+            if ranges[key][0] <= 0:
+                table.fail(key, f"must be > 0, got [{ranges[key][0]:g}, {ranges[key][1]:g}]")
+        signed = table.boolean("signed", name in SIGNED)
+        if signed and name not in SIGNED:
+            table.fail("signed", f"{name} has no sign")
+        if weight > 0:
+            out.append(FaultClass(name, weight, magnitude, signed, ranges))
+    if not out and fault_free_fraction < 1:
+        section.fail(CLASSES[0], "no fault class with a weight > 0 (or set fault_free_fraction = 1)")
+    return tuple(out)
+
+
+def _motion_range(top: _Table) -> float:
+    section = top.table("motion", MOTION_KEYS)
+    value = section.number("range", 0.8, above=0)
+    if value > 1:
+        section.fail("range", f"must be <= 1 (a fraction of each joint's range), got {value:g}")
+    return value
+
+
+def _motions(top: _Table) -> dict:
+    section = top.table("motion", MOTION_KEYS)
+    out = {}
+    for name in MOTIONS:
+        if name not in section.data:
+            continue
+        table = _Table(section.data[name], f"{section.where}.{name}", MOTION_TABLE_KEYS[name])
+        entry = {"weight": table.number("weight", 1.0, low=0)}
+        if name == "sinusoid":
+            entry["frequency"] = _range(table, "frequency", (0.1, 1.0), low=0)
+            entry["ramp"] = table.number("ramp", 1.0, above=0)
+        if name in ("sinusoid", "waypoints"):
+            entry["speed"] = _range(table, "speed", (0.1, 0.8), low=0, high=1)
+            if entry["speed"][0] <= 0:
+                table.fail("speed", "must be > 0 (a fraction of qd_max)")
+        if name == "waypoints":
+            entry["dwell"] = _range(table, "dwell", (0.0, 1.0), low=0)
+        if entry["weight"] > 0:
+            out[name] = entry
+    if not out:
+        section.fail("sinusoid", "no motion with a weight > 0")
+    return out
+
+
+def _sensing(top: _Table) -> dict:
+    table = top.table("sensing", SENSING_KEYS)
+    counts = table.number("counts_per_degree", 48.0, low=0)
+    return {"q_quantum": float(np.radians(1.0 / counts)) if counts > 0 else 0.0,
+            "noise_std": table.number("noise_std", 1e-4, low=0)}
+
+
+def _model_error(top: _Table) -> dict:
+    table = top.table("model_error", MODEL_ERROR_KEYS)
+    out = {}
+    for key in MODEL_ERROR_KEYS:
+        out[key] = table.number(key, 0.0, low=0)
+        if out[key] >= 1:
+            table.fail(key, f"must be < 1 (a relative perturbation), got {out[key]:g}")
+    return out
+
+
+def _detection(top: _Table) -> dict:
+    table = top.table("detection", DETECTION_KEYS)
+    return {"visible_error": table.number("visible_error", 0.01, above=0),
+            "visible_time": table.number("visible_time", 0.02, above=0),
+            "diverged": table.number("diverged", 0.5, above=0),
+            "isolable_torque": table.number("isolable_torque", 0.02, above=0),
+            "chatter_window": table.number("chatter_window", 0.02, above=0)}
+
+
+def _configs(top: _Table, data: dict, n: int) -> tuple:
+    raw = data.get("configs", [{"label": "default"}])
+    if not isinstance(raw, list) or not raw:
+        top.fail("configs", "must be a non-empty array of tables ([[configs]])")
+    out = []
+    for k, entry in enumerate(raw):
+        table = _Table(entry, f"{top.where}: configs[{k}]", CONFIG_KEYS)
+        label = table.text("label")
+        if not LABEL.match(label):
+            table.fail("label", f"letters, digits, spaces and _=+.()- only, got {label!r}")
+        out.append(Config(
+            label=label,
+            bandwidth=tuple(table.numbers("bandwidth", np.full(n, 60.0), size=n, scalar_ok=True, above=0)),
+            threshold=tuple(table.numbers("threshold", np.full(n, 0.22), size=n, scalar_ok=True, above=0)),
+            adapt_f=table.boolean("adapt_f", True), adapt_rho=table.boolean("adapt_rho", False),
+            gamma_rho=table.number("gamma_rho", 10.0, low=0), friction_comp=table.boolean("friction_comp", True),
+            sensor_ftc=table.boolean("sensor_ftc", True)))
+    labels = [c.label for c in out]
+    if len(set(labels)) != len(labels):
+        top.fail("configs", f"duplicate label {next(l for l in labels if labels.count(l) > 1)!r}")
+    return tuple(out)
+
+
+def check_runs(value: int, where: str = "--runs") -> int:
+    if value < 1:
+        raise CampaignError(f"{where}: must be >= 1, got {value}")
+    return value
+
+
+def describe(campaign: Campaign) -> dict:
+    """The campaign's settings as JSON (summary.json's "campaign")."""
+    return {"file": campaign.path, "title": campaign.title, "robot": campaign.robot,
+            "duration": campaign.duration, "dt": campaign.dt, "fault_free_fraction": campaign.fault_free_fraction,
+            "friction": campaign.friction, "joints": [campaign.joint_names[j] for j in campaign.joints],
+            "encoders": list(campaign.encoders), "onset": list(campaign.onset),
+            "classes": {c.name: {"weight": c.weight, "magnitude": list(c.magnitude),
+                                 "unit": MAGNITUDE_UNIT.get(c.name), "signed": c.signed,
+                                 **{k: list(v) for k, v in c.ranges.items()}} for c in campaign.classes},
+            "motion": {"range": campaign.motion_range,
+                       **{k: {kk: (list(vv) if isinstance(vv, tuple) else vv) for kk, vv in v.items()}
+                          for k, v in campaign.motions.items()}},
+            "q_quantum": campaign.q_quantum, "noise_std": campaign.noise_std,
+            "model_error": campaign.model_error, "detection": campaign.detection,
+            "configs": [c.__dict__ | {"bandwidth": list(c.bandwidth), "threshold": list(c.threshold)}
+                        for c in campaign.configs]}
+
+
+def finite(x) -> bool:
+    return x is not None and math.isfinite(x)

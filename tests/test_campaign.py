@@ -1,0 +1,260 @@
+"""ftc campaign: SPEC validation, runs drawn from (seed, index) alone, the same summary locally
+and on a real Dask cluster, and a resume after a kill that loses nothing."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from ftc_core.campaign import draw, execute, spec
+from ftc_core.campaign.store import Store
+from ftc_core.cli import main as ftc_main
+from ftc_core.trajectory import reference
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = ROOT / "campaigns" / "ed7220c.toml"
+BIN = Path(sys.executable).parent
+
+
+def short_spec(tmp_path: Path, **replace) -> Path:
+    """The shipped campaign with 2 s runs (faults from 0.5 to 1.5 s), other keys replaced."""
+    text = SHIPPED.read_text()
+    changes = {"duration": "2.0", "onset": "[0.5, 1.5]", **replace}
+    for key, value in changes.items():
+        text, count = re.subn(rf"^{key} = .*$", f"{key} = {value}", text, flags=re.M)
+        assert count == 1, key
+    path = tmp_path / "short.toml"
+    path.write_text(text)
+    return path
+
+
+def test_the_shipped_campaign_covers_every_class_joint_and_encoder():
+    c = spec.load(SHIPPED)
+    assert {k.name for k in c.classes} == set(spec.CLASSES)
+    assert c.joints == tuple(range(5)) and c.encoders == ("primary", "backup")
+    runs = [draw.draw(c, c.seed, i) for i in range(1500)]
+    seen = {(r.fault_class, r.joint, r.encoder) for r in runs if not r.fault_free}
+    expected = {(f"actuator_{k}", j, None) for k in spec.ACTUATOR_CLASSES for j in range(5)} | \
+               {(f"sensor_{k}", j, e) for k in spec.SENSOR_CLASSES for j in range(5) for e in ("primary", "backup")}
+    assert seen == expected
+    assert 0.08 < sum(r.fault_free for r in runs) / len(runs) < 0.12
+
+
+BAD = [  # (text in the shipped file, its replacement), the error
+    (("duration = 10.0", "duration = -1"), "field 'duration': must be > 0, got -1"),
+    (("onset = [1.5, 8.0]", "onset = [5.0, 1.0]"), "field 'onset': must be [low, high] with low <= high, got [5, 1]"),
+    (("onset = [1.5, 8.0]", "onset = [1.0, 12.0]"), "field 'onset': must end before the run does (10 s)"),
+    (("fault_free_fraction = 0.1", "fault_free_fraction = 1.5"), "field 'fault_free_fraction': must be <= 1, got 1.5"),
+    (("runs = 2000", "runs = 0"), "field 'runs': must be an integer >= 1, got integer 0"),
+    (("seed = 1 ", "seed = -3 "), "field 'seed': must be an integer >= 0, got integer -3"),
+    (('robot = "ed7220c"', 'robot = "nobody"'), "field 'robot': unknown robot 'nobody'"),
+    (('encoders = ["primary", "backup"]', 'encoders = ["primary", "middle"]'),
+     "field 'encoders': must be a non-empty list of distinct"),
+    (("# joints = ", 'joints = ["waist", "knee"]\n# '), "field 'joints': unknown joint 'knee'"),
+    (("title = ", "wobble = 3\ntitle = "), "unknown key 'wobble'"),
+    (("title = ", "title = = "), "invalid TOML"),
+    (("[classes.sensor_stuck]", "[classes.sensor_stuck]\n[classes.sensor_wobble]"),
+     "classes: unknown key 'sensor_wobble'"),
+    (("[classes.sensor_stuck]", "[classes.sensor_stuck]\nmagnitude = [1, 2]"),
+     "classes.sensor_stuck: unknown key 'magnitude'"),
+    (("magnitude = [0.1, 0.6]", "magnitude = [0.1, 1.0]"),
+     "classes.actuator_loe: field 'magnitude': must be <= 0.95, got [0.1, 1]"),
+    (("magnitude = [0.002, 0.5]", "magnitude = [0.002, 0.5, 1.0]"),
+     "classes.sensor_offset: field 'magnitude': must have 2 entries, got 3"),
+    (("[classes.sensor_nan]", "[classes.sensor_nan]\nweight = -1"),
+     "classes.sensor_nan: field 'weight': must be >= 0, got -1"),
+    (("duty = [0.2, 0.8]", "duty = [0.2, 1.8]"), "classes.actuator_intermittent: field 'duty': must be <= 1"),
+    (("counts_per_degree = 48", "counts_per_degree = -48"),
+     "sensing: field 'counts_per_degree': must be >= 0, got -48"),
+    (("mass = 0.0", "mass = 1.5"), "model_error: field 'mass': must be < 1 (a relative perturbation), got 1.5"),
+    (("range = 0.8", "range = 1.2"), "motion: field 'range': must be <= 1"),
+    (("hold = { weight = 1 }", "hold = { weight = 1, speed = [0.1, 0.2] }"), "motion.hold: unknown key 'speed'"),
+    (("speed = [0.1, 0.8], ramp", "speed = [0.5, 1.5], ramp"),
+     "motion.sinusoid: field 'speed': must be <= 1, got [0.5, 1.5]"),
+    (("visible_error = 0.01", "visible_error = 0"), "detection: field 'visible_error': must be > 0, got 0"),
+    (("threshold = 0.22", "threshold = [0.1, 0.2]"), "configs[0]: field 'threshold': must have 5 entries, got 2"),
+    (('label = "default"', 'label = "a/b"'), "configs[0]: field 'label': letters, digits, spaces and _=+.()- only"),
+    (('label = "default"', 'label = "default"\n[[configs]]\nlabel = "default"'),
+     "field 'configs': duplicate label 'default'"),
+]
+
+
+@pytest.mark.parametrize("change, expected", BAD, ids=[m for _, m in BAD])
+def test_spec_errors_name_the_file_and_the_field(tmp_path, change, expected, capsys):
+    old, new = change
+    text = SHIPPED.read_text()
+    assert text.count(old) >= 1, old
+    path = tmp_path / "bad.toml"
+    path.write_text(text.replace(old, new, 1))
+    with pytest.raises(spec.CampaignError) as info:
+        spec.load(path)
+    message = str(info.value)
+    assert "\n" not in message and "bad.toml: " in message
+    assert expected in message
+    assert ftc_main(["campaign", str(path), "--out", str(tmp_path / "o")]) == 2
+    assert capsys.readouterr().err.strip() == message
+
+
+@pytest.mark.parametrize("option, expected", [("--runs=0", "--runs: must be >= 1, got 0"),
+                                              ("--seed=-1", "--seed: must be >= 0, got -1"),
+                                              ("--workers=0", "--workers: must be >= 1, got 0")])
+def test_bad_options_exit_2_with_one_line(tmp_path, capsys, option, expected):
+    assert ftc_main(["campaign", str(SHIPPED), option, "--out", str(tmp_path)]) == 2
+    assert capsys.readouterr().err.strip() == expected
+
+
+def test_a_run_is_drawn_from_seed_and_index_alone():
+    c = spec.load(SHIPPED)
+    a = [draw.draw(c, 7, i) for i in (0, 5, 999)]
+    assert [draw.draw(c, 7, i) for i in (999, 5, 0)][::-1] == a      # order and neighbours do not matter
+    assert draw.draw(c, 8, 5) != a[1]                                 # the seed does
+    assert len({r.noise_seed for r in (draw.draw(c, 7, i) for i in range(200))}) == 200
+
+
+def test_motions_stay_inside_the_joint_and_speed_limits():
+    c = spec.load(SHIPPED)
+    t = np.arange(0.0, c.duration + c.dt / 2, c.dt)
+    lo, hi, vmax = (np.array(c.limits[k]) for k in ("q_min", "q_max", "qd_max"))
+    peak_speed = np.zeros(5)
+    kinds = set()
+    for i in range(300):
+        run = draw.draw(c, 3, i)
+        kinds.add(run.motion)
+        ref = reference(run.references, t)
+        q, qd = ref[:, :5], ref[:, 5:10]
+        assert np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9), i
+        assert np.all(np.abs(qd) <= vmax * (1 + 1e-9)), i
+        peak_speed = np.maximum(peak_speed, np.abs(qd).max(axis=0) / vmax)
+    assert kinds == {"sinusoid", "waypoints", "hold"}
+    assert np.all(peak_speed > 0.6)          # the motions do use the speed range
+
+
+def _rows(table):
+    rows = table.to_pylist()
+    for r in rows:
+        r.pop("c_time")
+    return rows
+
+
+def _run_cli(args, timeout=600):
+    return subprocess.run([str(BIN / "ftc"), "campaign", *map(str, args), "--quiet"], capture_output=True,
+                          text=True, timeout=timeout, cwd=ROOT)
+
+
+@pytest.fixture(scope="module")
+def local_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("local")
+    path = short_spec(tmp)
+    proc = _run_cli([path, "--runs", 200, "--out", tmp / "out", "--workers", 2])
+    assert proc.returncode == 0, proc.stderr
+    return path, tmp / "out", proc
+
+
+def test_local_campaign_writes_parquet_summary_and_report(local_run):
+    path, out, proc = local_run
+    table = pq.read_table(out / "runs.parquet")
+    assert table.num_rows == 200 and sorted(table.column("run").to_pylist()) == list(range(200))
+    summary = json.loads((out / "summary.json").read_text())
+    cfg = summary["configs"]["default"]
+    assert summary["runs"] == 200
+    assert sum(g["runs"] for g in cfg["classes"].values()) + cfg["fault_free"]["runs"] == 200
+    html = (out / "report.html").read_text()
+    assert "<script" not in html and "src=\"http" not in html and html.count("<svg") >= 5
+    assert "| fault class |" in proc.stdout
+    # every NaN reading is detected at once and blamed on its encoder
+    nan = [r for r in table.to_pylist() if r["fault_class"] == "sensor_nan"]
+    assert nan and all(r[f"{r['joint']}.detection_delay"] == 0.0 for r in nan)
+    assert all(r[f"{r['joint']}.isolated_encoder"] == r["encoder"] for r in nan)
+    # the FTC-off twin of an actuator fault tracks worse than FTC (median over the runs)
+    act = [r for r in table.to_pylist() if r["fault_class"] == "actuator_abrupt"]
+    ratio = [r[f"{r['joint']}.rms_after_no_ftc"] / r[f"{r['joint']}.rms_after"] for r in act]
+    assert np.median(ratio) > 2
+
+
+def _start(cmd, log):
+    return subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT, start_new_session=True)
+
+
+def test_dask_cluster_gives_the_same_summary_as_the_local_run(local_run, tmp_path):
+    from distributed import Client
+
+    path, local_out, _ = local_run
+    scheduler_file = tmp_path / "scheduler.json"
+    log = open(tmp_path / "cluster.log", "w")
+    procs = [_start([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                     "--scheduler-file", str(scheduler_file)], log)]
+    try:
+        deadline = time.monotonic() + 60
+        while not scheduler_file.exists() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert scheduler_file.exists(), (tmp_path / "cluster.log").read_text()
+        address = json.loads(scheduler_file.read_text())["address"]
+        for _ in range(2):
+            procs.append(_start([str(BIN / "dask"), "worker", address, "--nthreads", "1", "--nworkers", "1",
+                                 "--no-dashboard", "--local-directory", str(tmp_path)], log))
+        with Client(address, timeout="30s") as client:
+            client.wait_for_workers(2, timeout=90)
+        proc = _run_cli([path, "--runs", 200, "--out", tmp_path / "out", "--scheduler", address])
+        assert proc.returncode == 0, proc.stderr
+    finally:
+        for p in reversed(procs):
+            os.killpg(p.pid, signal.SIGTERM)
+        for p in procs:
+            try:
+                p.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+        log.close()
+    local = json.loads((local_out / "summary.json").read_text())
+    remote = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert remote["timing"]["scheduler"] == address and remote["timing"]["workers"] == 2
+    assert remote["configs"] == local["configs"] and remote["runs"] == local["runs"] == 200
+    table = lambda out: pq.read_table(out / "runs.parquet").sort_by([("run", "ascending")])
+    assert _rows(table(tmp_path / "out")) == _rows(table(local_out))
+
+
+def test_resume_after_a_kill_loses_nothing(local_run, tmp_path):
+    path, local_out, _ = local_run
+    out = tmp_path / "out"
+    cmd = [str(BIN / "ftc"), "campaign", str(path), "--runs", "60", "--out", str(out), "--workers", "1",
+           "--batch", "4", "--quiet"]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    parts = out / "runs.parquet"
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and len(list(parts.glob("part-*.parquet"))) < 3:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=30)
+    before = {p.name: p.read_bytes() for p in parts.glob("part-*.parquet")}
+    done = Store(out, spec.load(path).joint_names, {}).done_runs()
+    assert 3 <= len(before) and 12 <= len(done) < 60
+    again = _run_cli([path, "--runs", 60, "--out", out, "--resume"])
+    assert again.returncode == 0, again.stderr
+    for name, data in before.items():                     # the finished parts are kept as they were
+        assert (parts / name).read_bytes() == data
+    table = pq.read_table(parts)
+    runs = table.column("run").to_pylist()
+    assert sorted(runs) == list(range(60))                 # every run exactly once
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["timing"]["runs_done_now"] == 60 - len(done)
+    # and the runs equal those of the uninterrupted 200-run campaign
+    full = {r["run"]: r for r in _rows(pq.read_table(local_out / "runs.parquet")) if r["run"] < 60}
+    assert {r["run"]: r for r in _rows(table)} == full
+
+
+def test_resume_refuses_another_campaign(local_run, tmp_path, capsys):
+    path, local_out, _ = local_run
+    assert ftc_main(["campaign", str(path), "--runs", "1", "--seed", "9", "--out", str(local_out), "--resume",
+                     "--quiet"]) == 2
+    assert "holds a campaign with another seed" in capsys.readouterr().err
