@@ -113,7 +113,7 @@ int main(int argc, char** argv) {
 int main(int argc, char** argv) {
   static casadi_int iw[BIGGER(CTRL(_SZ_IW), PLANT(_SZ_IW)) + 1];
   static casadi_real w[BIGGER(CTRL(_SZ_W), PLANT(_SZ_W)) + 1];
-  CAT(FN, _io) io;
+  CAT(FN, _io) io = {0};   /* optional inputs (plant_scale, y0) NULL */
   long ticks = argc > 1 ? atol(argv[1]) : 0, count, steps, nq, nx, nc, nd, np;
   casadi_real* d;
   const casadi_real* p;
@@ -153,7 +153,7 @@ int main(int argc, char** argv) {
 int main(int argc, char** argv) {
   static casadi_int iw[BIGGER(TICK(_SZ_IW), PLANT(_SZ_IW)) + 1];
   static casadi_real w[BIGGER(TICK(_SZ_W), PLANT(_SZ_W)) + 1];
-  CAT(FN, _io) io;
+  CAT(FN, _io) io = {0};   /* optional inputs (plant_scale, y0) NULL */
   long ticks = argc > 1 ? atol(argv[1]) : 0, count, steps, nq, nx, ns, nd, np;
   casadi_real* d;
   const casadi_real* p;

@@ -3,6 +3,9 @@
 - <r>_plant_rollout: N plant periods under a torque sequence, one call.
 - <r>_closed_loop:   N servo ticks of sensor model -> controller_step -> actuator faults ->
                      plant_step, one call (the numbers ftc_core.simulate reports).
+                     Both loops take the plant with model error (uncertain_plant_step) when
+                     io->plant_scale is set, and the ftc loop can continue a run from any
+                     tick (x0, s0 and y0, the readings a stuck encoder repeats).
 - <r>_normal_fill:   Gaussian noise from a seed (the PRNG below), so a seed means the same
                      noise on every host, whatever its numpy or libm.
 - <f>_batch:         any function at k points, one call.
@@ -29,6 +32,8 @@ CLOSED_LOOP_FIELDS = [  # (C type, name, meaning): the io struct, in order
     ("const casadi_real*", "loe", "steps x NQ loss of effectiveness rho"),
     ("const casadi_real*", "q_noise", "steps x NQ position-sensor noise, rad"),
     ("const casadi_real*", "v_noise", "steps x NQ velocity-measurement noise, rad/s"),
+    ("const casadi_real*", "plant_scale", "3NQ the plant's [mass, inertia, friction] factors over the "
+     "model's (uncertain_plant_step); NULL: plant_step, the model itself"),
     ("casadi_real*", "x", "out: steps x NX plant state after each tick"),
     ("casadi_real*", "xc", "out: steps x NC controller state after each tick"),
     ("casadi_real*", "tau", "out: steps x NQ commanded torque"),
@@ -52,6 +57,10 @@ FTC_LOOP_FIELDS = [
     ("const casadi_real*", "offset", "steps x 2NQ encoder offset, rad"),
     ("const casadi_real*", "stuck", "steps x 2NQ 1: the encoder repeats its last reading"),
     ("const casadi_real*", "invalid", "steps x 2NQ 1: the encoder reads NaN"),
+    ("const casadi_real*", "y0", "2NQ readings before tick 0, repeated by an encoder stuck from tick 0; "
+     "NULL: the true angle"),
+    ("const casadi_real*", "plant_scale", "3NQ the plant's [mass, inertia, friction] factors over the "
+     "model's (uncertain_plant_step); NULL: plant_step, the model itself"),
     ("casadi_real*", "x", "out: steps x NX plant state after each tick"),
     ("casadi_real*", "s", "out: steps x NS tick state after each tick"),
     ("casadi_real*", "y", "out: steps x 2NQ encoder readings fed to the tick"),
@@ -155,27 +164,27 @@ def _rollout(prefix: str) -> list[str]:
 
 def _fault_and_plant(prefix: str, law_res: str) -> list[str]:
     """End of a loop tick: actuator faults on the commanded torque, then the plant period."""
-    up, plant = prefix.upper(), f"{prefix}_plant_step"
+    up, plant, uncertain = prefix.upper(), f"{prefix}_plant_step", f"{prefix}_uncertain_plant_step"
     return [
         f"    for (i = 0; i < {up}_NQ; ++i)",
         f"      applied[i] = (1 - io->loe[k * {up}_NQ + i]) * {law_res}[0][i] + io->f_add[k * {up}_NQ + i];",
-        "    parg[0] = x; parg[1] = applied; parg[2] = &io->dt; parg[3] = &io->friction;",
+        "    parg[0] = x; parg[1] = applied; parg[2] = &io->dt; parg[3] = &io->friction; parg[4] = io->plant_scale;",
         f"    pres[0] = io->x + k * {up}_NX;",
-        f"    if ({plant}(parg, pres, iw, w, 0)) return 1;",
+        f"    if (io->plant_scale ? {uncertain}(parg, pres, iw, w, 0) : {plant}(parg, pres, iw, w, 0)) return 1;",
         "  }",
         "  return 0;",
         "}", ""]
 
 
 def _closed_loop(prefix: str) -> list[str]:
-    up, ctrl, plant = prefix.upper(), f"{prefix}_controller_step", f"{prefix}_plant_step"
+    up, ctrl = prefix.upper(), f"{prefix}_controller_step"
     return [
         "/* io->steps servo ticks: measure (noise, quantisation), control, fault, plant. */",
         f"int {prefix}_closed_loop(const {prefix}_closed_loop_io* io, casadi_int* iw, casadi_real* w) {{",
         f"  const casadi_real* carg[{ctrl}_SZ_ARG];",
         f"  casadi_real* cres[{ctrl}_SZ_RES];",
-        f"  const casadi_real* parg[{plant}_SZ_ARG];",
-        f"  casadi_real* pres[{plant}_SZ_RES];",
+        f"  const casadi_real* parg[{prefix}_uncertain_plant_step_SZ_ARG];   /* also holds plant_step's */",
+        f"  casadi_real* pres[{prefix}_uncertain_plant_step_SZ_RES];",
         f"  casadi_real q_meas[{up}_NQ], v_meas[{up}_NQ], applied[{up}_NQ];",
         "  casadi_int k, i;",
         "  for (k = 0; k < io->steps; ++k) {",
@@ -195,15 +204,15 @@ def _closed_loop(prefix: str) -> list[str]:
 
 
 def _ftc_loop(prefix: str) -> list[str]:
-    up, tick, plant = prefix.upper(), f"{prefix}_ftc_tick", f"{prefix}_plant_step"
+    up, tick = prefix.upper(), f"{prefix}_ftc_tick"
     return [
         "/* io->steps servo ticks with two encoders per joint: sensor model (noise, gain, offset,",
         "   stuck, NaN, quantisation), ftc_tick, actuator faults, plant. */",
         f"int {prefix}_ftc_loop(const {prefix}_ftc_loop_io* io, casadi_int* iw, casadi_real* w) {{",
         f"  const casadi_real* targ[{tick}_SZ_ARG];",
         f"  casadi_real* tres[{tick}_SZ_RES];",
-        f"  const casadi_real* parg[{plant}_SZ_ARG];",
-        f"  casadi_real* pres[{plant}_SZ_RES];",
+        f"  const casadi_real* parg[{prefix}_uncertain_plant_step_SZ_ARG];   /* also holds plant_step's */",
+        f"  casadi_real* pres[{prefix}_uncertain_plant_step_SZ_RES];",
         f"  casadi_real applied[{up}_NQ];",
         "  casadi_int k, i;",
         "  for (k = 0; k < io->steps; ++k) {",
@@ -214,7 +223,7 @@ def _ftc_loop(prefix: str) -> list[str]:
         f"      casadi_int at = k * 2 * {up}_NQ + i;",
         f"      casadi_real reading = io->gain[at] * (x[i % {up}_NQ] + io->noise[at]) + io->offset[at];",
         "      if (io->q_quantum > 0) reading = io->q_quantum * floor(reading / io->q_quantum + 0.5);",
-        f"      if (io->stuck[at] > 0.5) reading = k ? y[i - 2 * {up}_NQ] : x[i % {up}_NQ];",
+        f"      if (io->stuck[at] > 0.5) reading = k ? y[i - 2 * {up}_NQ] : io->y0 ? io->y0[i] : x[i % {up}_NQ];",
         "      y[i] = io->invalid[at] > 0.5 ? NAN : reading;",
         "    }",
         f"    targ[0] = y; targ[1] = io->ref + k * 3 * {up}_NQ; targ[2] = s; targ[3] = io->p;",

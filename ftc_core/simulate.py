@@ -33,6 +33,16 @@ def io_struct(robot, loop: str) -> type:
     return cache[loop]
 
 
+def _plant_scale(robot, scale):
+    """None (the model's plant) or 3n finite positive factors, contiguous."""
+    if scale is None:
+        return None
+    scale = np.ascontiguousarray(np.asarray(scale, dtype=float).reshape(-1))
+    if scale.size != 3 * robot.n or not np.all(np.isfinite(scale)) or np.any(scale <= 0):
+        raise ValueError(f"argument 'plant_scale': expected {3 * robot.n} finite factors > 0, got {scale}")
+    return scale
+
+
 def _fill(struct: type, **values):
     """An io struct from named values (numpy arrays by address); every field must be given."""
     names = [name for name, _ in struct._fields_]
@@ -133,8 +143,10 @@ def _check_run(robot, references, duration: float, dt: float) -> None:
 def simulate(robot, references: Sequence, duration: float, params: ControllerParams, *,
              dt: float = 1e-3, faults: Sequence[ActuatorFault] = (), friction: bool = True,
              q0=None, q_quantum: float = 0.0, q_noise_std: float = 0.0, v_noise_std: float = 0.0,
-             seed: int = 0) -> SimulationResult:
-    """Simulate `duration` s at period dt; references: one trajectory object per joint."""
+             seed: int = 0, plant_scale=None) -> SimulationResult:
+    """Simulate `duration` s at period dt; references: one trajectory object per joint.
+    plant_scale: the plant's per-link [mass, inertia, friction] factors over the model's
+    (3n values, see uncertain_plant_step); None: the plant is the model."""
     _check_run(robot, references, duration, dt)
     n, steps = robot.n, int(round(duration / dt))
     t = dt * np.arange(steps + 1)
@@ -150,7 +162,8 @@ def simulate(robot, references: Sequence, duration: float, params: ControllerPar
     f_add, loe = (np.ascontiguousarray(a, dtype=float) for a in (f_add, loe))
     io = _fill(io_struct(robot, "closed_loop"), steps=steps, dt=dt, friction=float(friction),
                q_quantum=q_quantum, x0=x, xc0=xc, p=p, ref=ref, f_add=f_add, loe=loe, q_noise=q_noise,
-               v_noise=v_noise, x=x[1:], xc=xc[1:], tau=tau, diag=diag)
+               v_noise=v_noise, plant_scale=_plant_scale(robot, plant_scale), x=x[1:], xc=xc[1:], tau=tau,
+               diag=diag)
     if robot.closed_loop(io):
         raise RuntimeError(f"{robot.name}_closed_loop returned an error")
     return SimulationResult(robot.name, robot.joint_names, dt, t, x, ref, xc, tau, f_add, loe, diag,
@@ -167,6 +180,7 @@ class FtcResult(SimulationResult):
     state_layout: list = None
     diag_names: list = None     # the manifest's controller.tick.diag
     sensor_faults: tuple = ()
+    encoder_noise: np.ndarray = None   # (N, 2n) the noise the loop added to each reading, rad
 
     def diag_block(self, name: str) -> np.ndarray:
         k = self.diag_names.index(name)
@@ -200,20 +214,33 @@ class FtcResult(SimulationResult):
 def simulate_ftc(robot, references: Sequence, duration: float, params, *, dt: float = 1e-3,
                  faults: Sequence[ActuatorFault] = (), sensor_faults: Sequence = (),
                  friction: bool = True, q0=None, q_quantum: float = 0.0, noise_std=0.0,
-                 seed: int = 0) -> FtcResult:
+                 seed: int = 0, plant_scale=None, start: tuple | None = None) -> FtcResult:
     """Simulate the firmware tick (two encoders per joint, observers, isolation, control)
-    in one C call.  noise_std: encoder noise, rad (scalar, or [primary, backup])."""
+    in one C call.  noise_std: encoder noise, rad (scalar, or [primary, backup]).
+    plant_scale: as in simulate.
+
+    start = (result, k): continue `result`, an FtcResult of the same references, duration,
+    friction, plant and parameters, from its tick k: ticks 0..k-1 are copied from it and only
+    k.. are simulated, with its reference and encoder noise (seed and noise_std are not used).  The loop is deterministic, so this equals the whole run
+    when the faults agree before tick k (checked); a campaign simulates the fault-free run
+    once and each faulty variant from its onset."""
     from .sensor_faults import sensor_arrays
 
     _check_run(robot, references, duration, dt)
     n, steps = robot.n, int(round(duration / dt))
     tick = robot.manifest["controller"]["tick"]
     t = dt * np.arange(steps + 1)
-    ref = np.ascontiguousarray(reference_array(references, t))
+    head, k0 = start if start is not None else (None, 0)
+    if head is not None and not (isinstance(k0, (int, np.integer)) and 0 <= k0 < steps
+                                 and head.tau.shape[0] == steps):
+        raise ValueError(f"argument 'start': tick {k0!r} of a run of {head.tau.shape[0]} ticks, "
+                         f"need 0 <= k < {steps}")
+    ref = head.ref if head is not None else np.ascontiguousarray(reference_array(references, t))
     f_add, loe = fault_arrays(faults, t[:-1], n)
     sensors = sensor_arrays(sensor_faults, t[:-1], n)
     std = np.broadcast_to(np.asarray(noise_std, dtype=float), (2,))
-    encoder_noise = robot.noise(seed, noise.STREAM_ENCODERS, steps, np.repeat(std, n))
+    encoder_noise = head.encoder_noise if head is not None else \
+        robot.noise(seed, noise.STREAM_ENCODERS, steps, np.repeat(std, n))
     x = np.empty((steps + 1, robot.nx))
     x[0] = robot.state(ref[0, :n] if q0 is None else q0, ref[0, n:2 * n])
     s = np.zeros((steps + 1, tick["state_size"]))
@@ -230,14 +257,33 @@ def simulate_ftc(robot, references: Sequence, duration: float, params, *, dt: fl
     f_add, loe, gain, offset, stuck, invalid = (
         np.ascontiguousarray(a, dtype=float) for a in
         (f_add, loe, sensors.gain, sensors.offset, sensors.stuck, sensors.invalid))
-    io = _fill(io_struct(robot, "ftc_loop"), steps=steps, dt=dt, friction=float(friction),
-               q_quantum=q_quantum, x0=x, s0=s, p=p, ref=ref, f_add=f_add, loe=loe, noise=encoder_noise,
-               gain=gain, offset=offset, stuck=stuck, invalid=invalid, x=x[1:], s=s[1:], y=y, tau=tau,
-               diag=diag)
+    if head is not None:
+        _continue(head, k0, sensor_arrays(head.sensor_faults, t[:k0], n), f_add, loe, gain, offset, stuck,
+                  invalid, x, s, y, tau, diag)
+    k = k0
+    io = _fill(io_struct(robot, "ftc_loop"), steps=steps - k, dt=dt, friction=float(friction),
+               q_quantum=q_quantum, x0=x[k], s0=s[k], p=p, ref=ref[k:], f_add=f_add[k:], loe=loe[k:],
+               noise=encoder_noise[k:], gain=gain[k:], offset=offset[k:], stuck=stuck[k:], invalid=invalid[k:],
+               y0=y[k - 1] if k else None, plant_scale=_plant_scale(robot, plant_scale), x=x[k + 1:],
+               s=s[k + 1:], y=y[k:], tau=tau[k:], diag=diag[k:])
     if robot.ftc_loop(io):
         raise RuntimeError(f"{robot.name}_ftc_loop returned an error")
     zoff = layout["z_hat"]["offset"]
     return FtcResult(robot.name, robot.joint_names, dt, t, x, ref, s[:, zoff:zoff + 3 * n], tau, f_add, loe,
                      diag, tuple(faults), params.controller, y=y, s=s, state_layout=tick["state"],
                      diag_names=tick["diag"],
-                     sensor_faults=tuple(sensor_faults))
+                     sensor_faults=tuple(sensor_faults), encoder_noise=encoder_noise)
+
+
+def _continue(head: FtcResult, k: int, head_sensors, f_add, loe, gain, offset, stuck, invalid,
+              x, s, y, tau, diag) -> None:
+    """Copy ticks 0..k-1 of `head` into the output arrays, after checking that its faults
+    equal these before tick k."""
+    mine = (f_add, loe, gain, offset, stuck, invalid)
+    theirs = (head.fault_torque, head.loe, head_sensors.gain, head_sensors.offset, head_sensors.stuck,
+              head_sensors.invalid)
+    for name, a, b in zip(("f_add", "loe", "gain", "offset", "stuck", "invalid"), mine, theirs):
+        if not np.array_equal(a[:k], b[:k]):
+            raise ValueError(f"argument 'start': the faults differ before tick {k} ({name})")
+    x[:k + 1], s[:k + 1] = head.x[:k + 1], head.s[:k + 1]
+    y[:k], tau[:k], diag[:k] = head.y[:k], head.tau[:k], head.diag[:k]

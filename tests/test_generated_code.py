@@ -57,7 +57,7 @@ def test_manifest_describes_every_function():
     manifest = json.loads((GEN / "manifest.json").read_text())
     assert manifest["source_sha256"] == hashlib.sha256(ED7220C_TOML.read_bytes()).hexdigest()
     names = {f"ed7220c_{x}" for x in ("mass_matrix", "coriolis_matrix", "gravity", "energy", "friction",
-                                       "forward_dynamics", "plant_step", "controller_step",
+                                       "forward_dynamics", "plant_step", "uncertain_plant_step", "controller_step",
                                        "error_dynamics", "ftc_tick")}
     assert set(manifest["functions"]) == names
     header = (GEN / "ed7220c.h").read_text()

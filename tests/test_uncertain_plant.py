@@ -65,3 +65,33 @@ def test_unit_factors_are_plant_step_in_the_generated_c(robot):
     heavier = ones.copy()
     heavier[:, 1] = 1.2                     # the shoulder link 20 % heavier: more gravity torque
     assert not np.allclose(uncertain(x, tau, 1e-3, 1.0, heavier), nominal(x, tau, 1e-3, 1.0), rtol=0, atol=1e-9)
+
+
+def _loop_case(robot):
+    from ftc_core.design import gains_for_bandwidth, tick_params
+    from ftc_core.trajectory import Sinusoid
+
+    gains = gains_for_bandwidth(robot, np.full(robot.n, 60.0), dt=1e-3)
+    refs = [Sinusoid(0.2 * i - 0.4, 0.2, 0.5, 0.3 * i, 0.5) for i in range(robot.n)]
+    return gains, tick_params(robot, gains), refs
+
+
+def test_both_loops_run_the_plant_with_model_error(robot):
+    from ftc_core.simulate import simulate, simulate_ftc
+
+    gains, tick, refs = _loop_case(robot)
+    n = robot.n
+    ones = np.ones(3 * n)
+    heavier = ones.copy()
+    heavier[1] = 1.3                              # the shoulder link 30 % heavier than the model
+    for run in (lambda scale: simulate(robot, refs, 2.0, gains, plant_scale=scale),
+                lambda scale: simulate_ftc(robot, refs, 2.0, tick, plant_scale=scale)):
+        nominal, unit, heavy = run(None), run(ones), run(heavier)
+        # no noise, no quantisation: unit factors follow the model's plant to rounding
+        assert np.allclose(unit.x, nominal.x, rtol=0, atol=1e-9)
+        # the heavier shoulder link needs more torque, which f_hat supplies (the law's model is
+        # unchanged; f_hat enters tau with a minus sign): -0.245 N m measured over the last 0.5 s
+        extra = (heavy.f_hat[-500:, 1] - nominal.f_hat[-500:, 1]).mean()
+        assert -0.3 < extra < -0.2, extra
+    with pytest.raises(ValueError, match="plant_scale"):
+        simulate_ftc(robot, refs, 0.1, tick, plant_scale=np.zeros(3 * n))
