@@ -5,7 +5,7 @@ PYTHON := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 ROBOT ?=
 
-.PHONY: test codegen codegen-check bench bench-panel demo results spread panel panel-screenshot clean venv
+.PHONY: test codegen codegen-check bench bench-panel demo results spread panel panel-screenshot campaign clean venv
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -60,6 +60,12 @@ panel: $(STAMP)
 # the README's screenshot, made by the browser test
 panel-screenshot: $(STAMP) browser
 	FTC_PANEL_SCREENSHOT=docs/panel.png $(PYTHON) -m pytest -q tests/test_panel_browser.py -k changing_a_fault
+
+# the shipped ED-7220C fault campaign, sized to finish in about 5 minutes on 2 cores; rewrites the
+# README's campaign table from its summary
+CAMPAIGN_RUNS ?= 2000
+campaign: $(STAMP)
+	$(VENV)/bin/ftc campaign campaigns/ed7220c.toml --runs $(CAMPAIGN_RUNS) --out out/campaign --readme README.md
 
 clean:
 	rm -rf out build .pytest_cache

@@ -142,7 +142,8 @@ def test_motions_stay_inside_the_joint_and_speed_limits():
 def _rows(table):
     rows = table.to_pylist()
     for r in rows:
-        r.pop("c_time")
+        for key in ("c_time", "cpu_time", "wall_time"):
+            r.pop(key)
     return rows
 
 
@@ -258,3 +259,31 @@ def test_resume_refuses_another_campaign(local_run, tmp_path, capsys):
     assert ftc_main(["campaign", str(path), "--runs", "1", "--seed", "9", "--out", str(local_out), "--resume",
                      "--quiet"]) == 2
     assert "holds a campaign with another seed" in capsys.readouterr().err
+
+
+def test_continuing_the_fault_free_twin_from_the_onset_is_the_whole_run(robot):
+    """The campaign simulates each faulty variant from its fault-free twin's state at the onset."""
+    from ftc_core.faults import ActuatorFault
+    from ftc_core.sensor_faults import SensorFault
+    from ftc_core.simulate import simulate_ftc
+
+    c = spec.load(SHIPPED)
+    config = c.configs[0]
+    on = execute.params_for(robot, c, config)
+    off = execute.params_for(robot, c, config, sensor_ftc=False)
+    run = next(r for r in (draw.draw(c, 2, i) for i in range(50)) if r.motion == "sinusoid")
+    kw = dict(q_quantum=c.q_quantum, noise_std=c.noise_std, seed=run.noise_seed)
+    twin = simulate_ftc(robot, run.references, 3.0, on, **kw)
+    k = 1234
+    cases = [(on, {"sensor_faults": [SensorFault(1, "primary", "stuck", k * 1e-3)]}),
+             (off, {"sensor_faults": [SensorFault(2, "primary", "drift", k * 1e-3, 0.1)]}),
+             (on, {"faults": [ActuatorFault(1, "abrupt", k * 1e-3, 12.0)]})]
+    for params, faults in cases:
+        whole = simulate_ftc(robot, run.references, 3.0, params, **faults, **kw)
+        part = simulate_ftc(robot, run.references, 3.0, params, **faults, start=(twin, k), **kw)
+        for name in ("x", "s", "y", "tau", "diag"):
+            assert np.array_equal(getattr(whole, name), getattr(part, name), equal_nan=True), name
+        assert not np.array_equal(whole.x, twin.x)          # the fault did change the run
+    with pytest.raises(ValueError, match="the faults differ before tick 1234"):
+        simulate_ftc(robot, run.references, 3.0, on, faults=[ActuatorFault(1, "abrupt", 1.0, 12.0)],
+                     start=(twin, k), **kw)

@@ -39,18 +39,6 @@ def splice(readme: Path, text: str) -> None:
     readme.write_text(f"{head}{README_BEGIN}\n{text.rstrip()}\n{README_END}{tail}")
 
 
-def timing_text(t: dict) -> str:
-    text = (f"{t['runs_done_now']} runs in {t['wall_s']:.1f} s on {t['workers']} workers ({t['scheduler']}): "
-            f"{t['runs_per_s'] or 0:.1f} runs/s")
-    if t.get("serial"):
-        s = t["serial"]
-        text += (f"; one core, no scheduling: {s['runs_per_s']:.2f} runs/s, so the campaign reaches "
-                 f"{100 * t['efficiency']:.0f} % of workers x that")
-    if t.get("c_share") is not None:
-        text += f"; time in the C loops: {100 * t['c_share']:.0f} % of worker time"
-    return text
-
-
 def main(args) -> int:
     from . import runner, spec
     from .report import report_html
@@ -69,22 +57,13 @@ def main(args) -> int:
     out = args.out or Path("out") / f"campaign-{args.spec.stem}"
     store = Store(out, campaign.joint_names, Store.identity_of(args.spec, seed, runs))
     store.check(args.resume)
-    serial = None
-    if not args.scheduler:       # the reference throughput, measured in this run on this machine
-        serial = runner.serial_throughput(campaign, seed, count=min(4, runs), first=runs)
     timing = runner.execute(campaign, seed, runs, store, resume=args.resume, scheduler=args.scheduler,
                             workers=args.workers, batch=args.batch, progress=not args.quiet)
     start = time.perf_counter()
-    table = store.read()
-    rows = [r for r in table.to_pylist() if r["run"] < runs]
-    if serial and timing["runs_per_s"]:
-        timing["serial"] = serial
-        timing["efficiency"] = timing["runs_per_s"] / (timing["workers"] * serial["runs_per_s"])
-    if timing["runs_done_now"]:
-        timing["c_share"] = timing["c_time_s"] / (timing["wall_s"] * timing["workers"])
+    rows = [r for r in store.read().to_pylist() if r["run"] < runs]
+    timing.setdefault("text", "nothing left to run")
     summary = {"campaign": spec.describe(campaign), "seed": seed, "runs": len({r["run"] for r in rows}),
                "configs": summarize(rows, campaign), "timing": timing}
-    timing["text"] = timing_text(timing) if timing["runs_done_now"] else "nothing left to run"
     (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
     (out / "report.html").write_text(report_html(summary, rows))
     text = markdown(summary)

@@ -22,11 +22,23 @@ from .spec import Campaign, CampaignError, Config
 
 _ROBOTS: dict = {}
 _PARAMS: dict = {}
+C_TIME = [0.0]            # CPU s spent in <robot>_ftc_loop by this process
 
 
 def robot_for(campaign: Campaign):
+    """The campaign's robot, loaded once per process, its ftc_loop timed (C_TIME)."""
     if campaign.robot not in _ROBOTS:
-        _ROBOTS[campaign.robot] = load_robot(campaign.robot)
+        robot = load_robot(campaign.robot)
+        loop = robot.ftc_loop
+
+        def timed(io):
+            start = time.process_time()
+            try:
+                return loop(io)
+            finally:
+                C_TIME[0] += time.process_time() - start
+        robot.ftc_loop = timed
+        _ROBOTS[campaign.robot] = robot
     return _ROBOTS[campaign.robot]
 
 
@@ -48,33 +60,29 @@ def params_for(robot, campaign: Campaign, config: Config, **changes):
     return _PARAMS[key]
 
 
-class _Clock:
-    """Sums the wall time spent in the simulation calls."""
-
-    def __init__(self):
-        self.total = 0.0
-
-    def __call__(self, fn, *args, **kwargs):
-        start = time.perf_counter()
-        try:
-            return fn(*args, **kwargs)
-        finally:
-            self.total += time.perf_counter() - start
-
-
-def _simulate(clock, robot, campaign: Campaign, run: RunSpec, params, fault):
+def _simulate(robot, campaign: Campaign, run: RunSpec, params, fault, start=None):
     actuator = [fault] if fault is not None and run.encoder is None else []
     sensor = [fault] if fault is not None and run.encoder is not None else []
-    res = clock(simulate_ftc, robot, run.references, campaign.duration, params, dt=campaign.dt,
-                faults=actuator, sensor_faults=sensor, friction=campaign.friction, q_quantum=campaign.q_quantum,
-                noise_std=campaign.noise_std, seed=run.noise_seed)
-    return metrics.Trace.of(res)
+    scale = run.mass_scale + run.inertia_scale + run.friction_scale
+    return simulate_ftc(robot, run.references, campaign.duration, params, dt=campaign.dt,
+                 faults=actuator, sensor_faults=sensor, friction=campaign.friction, q_quantum=campaign.q_quantum,
+                 noise_std=campaign.noise_std, seed=run.noise_seed,
+                 plant_scale=None if all(x == 1.0 for x in scale) else scale, start=start)
+
+
+def _quiet_before(res, k0: int) -> bool:
+    """No encoder of any joint suspected before tick k0: sensor FTC on or off ran the same."""
+    return not (res.state_block("cntp")[1:k0 + 1].any() or res.state_block("cntb")[1:k0 + 1].any())
 
 
 def run_rows(campaign: Campaign, run: RunSpec, robot) -> list[dict]:
-    """Every configuration's row of one run."""
-    if any(s != 1.0 for s in run.mass_scale + run.inertia_scale + run.friction_scale):
-        raise CampaignError(f"{campaign.path}: model_error: this build has no plant with model error")
+    """Every configuration's row of one run.
+
+    Per configuration the fault-free twin is simulated in full; the run and, for sensor
+    faults, its FTC-off twin continue the twin from the onset (simulate_ftc's `start`), which
+    is exact because the loop is deterministic and nothing differs before the onset (for the
+    FTC-off twin: as long as no encoder was suspected before it, else it runs in full).  The
+    actuator FTC-off twin (adapt_f, adapt_rho off) differs from t = 0 and runs in full."""
     fault = run.fault(campaign)
     steps = campaign.steps
     t = campaign.dt * np.arange(steps)
@@ -83,24 +91,29 @@ def run_rows(campaign: Campaign, run: RunSpec, robot) -> list[dict]:
     k0 = None if run.fault_free else int(np.searchsorted(t, run.onset - 1e-12))
     rows = []
     for config in campaign.configs:
-        clock = _Clock()
+        c_start, cpu_start, wall_start = C_TIME[0], time.process_time(), time.perf_counter()
         params = params_for(robot, campaign, config)
-        ff = _simulate(clock, robot, campaign, run, params, None)
+        ff_res = _simulate(robot, campaign, run, params, None)
+        ff = metrics.Trace.of(ff_res)
         main, off = ff, None
         if not run.fault_free:
-            main = _simulate(clock, robot, campaign, run, params, fault)
-            changes = {"sensor_ftc": False} if run.encoder is not None else {"adapt_f": False, "adapt_rho": False}
-            off = _simulate(clock, robot, campaign, run, params_for(robot, campaign, config, **changes), fault)
+            main = metrics.Trace.of(_simulate(robot, campaign, run, params, fault, start=(ff_res, k0)))
+            if run.encoder is not None:
+                snapshot = (ff_res, k0) if _quiet_before(ff_res, k0) else None
+                off_params = params_for(robot, campaign, config, sensor_ftc=False)
+            else:
+                snapshot, off_params = None, params_for(robot, campaign, config, adapt_f=False, adapt_rho=False)
+            off = metrics.Trace.of(_simulate(robot, campaign, run, off_params, fault, start=snapshot))
         row = _run_columns(campaign, run, config)
         bound = campaign.detection["diverged"]
-        per_joint = [metrics.joint_metrics(campaign, config, run, j, main, ff, off, k0, sensors, robot)
-                     for j in range(n)]
+        per_joint = metrics.joint_metrics(campaign, config, run, main, ff, off, k0, sensors, robot)
         row.update(diverged=metrics.diverged(main, bound), diverged_no_ftc=metrics.diverged(off, bound),
                    diverged_fault_free=metrics.diverged(ff, bound),
                    healthy_latched=sum(m["healthy_latched"] for m in per_joint),
-                   false_alarms=sum(m["false_alarms"] for m in per_joint), c_time=clock.total)
+                   false_alarms=sum(m["false_alarms"] for m in per_joint), c_time=C_TIME[0] - c_start)
         for name, values in zip(campaign.joint_names, per_joint):
             row.update({f"{name}.{k}": v for k, v in values.items()})
+        row.update(cpu_time=time.process_time() - cpu_start, wall_time=time.perf_counter() - wall_start)
         rows.append(row)
     return rows
 
@@ -118,6 +131,9 @@ def _run_columns(campaign: Campaign, run: RunSpec, config: Config) -> dict:
 def run_batch(campaign: Campaign, seed: int, indices) -> list[dict]:
     """The rows of runs `indices` (a task: many runs, one C call per variant)."""
     robot = robot_for(campaign)
+    for config in campaign.configs:       # gains designed (and their imports done) before any run is timed
+        for changes in ({}, {"sensor_ftc": False}, {"adapt_f": False, "adapt_rho": False}):
+            params_for(robot, campaign, config, **changes)
     rows = []
     for index in indices:
         rows += run_rows(campaign, draw(campaign, seed, int(index)), robot)

@@ -23,7 +23,7 @@ Row columns (run level):
 | `diverged`, `diverged_no_ftc`, `diverged_fault_free` | bool | some joint's true error exceeded `diverged` (0.5 rad) or went non-finite, in the run / its twins |
 | `healthy_latched` | int | encoders latched failed that had no fault injected (all joints) |
 | `false_alarms` | int | sum over joints of `false_alarms` |
-| `c_time` | s | wall time inside the C loops for this row (every variant) |
+| `c_time`, `cpu_time`, `wall_time` | s | CPU time inside the C loop calls (<robot>_ftc_loop, every variant), CPU time and wall time of the whole row (simulations and metrics) |
 
 Per joint `<joint>.<metric>`:
 
@@ -77,7 +77,8 @@ RUN_FIELDS = [  # (name, type): the run-level columns, in order
     ("encoder", "str"), ("onset", "float"), ("magnitude", "float"), ("fault_params", "str"),
     ("motion", "str"), ("references", "str"), ("noise_seed", "int"), ("mass_scale", "list"),
     ("inertia_scale", "list"), ("friction_scale", "list"), ("diverged", "bool"), ("diverged_no_ftc", "bool"),
-    ("diverged_fault_free", "bool"), ("healthy_latched", "int"), ("false_alarms", "int"), ("c_time", "float")]
+    ("diverged_fault_free", "bool"), ("healthy_latched", "int"), ("false_alarms", "int"), ("c_time", "float"),
+    ("cpu_time", "float"), ("wall_time", "float")]
 JOINT_FIELDS = [
     ("rms_before", "float"), ("max_before", "float"), ("rms_after", "float"), ("max_after", "float"),
     ("rms_after_fault_free", "float"), ("rms_after_no_ftc", "float"), ("max_after_no_ftc", "float"),
@@ -121,29 +122,6 @@ class Trace:
                    {t: res.state_block("cnt" + t)[1:] for t in ("p", "b")}, res.f_hat, res.rho_hat,
                    res.fault_torque, res.loe)
 
-    def joined(self, tail: "Trace", k0: int) -> "Trace":
-        """This trace's first k0 ticks, then `tail` (a run started from this one's state k0)."""
-        def cat(a, b, states):
-            return np.concatenate([a[:k0 + 1] if states else a[:k0], b[1:] if states else b])
-        return Trace(*(cat(getattr(self, f), getattr(tail, f), f in ("e", "q", "qd", "f_hat", "rho_hat"))
-                       for f in ("e", "q", "qd", "tau", "sat", "y")),
-                     {k: cat(v, tail.diag[k], False) for k, v in self.diag.items()},
-                     {k: cat(v, tail.cnt[k], False) for k, v in self.cnt.items()},
-                     *(cat(getattr(self, f), getattr(tail, f), f in ("f_hat", "rho_hat"))
-                       for f in ("f_hat", "rho_hat", "f_true", "loe")))
-
-
-def _rms(x) -> float | None:
-    return float(np.sqrt(np.mean(np.square(x)))) if np.size(x) else None
-
-
-def _max(x) -> float | None:
-    x = np.asarray(x)
-    if not x.size:
-        return None
-    finite = x[np.isfinite(x)]
-    return float(np.abs(finite).max()) if finite.size == x.size else math.inf
-
 
 def _value(x):
     """A parquet/JSON value: non-finite floats become null."""
@@ -176,17 +154,27 @@ def diverged(trace: Trace | None, bound: float) -> bool | None:
     return bool(not np.all(np.isfinite(e)) or np.abs(e).max() > bound)
 
 
+def _rms_cols(x: np.ndarray) -> list:
+    """Per-column RMS (None for no rows)."""
+    return list(np.sqrt(np.mean(np.square(x), axis=0))) if x.shape[0] else [None] * x.shape[1]
+
+
+def _max_cols(x: np.ndarray) -> list:
+    """Per-column max |x|, inf where a value is not finite (None for no rows)."""
+    if not x.shape[0]:
+        return [None] * x.shape[1]
+    finite = np.all(np.isfinite(x), axis=0)
+    return list(np.where(finite, np.abs(np.nan_to_num(x)).max(axis=0), math.inf))
+
+
 def chatter(tau: np.ndarray, window: int) -> np.ndarray:
     """Per joint RMS of tau minus its centred moving average over `window` ticks."""
     if window < 2 or tau.shape[0] < window:
         return np.zeros(tau.shape[1])
-    kernel = np.ones(window) / window
-    out = []
-    for j in range(tau.shape[1]):
-        avg = np.convolve(tau[:, j], kernel, mode="valid")
-        lo = (window - 1) // 2
-        out.append(np.sqrt(np.mean((tau[lo:lo + avg.size, j] - avg) ** 2)))
-    return np.array(out)
+    total = np.cumsum(np.vstack([np.zeros((1, tau.shape[1])), tau]), axis=0)
+    avg = (total[window:] - total[:-window]) / window
+    lo = (window - 1) // 2
+    return np.sqrt(np.mean((tau[lo:lo + avg.shape[0]] - avg) ** 2, axis=0))
 
 
 def steady_friction(v: np.ndarray, f: dict) -> np.ndarray:
@@ -227,43 +215,61 @@ def isolable(robot, campaign, kind: str, joint: int, e: np.ndarray, q: np.ndarra
     return _first_stretch(visible, int(round(campaign.detection["visible_time"] / dt))) is not None
 
 
-def joint_metrics(campaign, config, run, j: int, main: Trace, ff: Trace, off: Trace | None, k0: int | None,
-                  sensors, robot) -> dict:
-    """The JOINT_FIELDS of joint j (see the module docstring)."""
+def joint_metrics(campaign, config, run, main: Trace, ff: Trace, off: Trace | None, k0: int | None,
+                  sensors, robot) -> list[dict]:
+    """The JOINT_FIELDS of every joint (see the module docstring), one dict per joint."""
     dt = campaign.dt
-    n_ticks = main.tau.shape[0]
-    split = k0 if k0 is not None else n_ticks + 1
-    e = main.e[:, j]
-    out = {"rms_before": _rms(e[:split]), "max_before": _max(e[:split])}
+    n_ticks, n = main.tau.shape
     faulty = k0 is not None
-    out["rms_after"] = _rms(e[k0:]) if faulty else None
-    out["max_after"] = _max(e[k0:]) if faulty else None
-    out["rms_after_fault_free"] = _rms(ff.e[k0:, j]) if faulty else None
-    out["rms_after_no_ftc"] = _rms(off.e[k0:, j]) if off is not None else None
-    out["max_after_no_ftc"] = _max(off.e[k0:, j]) if off is not None else None
-    out["saturation_time"] = float(main.sat[:, j].sum() * dt)
-    out["chatter"] = float(chatter(main.tau[:, j:j + 1], int(round(campaign.detection["chatter_window"] / dt)))[0])
+    split = k0 if faulty else n_ticks + 1
+    cols = {"rms_before": _rms_cols(main.e[:split]), "max_before": _max_cols(main.e[:split])}
+    none = [None] * n
+    cols["rms_after"] = _rms_cols(main.e[k0:]) if faulty else none
+    cols["max_after"] = _max_cols(main.e[k0:]) if faulty else none
+    cols["rms_after_fault_free"] = _rms_cols(ff.e[k0:]) if faulty else none
+    cols["rms_after_no_ftc"] = _rms_cols(off.e[k0:]) if off is not None else none
+    cols["max_after_no_ftc"] = _max_cols(off.e[k0:]) if off is not None else none
+    cols["saturation_time"] = list(main.sat.sum(axis=0) * dt)
+    cols["chatter"] = list(chatter(main.tau, int(round(campaign.detection["chatter_window"] / dt))))
+    valid = np.isfinite(main.y[:, :n]) & np.isfinite(main.y[:, n:])
+    series = {"D": np.where(valid, np.abs(np.nan_to_num(main.diag["D"])), 0.0),
+              "R": np.nan_to_num(np.maximum(np.abs(main.diag["Rp"]), np.abs(main.diag["Rb"]))),
+              "eta": np.nan_to_num(np.maximum(np.abs(main.diag["etap"]), np.abs(main.diag["etab"])))}
+    for name, x in series.items():
+        cols[f"peak_{name}_before"] = list(x[:min(split, n_ticks)].max(axis=0, initial=0.0))
+        cols[f"peak_{name}_after"] = list(x[k0:].max(axis=0, initial=0.0)) if faulty else none
+    window = slice(k0, None) if faulty else slice(None)
+    cols["f_error_rms"] = _rms_cols(main.f_hat[:-1][window] - main.f_true[window])
+    cols["rho_hat_end"] = list(main.rho_hat[-1])
+    cols["rho_error_end"] = list(np.abs(main.rho_hat[-1] - main.loe[-1]))
+    cols["rho_hat_max"] = list(main.rho_hat.max(axis=0))
+    out = [{k: v[j] for k, v in cols.items()} for j in range(n)]
+    for j in range(n):
+        out[j].update(_alarms(campaign, config, run, j, main, ff, k0, sensors, robot))
+    return [{k: _value(v) for k, v in d.items()} for d in out]
 
+
+def _alarms(campaign, config, run, j: int, main: Trace, ff: Trace, k0, sensors, robot) -> dict:
+    """Detection, isolation, isolability and alarms of joint j."""
+    dt = campaign.dt
+    n_ticks, n = main.tau.shape
     mine = (not run.fault_free and run.encoder is not None and run.joint == j)
-    tick = np.arange(n_ticks)
     failed = {enc: main.diag["fail" + tag][:, j] > 0.5 for enc, tag in ENCODER_TAGS.items()}
-    first = {enc: (int(_rising(f)[0]) if f.any() else None) for enc, f in failed.items()}
-    thr = config.threshold[j]
-    d = main.diag["D"][:, j]
-    suspect = (main.cnt["p"][:, j] > 0) | (main.cnt["b"][:, j] > 0) | (np.abs(d) > thr)
-    out.update(dict.fromkeys(("detected", "detection_delay", "visible", "visible_delay", "detection_after_visible",
-                              "reading_error_at_detection", "isolated_encoder", "isolation_correct",
-                              "isolation_delay", "isolable")))
+    starts = {enc: _rising(f) for enc, f in failed.items()}
+    out = dict.fromkeys(("detected", "detection_delay", "visible", "visible_delay", "detection_after_visible",
+                         "reading_error_at_detection", "isolated_encoder", "isolation_correct",
+                         "isolation_delay", "isolable"))
     if mine:
-        col = j + (0 if run.encoder == "primary" else main.q.shape[1])
-        late = suspect & (tick >= k0)
-        k_det = int(np.argmax(late)) if late.any() else None
+        suspect = (main.cnt["p"][k0:, j] > 0) | (main.cnt["b"][k0:, j] > 0) | \
+                  (np.abs(main.diag["D"][k0:, j]) > config.threshold[j])
+        k_det = k0 + int(np.argmax(suspect)) if suspect.any() else None
         out["detected"] = k_det is not None
+        col = j + (0 if run.encoder == "primary" else n)
         reading_error = np.abs(main.y[:, col] - main.q[:-1, j])
         reading_error[~np.isfinite(main.y[:, col])] = math.inf
         if k_det is not None:
             out["detection_delay"] = (k_det - k0) * dt
-            out["reading_error_at_detection"] = _value(reading_error[k_det])
+            out["reading_error_at_detection"] = reading_error[k_det]
         k_vis = _first_stretch(reading_error[k0:] >= campaign.detection["visible_error"],
                                int(round(campaign.detection["visible_time"] / dt)))
         out["visible"] = k_vis is not None
@@ -271,7 +277,7 @@ def joint_metrics(campaign, config, run, j: int, main: Trace, ff: Trace, off: Tr
             out["visible_delay"] = k_vis * dt
             if k_det is not None:
                 out["detection_after_visible"] = (k_det - k0 - k_vis) * dt
-        latched = {enc: k for enc, k in first.items() if k is not None and k >= k0}
+        latched = {enc: int(ks[0]) for enc, ks in starts.items() if ks.size and ks[0] >= k0}
         if latched:
             out["isolated_encoder"] = min(latched, key=latched.get)
             out["isolation_correct"] = out["isolated_encoder"] == run.encoder
@@ -279,28 +285,13 @@ def joint_metrics(campaign, config, run, j: int, main: Trace, ff: Trace, off: Tr
             out["isolation_delay"] = (latched[run.encoder] - k0) * dt
         out["isolable"] = isolable(robot, campaign, run.fault_class.split("_", 1)[1], j,
                                    fault_error(sensors, col, ff.q[:-1, j]), ff.q[:-1], ff.qd[:-1], k0)
-    healthy = 0
-    false_alarms = 0
-    for enc, flag in failed.items():
+    healthy = false_alarms = 0
+    for enc, ks in starts.items():
         injected = mine and run.encoder == enc
-        for k in _rising(flag):
+        for k in ks:
             healthy += not injected
             false_alarms += not (injected and k >= k0)
-    unisolated = main.diag["unisolated"][:, j] > 0.5
-    starts = _rising(unisolated)
-    false_alarms += sum(1 for k in starts if not (mine and k >= k0))
-    out.update(healthy_latched=healthy, unisolated_reports=int(starts.size), false_alarms=int(false_alarms))
-
-    valid = np.isfinite(main.y[:, j]) & np.isfinite(main.y[:, j + main.q.shape[1]])
-    for name, series in (("D", np.abs(d) * valid),
-                         ("R", np.maximum(np.abs(main.diag["Rp"][:, j]), np.abs(main.diag["Rb"][:, j]))),
-                         ("eta", np.maximum(np.abs(main.diag["etap"][:, j]), np.abs(main.diag["etab"][:, j])))):
-        series = np.nan_to_num(series, nan=0.0)
-        out[f"peak_{name}_before"] = float(series[:min(split, n_ticks)].max(initial=0.0))
-        out[f"peak_{name}_after"] = float(series[k0:].max(initial=0.0)) if faulty else None
-    window = slice(k0, None) if faulty else slice(None)
-    out["f_error_rms"] = _rms(main.f_hat[:-1, j][window] - main.f_true[:, j][window])
-    out["rho_hat_end"] = float(main.rho_hat[-1, j])
-    out["rho_error_end"] = float(abs(main.rho_hat[-1, j] - main.loe[-1, j]))
-    out["rho_hat_max"] = float(main.rho_hat[:, j].max())
-    return {k: _value(v) for k, v in out.items()}
+    unisolated = _rising(main.diag["unisolated"][:, j] > 0.5)
+    false_alarms += sum(1 for k in unisolated if not (mine and k >= k0))
+    out.update(healthy_latched=healthy, unisolated_reports=int(unisolated.size), false_alarms=int(false_alarms))
+    return out

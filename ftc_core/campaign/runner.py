@@ -58,12 +58,20 @@ class Progress:
 
 def execute(campaign, seed: int, runs: int, store: Store, *, resume: bool = False, scheduler: str | None = None,
             workers: int | None = None, batch: int | None = None, progress: bool = True) -> dict:
-    """Run what is not done yet; returns timing figures (wall, C time, workers, tasks)."""
+    """Run what is not done yet; returns the timing of this invocation (see timing())."""
     done = store.start(resume)
     todo = [i for i in range(runs) if i not in done]
     bar = Progress(runs, runs - len(todo), progress)
+    load_before = os.getloadavg()[0]
     start = time.perf_counter()
-    c_time = 0.0
+    finished: list[dict] = []
+
+    def take(rows):
+        store.write(rows)
+        finished.extend({k: r[k] for k in ("fault_free", "c_time", "cpu_time", "wall_time")} for r in rows)
+        bar.update(len({r["run"] for r in rows}))
+
+    tasks = []
     if scheduler:
         from distributed import Client, as_completed as dask_completed
 
@@ -72,40 +80,54 @@ def execute(campaign, seed: int, runs: int, store: Store, *, resume: bool = Fals
             tasks = batches(todo, max(workers, 1), batch)
             futures = [client.submit(run_batch, campaign, seed, b, pure=False) for b in tasks]
             for future in dask_completed(futures):
-                rows = future.result()
-                store.write(rows)
-                c_time += sum(r["c_time"] for r in rows)
-                bar.update(len({r["run"] for r in rows}))
+                take(future.result())
     else:
         workers = workers or os.cpu_count() or 1
         tasks = batches(todo, workers, batch)
         if workers == 1:
             for b in tasks:
-                rows = run_batch(campaign, seed, b)
-                store.write(rows)
-                c_time += sum(r["c_time"] for r in rows)
-                bar.update(len(b))
+                take(run_batch(campaign, seed, b))
         else:
             with ProcessPoolExecutor(max_workers=workers) as pool:
-                futures = {pool.submit(run_batch, campaign, seed, b): b for b in tasks}
-                for future in as_completed(futures):
-                    rows = future.result()
-                    store.write(rows)
-                    c_time += sum(r["c_time"] for r in rows)
-                    bar.update(len(futures[future]))
-    wall = time.perf_counter() - start
-    return {"runs_done_now": len(todo), "wall_s": wall, "c_time_s": c_time, "workers": workers,
-            "tasks": len(tasks) if todo else 0, "runs_per_s": len(todo) / wall if todo and wall > 0 else None,
-            "scheduler": scheduler or "local processes"}
+                for future in as_completed([pool.submit(run_batch, campaign, seed, b) for b in tasks]):
+                    take(future.result())
+    return timing(finished, len(todo), time.perf_counter() - start, workers, len(tasks),
+                  scheduler or "local processes", (load_before, os.getloadavg()[0]), campaign.duration)
 
 
-def serial_throughput(campaign, seed: int, count: int = 4, first: int = 0) -> dict:
-    """The same runs in this process, one after the other: runs/s of one core with no
-    scheduling at all (the reference the campaign's throughput is compared with).  One run
-    first, untimed, loads the robot and designs the gains."""
-    run_batch(campaign, seed, [first + count])
-    start = time.perf_counter()
-    rows = run_batch(campaign, seed, list(range(first, first + count)))
-    wall = time.perf_counter() - start
-    return {"runs": count, "wall_s": wall, "runs_per_s": count / wall,
-            "c_time_s": sum(r["c_time"] for r in rows)}
+def timing(rows: list[dict], runs: int, wall: float, workers: int, tasks: int, scheduler: str, load,
+           duration: float) -> dict:
+    """Throughput of this invocation, and what it implies on an idle machine.
+
+    Rows carry the CPU time of their C loop calls (c_time), their whole CPU time (simulation
+    and metrics) and their wall time.  CPU time does not grow with the machine's load, so
+    - single_loop_c_s, the median C time of the fault-free rows (each exactly one loop of
+      the run's duration), is the single-run C throughput's inverse;
+    - cpu_per_run_s / workers is the campaign's time per run when the workers have their cores;
+    - efficiency = single_loop_c_s / cpu_per_run_s: the campaign's projected throughput over
+      workers x the single-run C throughput (each faulty run also simulates its twins);
+    - outside_runs: the share of worker wall time not spent inside a run (scheduling,
+      start-up, waiting for the last batches)."""
+    out = {"runs_done_now": runs, "wall_s": wall, "workers": workers, "tasks": tasks, "scheduler": scheduler,
+           "load_average": list(load), "runs_per_s": runs / wall if runs and wall > 0 else None}
+    if not rows:
+        return out
+    runs_cpu = sum(r["cpu_time"] for r in rows)
+    out.update(cpu_s=runs_cpu, c_s=sum(r["c_time"] for r in rows), c_share=sum(r["c_time"] for r in rows) / runs_cpu,
+               outside_runs=max(0.0, 1 - sum(r["wall_time"] for r in rows) / (wall * workers)),
+               cpu_per_run_s=runs_cpu / runs)
+    clean = sorted(r["c_time"] for r in rows if r["fault_free"])
+    out["single_loop_c_s"] = clean[len(clean) // 2] if clean else None
+    out["projected_runs_per_s"] = workers / out["cpu_per_run_s"]
+    out["projected_10000_runs_s"] = 10000 * out["cpu_per_run_s"] / workers
+    if clean:
+        out["efficiency"] = out["single_loop_c_s"] / out["cpu_per_run_s"]
+    out["text"] = (f"{runs} runs of {duration:g} s in {wall:.1f} s on {workers} workers ({scheduler}, load average "
+                   f"{load[0]:.1f}-{load[1]:.1f}): {out['runs_per_s']:.2f} runs/s; CPU per run {out['cpu_per_run_s'] * 1e3:.0f} ms "
+                   f"({100 * out['c_share']:.0f} % in the C loop), so 10,000 runs take "
+                   f"{out['projected_10000_runs_s'] / 60:.1f} min on {workers} free cores")
+    if clean:
+        out["text"] += (f"; one {duration:g} s C loop {out['single_loop_c_s'] * 1e3:.0f} ms CPU: the campaign reaches "
+                        f"{100 * out['efficiency']:.0f} % of workers x single-run C throughput")
+    out["text"] += f"; worker time outside runs {100 * out['outside_runs']:.0f} %"
+    return out
