@@ -287,3 +287,22 @@ def test_continuing_the_fault_free_twin_from_the_onset_is_the_whole_run(robot):
     with pytest.raises(ValueError, match="the faults differ before tick 1234"):
         simulate_ftc(robot, run.references, 3.0, on, faults=[ActuatorFault(1, "abrupt", 1.0, 12.0)],
                      start=(twin, k), **kw)
+
+
+def test_model_error_runs_on_a_perturbed_plant(tmp_path):
+    shipped = spec.load(ROOT / "campaigns" / "ed7220c_model_error.toml")
+    assert shipped.model_error == {"mass": 0.2, "inertia": 0.2, "friction": 0.5}
+    scales = np.array([draw.draw(shipped, 1, i).mass_scale + draw.draw(shipped, 1, i).friction_scale
+                       for i in range(100)])
+    assert np.all(np.abs(scales[:, :5] - 1) <= 0.2) and np.all(np.abs(scales[:, 5:] - 1) <= 0.5)
+    assert np.abs(scales[:, :5] - 1).max() > 0.18 and np.abs(scales[:, 5:] - 1).max() > 0.45
+    exact = spec.load(short_spec(tmp_path, fault_free_fraction="1.0"))
+    path = short_spec(tmp_path, fault_free_fraction="1.0", mass="0.2", inertia="0.2")
+    path.write_text(path.read_text().replace("friction = 0.0", "friction = 0.5"))
+    perturbed = spec.load(path)
+    assert perturbed.model_error == {"mass": 0.2, "inertia": 0.2, "friction": 0.5}
+    a, b = execute.run_batch(exact, 1, [3])[0], execute.run_batch(perturbed, 1, [3])[0]
+    assert a["references"] == b["references"] and a["noise_seed"] == b["noise_seed"]
+    assert a["mass_scale"] == [1.0] * 5 and b["mass_scale"] != [1.0] * 5
+    # the same motion and noise on another plant: the tracking error changes
+    assert a["shoulder.rms_before"] != b["shoulder.rms_before"]

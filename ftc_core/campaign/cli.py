@@ -23,7 +23,7 @@ def add_parser(sub) -> None:
     p.add_argument("--out", type=Path, help="output folder (default out/campaign-<file name>)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler, tcp://host:port (default: local cores)")
     p.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
-    p.add_argument("--batch", type=int, help="runs per task (default: about 4 tasks per worker, at most 64)")
+    p.add_argument("--batch", type=int, help="runs per task (default: about 4 tasks per worker, at most 16)")
     p.add_argument("--resume", action="store_true", help="keep the finished runs in --out and do the rest")
     p.add_argument("--readme", type=Path, metavar="FILE", help="also put the summary table between FILE's "
                    "campaign markers")
@@ -68,7 +68,7 @@ def main(args) -> int:
     (out / "report.html").write_text(report_html(summary, rows))
     text = markdown(summary)
     if args.readme:
-        splice(args.readme, text)
+        splice(args.readme, text + f"\nTiming of the run that wrote this table: {timing['text']}.\n")
     print(text)
     print(f"{out}/runs.parquet ({len(rows)} rows), summary.json, report.html; {timing['text']} "
           f"(summary and report: {time.perf_counter() - start:.1f} s)", file=sys.stderr)

@@ -44,6 +44,7 @@ Per joint `<joint>.<metric>`:
 | `isolated_encoder` | str | the first encoder of this joint latched failed at or after the onset |
 | `isolation_correct` | bool | that is the faulty encoder |
 | `isolation_delay` | s | from the onset to the latch of the faulty encoder |
+| `reading_error_at_isolation` | rad | \\|y − q\\| of the faulty encoder at that latch (a drift's size when isolated) |
 | `isolable` | bool | see below |
 | `healthy_latched` | int | latches of this joint's encoders that had no fault injected on them |
 | `unisolated_reports` | int | times the tick raised `unisolated` on this joint |
@@ -85,7 +86,7 @@ JOINT_FIELDS = [
     ("saturation_time", "float"), ("chatter", "float"), ("detected", "bool"), ("detection_delay", "float"),
     ("visible", "bool"), ("visible_delay", "float"), ("detection_after_visible", "float"),
     ("reading_error_at_detection", "float"), ("isolated_encoder", "str"), ("isolation_correct", "bool"),
-    ("isolation_delay", "float"), ("isolable", "bool"), ("healthy_latched", "int"),
+    ("isolation_delay", "float"), ("reading_error_at_isolation", "float"), ("isolable", "bool"), ("healthy_latched", "int"),
     ("unisolated_reports", "int"), ("false_alarms", "int"),
     ("peak_D_before", "float"), ("peak_D_after", "float"), ("peak_R_before", "float"), ("peak_R_after", "float"),
     ("peak_eta_before", "float"), ("peak_eta_after", "float"), ("f_error_rms", "float"), ("rho_hat_end", "float"),
@@ -258,7 +259,7 @@ def _alarms(campaign, config, run, j: int, main: Trace, ff: Trace, k0, sensors, 
     starts = {enc: _rising(f) for enc, f in failed.items()}
     out = dict.fromkeys(("detected", "detection_delay", "visible", "visible_delay", "detection_after_visible",
                          "reading_error_at_detection", "isolated_encoder", "isolation_correct",
-                         "isolation_delay", "isolable"))
+                         "isolation_delay", "reading_error_at_isolation", "isolable"))
     if mine:
         suspect = (main.cnt["p"][k0:, j] > 0) | (main.cnt["b"][k0:, j] > 0) | \
                   (np.abs(main.diag["D"][k0:, j]) > config.threshold[j])
@@ -283,6 +284,7 @@ def _alarms(campaign, config, run, j: int, main: Trace, ff: Trace, k0, sensors, 
             out["isolation_correct"] = out["isolated_encoder"] == run.encoder
         if run.encoder in latched:
             out["isolation_delay"] = (latched[run.encoder] - k0) * dt
+            out["reading_error_at_isolation"] = reading_error[latched[run.encoder]]
         out["isolable"] = isolable(robot, campaign, run.fault_class.split("_", 1)[1], j,
                                    fault_error(sensors, col, ff.q[:-1, j]), ff.q[:-1], ff.qd[:-1], k0)
     healthy = false_alarms = 0

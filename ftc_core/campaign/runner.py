@@ -19,10 +19,11 @@ from .store import Store
 
 
 def batches(indices: list[int], workers: int, size: int | None = None) -> list[list[int]]:
-    """Consecutive runs per task: about 4 tasks per worker, at most 64 runs each."""
+    """Consecutive runs per task: about 4 tasks per worker, at most 16 runs each (a few s of work:
+    the progress bar and --resume move in these steps, and the last tasks end close together)."""
     if not indices:
         return []
-    size = size or max(1, min(64, math.ceil(len(indices) / (4 * workers))))
+    size = size or max(1, min(16, math.ceil(len(indices) / (4 * workers))))
     return [indices[k:k + size] for k in range(0, len(indices), size)]
 
 

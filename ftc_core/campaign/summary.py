@@ -37,6 +37,11 @@ def _at(row: dict, metric: str):
     return row.get(f"{row['joint']}.{metric}") if row["joint"] else None
 
 
+def _worst(row: dict, metric: str) -> float:
+    """The largest value of a per-joint metric over the joints of a row (joint names from its columns)."""
+    return max((v for k, v in row.items() if k.endswith("." + metric) and v is not None), default=0.0)
+
+
 def _count(rows, test) -> int:
     return sum(1 for r in rows if test(r))
 
@@ -71,11 +76,20 @@ def _group(rows: list[dict]) -> dict:
         "rms_after_fault_free_p90": _pct([_at(r, "rms_after_fault_free") for r in rows], 90),
         "saturation_time_p90": _pct([_at(r, "saturation_time") for r in rows], 90),
         "f_error_rms_p50": _pct([_at(r, "f_error_rms") for r in rows if r["encoder"] is None], 50),
+        "rms_ratio_p50": _pct([_at(r, "rms_after") / _at(r, "rms_after_fault_free") for r in rows
+                               if _at(r, "rms_after") is not None and _at(r, "rms_after_fault_free")], 50),
+        "saturated_over_0.1s": _count(rows, lambda r: _worst(r, "saturation_time") > 0.1),
+        "isolable_isolation_delay_p50": _pct([_at(r, "isolation_delay") for r in sensor if _at(r, "isolable")], 50),
+        "reading_error_at_isolation_p50": _pct([_at(r, "reading_error_at_isolation") for r in sensor], 50),
+        "reading_error_at_isolation_p90": _pct([_at(r, "reading_error_at_isolation") for r in sensor], 90),
     }
     loe = [r for r in rows if r["fault_class"] == "actuator_loe"]
     if loe:
         out["rho_error_end_le_0.05"] = _count(loe, lambda r: _at(r, "rho_error_end") <= 0.05)
         out["rho_error_end_p50"] = _pct([_at(r, "rho_error_end") for r in loe], 50)
+        moving = [r for r in loe if r["motion"] != "hold"]
+        out["moving_runs"] = len(moving)
+        out["moving_rho_error_end_le_0.05"] = _count(moving, lambda r: _at(r, "rho_error_end") <= 0.05)
     return out
 
 
@@ -86,6 +100,7 @@ def _fault_free(rows: list[dict], joint_names) -> dict:
             "false_alarms": sum(r["false_alarms"] for r in rows),
             "healthy_latched_runs": _count(rows, lambda r: r["healthy_latched"] > 0),
             "diverged": _count(rows, lambda r: r["diverged"]),
+            "saturated_over_0.1s": _count(rows, lambda r: _worst(r, "saturation_time") > 0.1),
             "worst_joint_rms_p50": _pct(rms, 50), "worst_joint_rms_p90": _pct(rms, 90),
             "joints": {j: {"chatter_p50": _pct([r[f"{j}.chatter"] for r in rows], 50),
                            "chatter_p90": _pct([r[f"{j}.chatter"] for r in rows], 90),
