@@ -49,6 +49,21 @@ def _rigid_body_step(prog: Program, model: RigidBodyModel, q, qd, z, tau, scale,
     return prog.let_matrix(q + h * v_mid, "q"), prog.let_matrix(qd + h * acceleration(v_mid), "v")
 
 
+def period(prog: Program, model, x, tau, dt, friction, substeps: int) -> sp.Matrix:
+    """x after one period: `substeps` Strang sub-steps.  friction scales the LuGre torque (a
+    number, or a diagonal matrix of per-joint factors); model: a rigid-body model, or anything
+    with its robot, trig, mass_expr, coriolis_expr and gravity_expr (uncertain_plant.py)."""
+    n = model.robot.n
+    q, qd, z = x[:n, 0], x[n:2 * n, 0], x[2 * n:, 0]
+    h = prog.let(dt / substeps, "h")
+    half = prog.let(h / 2, "h")
+    for _ in range(substeps):
+        z = _bristle_half_step(prog, model, qd, z, half)
+        q, qd = _rigid_body_step(prog, model, q, qd, z, tau, friction, h, half)
+        z = _bristle_half_step(prog, model, qd, z, half)
+    return sp.Matrix.vstack(q, qd, z)
+
+
 def plant_step(model: RigidBodyModel, substeps: int) -> Program:
     n = model.robot.n
     prog = Program("plant_step", f"One servo period of the plant: {substeps} Strang sub-step(s) "
@@ -57,12 +72,5 @@ def plant_step(model: RigidBodyModel, substeps: int) -> Program:
     tau = prog.input("tau", n, "N m", "joint torque held over the period (zero-order hold)")
     dt = prog.input("dt", 1, "s", "period")[0]
     scale = prog.input("friction", 1, "1", "1 = LuGre friction on, 0 = frictionless")[0]
-    q, qd, z = x[:n, 0], x[n:2 * n, 0], x[2 * n:, 0]
-    h = prog.let(dt / substeps, "h")
-    half = prog.let(h / 2, "h")
-    for _ in range(substeps):
-        z = _bristle_half_step(prog, model, qd, z, half)
-        q, qd = _rigid_body_step(prog, model, q, qd, z, tau, scale, h, half)
-        z = _bristle_half_step(prog, model, qd, z, half)
-    prog.output("x_next", sp.Matrix.vstack(q, qd, z), "rad, rad/s, rad", "state after dt")
+    prog.output("x_next", period(prog, model, x, tau, dt, scale, substeps), "rad, rad/s, rad", "state after dt")
     return prog

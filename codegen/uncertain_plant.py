@@ -21,7 +21,7 @@ import dataclasses
 import sympy as sp
 
 from .lagrange import LagrangeModel, derive_lagrange
-from .plant import _bristle_half_step, _rigid_body_step
+from .plant import period
 from .program import Program
 
 
@@ -84,12 +84,5 @@ def uncertain_plant_step(model: LagrangeModel, substeps: int) -> Program:
                        "model's (1: the model)")
     scaled = ScaledModel(model, scale[:n, 0], scale[n:2 * n, 0])
     friction = sp.diag(*[on * scale[2 * n + i] for i in range(n)])
-    q, qd, z = x[:n, 0], x[n:2 * n, 0], x[2 * n:, 0]
-    h = prog.let(dt / substeps, "h")
-    half = prog.let(h / 2, "h")
-    for _ in range(substeps):
-        z = _bristle_half_step(prog, scaled, qd, z, half)
-        q, qd = _rigid_body_step(prog, scaled, q, qd, z, tau, friction, h, half)
-        z = _bristle_half_step(prog, scaled, qd, z, half)
-    prog.output("x_next", sp.Matrix.vstack(q, qd, z), "rad, rad/s, rad", "state after dt")
+    prog.output("x_next", period(prog, scaled, x, tau, dt, friction, substeps), "rad, rad/s, rad", "state after dt")
     return prog
