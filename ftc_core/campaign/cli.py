@@ -57,6 +57,9 @@ def main(args) -> int:
     out = args.out or Path("out") / f"campaign-{args.spec.stem}"
     store = Store(out, campaign.joint_names, Store.identity_of(args.spec, seed, runs))
     store.check(args.resume)
+    if not args.scheduler:          # compile and load once here: the worker processes fork with it
+        from .execute import robot_for
+        robot_for(campaign)
     timing = runner.execute(campaign, seed, runs, store, resume=args.resume, scheduler=args.scheduler,
                             workers=args.workers, batch=args.batch, progress=not args.quiet)
     start = time.perf_counter()
