@@ -49,11 +49,11 @@ def main(args) -> int:
     runs = spec.check_runs(args.runs if args.runs is not None else campaign.runs)
     seed = campaign.seed if args.seed is None else args.seed
     if seed < 0:
-        raise spec.CampaignError(f"--seed: must be >= 0, got {seed}")
+        raise spec.CampaignError("--seed", None, f"must be >= 0, got {seed}")
     if args.workers is not None and args.workers < 1:
-        raise spec.CampaignError(f"--workers: must be >= 1, got {args.workers}")
+        raise spec.CampaignError("--workers", None, f"must be >= 1, got {args.workers}")
     if args.batch is not None and args.batch < 1:
-        raise spec.CampaignError(f"--batch: must be >= 1, got {args.batch}")
+        raise spec.CampaignError("--batch", None, f"must be >= 1, got {args.batch}")
     out = args.out or Path("out") / f"campaign-{args.spec.stem}"
     store = Store(out, campaign.joint_names, Store.identity_of(args.spec, seed, runs))
     store.check(args.resume)

@@ -51,7 +51,7 @@ def params_for(robot, campaign: Campaign, config: Config, **changes):
         try:
             gains = gains_for_bandwidth(robot, np.array(config.bandwidth), dt=campaign.dt)
         except ValueError as error:
-            raise CampaignError(f"{campaign.path}: configs ({config.label}): field 'bandwidth': {error}") from None
+            raise CampaignError(f"{campaign.path}: configs ({config.label})", "bandwidth", str(error)) from None
         controller = gains.with_(adapt_f=flags["adapt_f"], adapt_rho=flags["adapt_rho"],
                                  friction_comp=flags["friction_comp"],
                                  gamma_rho=config.gamma_rho if flags["adapt_rho"] else 0.0)

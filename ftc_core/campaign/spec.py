@@ -1,21 +1,25 @@
 """A campaign SPEC.toml -> a validated Campaign.
 
 The whole file is checked before anything runs; a bad one raises CampaignError with one line
-naming the file and the field (the scenario files' reader, ftc_core.scenario._Table, does the
-field checks), e.g.
-    campaigns/bad.toml: classes.sensor_offset: field 'magnitude': must have 2 entries, got 3
+naming the file and the field (ftc_input.Table, the reader of every input file, does the field
+checks), e.g.
+    campaigns/bad.toml: classes.sensor_offset: field 'magnitude': must be an array of 2 numbers, got ...
 campaigns/ed7220c.toml is a commented example of every key.
 """
 from __future__ import annotations
 
-import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ..scenario import CONTROLLER_KEYS, LABEL, ScenarioError, _display, _robot, _show, _Table
+from ftc_input import InputError, Table, read_toml
+from ftc_input import describe as describe_value
+
+from ..scenario.schema import CONTROLLER_KEYS, display
+from ..scenario.schema import robot as read_robot
+from ..scenario.variants import LABEL
 
 ACTUATOR_CLASSES = ("abrupt", "incipient", "intermittent", "loe")
 SENSOR_CLASSES = ("offset", "drift", "stuck", "gain", "spikes", "dropouts", "nan", "out_of_range")
@@ -46,8 +50,12 @@ DETECTION_KEYS = ("visible_error", "visible_time", "diverged", "isolable_torque"
 CONFIG_KEYS = ("label",) + CONTROLLER_KEYS
 
 
-class CampaignError(ScenarioError):
+class CampaignError(InputError):
     """A campaign that cannot run; the message is one line naming the file and the field."""
+
+
+def _Table(data, where: str, allowed) -> Table:
+    return Table(data, where, allowed, CampaignError)
 
 
 def _range(table: _Table, key: str, default=None, low: float | None = None, high: float | None = None):
@@ -68,7 +76,7 @@ def _range(table: _Table, key: str, default=None, low: float | None = None, high
 def _count(table: _Table, key: str, default: int, low: int) -> int:
     value = table.data.get(key, default)
     if isinstance(value, bool) or not isinstance(value, int) or value < low:
-        table.fail(key, f"must be an integer >= {low}, got {_show(value)}")
+        table.fail(key, f"must be an integer >= {low}, got {describe_value(value)}")
     return value
 
 
@@ -107,7 +115,8 @@ class Config:
 class Campaign:
     path: str
     title: str
-    robot: str
+    robot: str                # its generated folder
+    robot_name: str           # as the file names it
     joint_names: tuple
     limits: dict              # q_min, q_max, qd_max, tau_max: tuples per joint
     duration: float
@@ -135,24 +144,16 @@ class Campaign:
 
 def load(path) -> Campaign:
     path = Path(path)
-    where = _display(path)
+    where = display(path)
     if not path.is_file():
-        raise CampaignError(f"{where}: no such campaign file")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as error:
-        raise CampaignError(f"{where}: invalid TOML: {error}") from None
-    try:
-        return _campaign(data, path, where)
-    except CampaignError:
-        raise
-    except ScenarioError as error:          # raised by the shared field reader
-        raise CampaignError(str(error)) from None
+        raise CampaignError(where, None, "no such campaign file")
+    data, _ = read_toml(path, where, CampaignError)
+    return _campaign(data, path, where)
 
 
 def _campaign(data: dict, path: Path, where: str) -> Campaign:
     top = _Table(data, where, TOP_KEYS)
-    robot, manifest = _robot(top, path)
+    robot_name, robot, manifest = read_robot(top, path, ())
     names = tuple(j["name"] for j in manifest["joints"])
     limits = {k: tuple(float(j[k]) for j in manifest["joints"]) for k in ("q_min", "q_max", "qd_max", "tau_max")}
     duration = top.number("duration", above=0)
@@ -166,11 +167,11 @@ def _campaign(data: dict, path: Path, where: str) -> Campaign:
     if fraction > 1:
         top.fail("fault_free_fraction", f"must be <= 1, got {fraction:g}")
     return Campaign(
-        path=where, title=top.text("title"), robot=robot, joint_names=names, limits=limits,
+        path=where, title=top.text("title"), robot=robot, robot_name=robot_name, joint_names=names, limits=limits,
         duration=duration, dt=dt, runs=_count(top, "runs", 1000, 1), seed=_count(top, "seed", 1, 0),
         fault_free_fraction=fraction, friction=top.boolean("friction", True),
         joints=_joints(top, names), encoders=_encoders(top), onset=onset,
-        classes=_classes(top, data, fraction), motion_range=_motion_range(top), motions=_motions(top),
+        classes=_classes(top, fraction), motion_range=_motion_range(top), motions=_motions(top),
         **_sensing(top), model_error=_model_error(top), detection=_detection(top),
         configs=_configs(top, data, len(names)))
 
@@ -180,7 +181,7 @@ def _joints(top: _Table, names) -> tuple:
         return tuple(range(len(names)))
     chosen = top.data["joints"]
     if not isinstance(chosen, list) or not chosen or not all(isinstance(n, str) for n in chosen):
-        top.fail("joints", f"must be a non-empty list of joint names, got {_show(chosen)}")
+        top.fail("joints", f"must be a non-empty list of joint names, got {describe_value(chosen)}")
     for name in chosen:
         if name not in names:
             top.fail("joints", f"unknown joint {name!r} (joints: {', '.join(names)})")
@@ -197,7 +198,7 @@ def _encoders(top: _Table) -> tuple:
     return tuple(chosen)
 
 
-def _classes(top: _Table, data: dict, fault_free_fraction: float) -> tuple:
+def _classes(top: _Table, fault_free_fraction: float) -> tuple:
     section = top.table("classes", CLASSES)
     out = []
     for name in CLASSES:
@@ -310,13 +311,13 @@ def _configs(top: _Table, data: dict, n: int) -> tuple:
 
 def check_runs(value: int, where: str = "--runs") -> int:
     if value < 1:
-        raise CampaignError(f"{where}: must be >= 1, got {value}")
+        raise CampaignError(where, None, f"must be >= 1, got {value}")
     return value
 
 
 def describe(campaign: Campaign) -> dict:
     """The campaign's settings as JSON (summary.json's "campaign")."""
-    return {"file": campaign.path, "title": campaign.title, "robot": campaign.robot,
+    return {"file": campaign.path, "title": campaign.title, "robot": campaign.robot_name,
             "duration": campaign.duration, "dt": campaign.dt, "fault_free_fraction": campaign.fault_free_fraction,
             "friction": campaign.friction, "joints": [campaign.joint_names[j] for j in campaign.joints],
             "encoders": list(campaign.encoders), "onset": list(campaign.onset),
@@ -330,7 +331,3 @@ def describe(campaign: Campaign) -> dict:
             "model_error": campaign.model_error, "detection": campaign.detection,
             "configs": [c.__dict__ | {"bandwidth": list(c.bandwidth), "threshold": list(c.threshold)}
                         for c in campaign.configs]}
-
-
-def finite(x) -> bool:
-    return x is not None and math.isfinite(x)

@@ -48,7 +48,7 @@ class Store:
             old = json.loads(marker.read_text())
             for key in ("spec_sha256", "seed"):
                 if old.get(key) != self.identity[key]:
-                    raise CampaignError(f"--resume: {self.out} holds a campaign with another {key.split('_')[0]} "
+                    raise CampaignError("--resume", None, f"{self.out} holds a campaign with another {key.split('_')[0]} "
                                         f"({old.get(key)!r}); use another --out or drop --resume")
 
     def start(self, resume: bool) -> set[int]:
