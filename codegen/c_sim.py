@@ -162,29 +162,39 @@ def _rollout(prefix: str) -> list[str]:
         "}", ""]
 
 
-def _fault_and_plant(prefix: str, law_res: str) -> list[str]:
-    """End of a loop tick: actuator faults on the commanded torque, then the plant period."""
-    up, plant, uncertain = prefix.upper(), f"{prefix}_plant_step", f"{prefix}_uncertain_plant_step"
-    return [
+def _plant_buffers(prefix: str, uncertain: bool) -> list[str]:
+    """The plant call's argument arrays, wide enough for uncertain_plant_step where it exists."""
+    size = f"{prefix}_uncertain_plant_step_SZ_ARG" if uncertain else f"{prefix}_plant_step_SZ_ARG + 1"
+    step = f"{prefix}_uncertain_plant_step" if uncertain else f"{prefix}_plant_step"
+    return [f"  const casadi_real* parg[{size}];   /* also holds plant_step's, and plant_scale */",
+            f"  casadi_real* pres[{step}_SZ_RES];"]
+
+
+def _fault_and_plant(prefix: str, law_res: str, uncertain: bool) -> list[str]:
+    """End of a loop tick: actuator faults on the commanded torque, then the plant period
+    (without an uncertain_plant_step, as for recursive dynamics, plant_scale is refused: 2)."""
+    up, plant = prefix.upper(), f"{prefix}_plant_step"
+    call = (f"io->plant_scale ? {prefix}_uncertain_plant_step(parg, pres, iw, w, 0) : {plant}(parg, pres, iw, w, 0)"
+            if uncertain else f"{plant}(parg, pres, iw, w, 0)")
+    return (["    if (io->plant_scale) return 2;"] if not uncertain else []) + [
         f"    for (i = 0; i < {up}_NQ; ++i)",
         f"      applied[i] = (1 - io->loe[k * {up}_NQ + i]) * {law_res}[0][i] + io->f_add[k * {up}_NQ + i];",
         "    parg[0] = x; parg[1] = applied; parg[2] = &io->dt; parg[3] = &io->friction; parg[4] = io->plant_scale;",
         f"    pres[0] = io->x + k * {up}_NX;",
-        f"    if (io->plant_scale ? {uncertain}(parg, pres, iw, w, 0) : {plant}(parg, pres, iw, w, 0)) return 1;",
+        f"    if ({call}) return 1;",
         "  }",
         "  return 0;",
         "}", ""]
 
 
-def _closed_loop(prefix: str) -> list[str]:
+def _closed_loop(prefix: str, uncertain: bool) -> list[str]:
     up, ctrl = prefix.upper(), f"{prefix}_controller_step"
     return [
         "/* io->steps servo ticks: measure (noise, quantisation), control, fault, plant. */",
         f"int {prefix}_closed_loop(const {prefix}_closed_loop_io* io, casadi_int* iw, casadi_real* w) {{",
         f"  const casadi_real* carg[{ctrl}_SZ_ARG];",
         f"  casadi_real* cres[{ctrl}_SZ_RES];",
-        f"  const casadi_real* parg[{prefix}_uncertain_plant_step_SZ_ARG];   /* also holds plant_step's */",
-        f"  casadi_real* pres[{prefix}_uncertain_plant_step_SZ_RES];",
+    ] + _plant_buffers(prefix, uncertain) + [
         f"  casadi_real q_meas[{up}_NQ], v_meas[{up}_NQ], applied[{up}_NQ];",
         "  casadi_int k, i;",
         "  for (k = 0; k < io->steps; ++k) {",
@@ -200,10 +210,10 @@ def _closed_loop(prefix: str) -> list[str]:
         f"    cres[0] = io->tau + k * {up}_NQ; cres[1] = io->xc + k * {up}_NC;",
         f"    cres[2] = io->diag + k * {up}_ND;",
         f"    if ({ctrl}(carg, cres, iw, w, 0)) return 1;",
-    ] + _fault_and_plant(prefix, "cres")
+    ] + _fault_and_plant(prefix, "cres", uncertain)
 
 
-def _ftc_loop(prefix: str) -> list[str]:
+def _ftc_loop(prefix: str, uncertain: bool) -> list[str]:
     up, tick = prefix.upper(), f"{prefix}_ftc_tick"
     return [
         "/* io->steps servo ticks with two encoders per joint: sensor model (noise, gain, offset,",
@@ -211,8 +221,7 @@ def _ftc_loop(prefix: str) -> list[str]:
         f"int {prefix}_ftc_loop(const {prefix}_ftc_loop_io* io, casadi_int* iw, casadi_real* w) {{",
         f"  const casadi_real* targ[{tick}_SZ_ARG];",
         f"  casadi_real* tres[{tick}_SZ_RES];",
-        f"  const casadi_real* parg[{prefix}_uncertain_plant_step_SZ_ARG];   /* also holds plant_step's */",
-        f"  casadi_real* pres[{prefix}_uncertain_plant_step_SZ_RES];",
+    ] + _plant_buffers(prefix, uncertain) + [
         f"  casadi_real applied[{up}_NQ];",
         "  casadi_int k, i;",
         "  for (k = 0; k < io->steps; ++k) {",
@@ -231,7 +240,7 @@ def _ftc_loop(prefix: str) -> list[str]:
         f"    tres[0] = io->tau + k * {up}_NQ; tres[1] = io->s + k * {up}_NS;",
         f"    tres[2] = io->diag + k * {up}_NDT;",
         f"    if ({tick}(targ, tres, iw, w, 0)) return 1;",
-    ] + _fault_and_plant(prefix, "tres")
+    ] + _fault_and_plant(prefix, "tres", uncertain)
 
 
 def _batch(f: ca.Function) -> list[str]:
@@ -253,10 +262,12 @@ def _batch(f: ca.Function) -> list[str]:
 
 def source(prefix: str, functions: list[ca.Function]) -> str:
     lines = ["#include <math.h>", f'#include "{prefix}.h"', ""] + _noise(prefix) + _rollout(prefix)
-    if any(f.name() == f"{prefix}_controller_step" for f in functions):
-        lines += _closed_loop(prefix)
-    if any(f.name() == f"{prefix}_ftc_tick" for f in functions):
-        lines += _ftc_loop(prefix)
+    names = {f.name() for f in functions}
+    uncertain = f"{prefix}_uncertain_plant_step" in names
+    if f"{prefix}_controller_step" in names:
+        lines += _closed_loop(prefix, uncertain)
+    if f"{prefix}_ftc_tick" in names:
+        lines += _ftc_loop(prefix, uncertain)
     for f in functions:
         lines += _batch(f)
     return "\n".join(lines)

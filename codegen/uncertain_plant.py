@@ -68,6 +68,11 @@ class ScaledModel:
             self._sum(self.model.christoffel(i, j, k), lambda d: d["christoffel"][(i, j, k)]) * qd[k]
             for k in range(n)]))
 
+    # the interface plant.period uses: LagrangeModel's, over the scaled expressions below
+    bind_pose = LagrangeModel.bind_pose
+    mass_matrix = LagrangeModel.mass_matrix
+    bias = LagrangeModel.bias
+
     def gravity_expr(self) -> sp.Matrix:
         return sp.Matrix([self._sum(g, lambda d, j=j: d["gravity"][j]) for j, g in enumerate(self.model.gravity)])
 

@@ -37,6 +37,9 @@ def _plant_scale(robot, scale):
     """None (the model's plant) or 3n finite positive factors, contiguous."""
     if scale is None:
         return None
+    if "uncertain_plant_step" not in robot.functions:
+        raise ValueError(f"argument 'plant_scale': {robot.name} has no uncertain_plant_step (its dynamics "
+                         "are the recursive formulation, without per-link parts)")
     scale = np.ascontiguousarray(np.asarray(scale, dtype=float).reshape(-1))
     if scale.size != 3 * robot.n or not np.all(np.isfinite(scale)) or np.any(scale <= 0):
         raise ValueError(f"argument 'plant_scale': expected {3 * robot.n} finite factors > 0, got {scale}")

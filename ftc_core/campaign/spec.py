@@ -172,7 +172,7 @@ def _campaign(data: dict, path: Path, where: str) -> Campaign:
         fault_free_fraction=fraction, friction=top.boolean("friction", True),
         joints=_joints(top, names), encoders=_encoders(top), onset=onset,
         classes=_classes(top, fraction), motion_range=_motion_range(top), motions=_motions(top),
-        **_sensing(top), model_error=_model_error(top), detection=_detection(top),
+        **_sensing(top), model_error=_model_error(top, manifest), detection=_detection(top),
         configs=_configs(top, data, len(names)))
 
 
@@ -199,7 +199,7 @@ def _encoders(top: _Table) -> tuple:
 
 
 def _classes(top: _Table, fault_free_fraction: float) -> tuple:
-    section = top.table("classes", CLASSES)
+    section = top.table("classes", CLASSES, {})
     out = []
     for name in CLASSES:
         if name not in section.data:
@@ -229,7 +229,7 @@ def _classes(top: _Table, fault_free_fraction: float) -> tuple:
 
 
 def _motion_range(top: _Table) -> float:
-    section = top.table("motion", MOTION_KEYS)
+    section = top.table("motion", MOTION_KEYS, {})
     value = section.number("range", 0.8, above=0)
     if value > 1:
         section.fail("range", f"must be <= 1 (a fraction of each joint's range), got {value:g}")
@@ -237,7 +237,7 @@ def _motion_range(top: _Table) -> float:
 
 
 def _motions(top: _Table) -> dict:
-    section = top.table("motion", MOTION_KEYS)
+    section = top.table("motion", MOTION_KEYS, {})
     out = {}
     for name in MOTIONS:
         if name not in section.data:
@@ -261,24 +261,27 @@ def _motions(top: _Table) -> dict:
 
 
 def _sensing(top: _Table) -> dict:
-    table = top.table("sensing", SENSING_KEYS)
+    table = top.table("sensing", SENSING_KEYS, {})
     counts = table.number("counts_per_degree", 48.0, low=0)
     return {"q_quantum": float(np.radians(1.0 / counts)) if counts > 0 else 0.0,
             "noise_std": table.number("noise_std", 1e-4, low=0)}
 
 
-def _model_error(top: _Table) -> dict:
-    table = top.table("model_error", MODEL_ERROR_KEYS)
+def _model_error(top: _Table, manifest: dict) -> dict:
+    table = top.table("model_error", MODEL_ERROR_KEYS, {})
     out = {}
     for key in MODEL_ERROR_KEYS:
         out[key] = table.number(key, 0.0, low=0)
         if out[key] >= 1:
             table.fail(key, f"must be < 1 (a relative perturbation), got {out[key]:g}")
+        if out[key] and f"{manifest['robot']}_uncertain_plant_step" not in manifest["functions"]:
+            table.fail(key, f"{manifest['robot']} has no uncertain_plant_step (recursive dynamics): "
+                            "model error needs the Lagrangian formulation")
     return out
 
 
 def _detection(top: _Table) -> dict:
-    table = top.table("detection", DETECTION_KEYS)
+    table = top.table("detection", DETECTION_KEYS, {})
     return {"visible_error": table.number("visible_error", 0.01, above=0),
             "visible_time": table.number("visible_time", 0.02, above=0),
             "diverged": table.number("diverged", 0.5, above=0),
