@@ -211,6 +211,24 @@ int ed7220c_plant_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define ed7220c_plant_step_SZ_RES 1
 #define ed7220c_plant_step_SZ_IW 0
 #define ed7220c_plant_step_SZ_W 0
+int ed7220c_uncertain_plant_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int ed7220c_uncertain_plant_step_checkout(void);
+void ed7220c_uncertain_plant_step_release(int mem);
+void ed7220c_uncertain_plant_step_incref(void);
+void ed7220c_uncertain_plant_step_decref(void);
+casadi_int ed7220c_uncertain_plant_step_n_in(void);
+casadi_int ed7220c_uncertain_plant_step_n_out(void);
+casadi_real ed7220c_uncertain_plant_step_default_in(casadi_int i);
+const char* ed7220c_uncertain_plant_step_name_in(casadi_int i);
+const char* ed7220c_uncertain_plant_step_name_out(casadi_int i);
+const casadi_int* ed7220c_uncertain_plant_step_sparsity_in(casadi_int i);
+const casadi_int* ed7220c_uncertain_plant_step_sparsity_out(casadi_int i);
+int ed7220c_uncertain_plant_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int ed7220c_uncertain_plant_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define ed7220c_uncertain_plant_step_SZ_ARG 5
+#define ed7220c_uncertain_plant_step_SZ_RES 1
+#define ed7220c_uncertain_plant_step_SZ_IW 0
+#define ed7220c_uncertain_plant_step_SZ_W 0
 int ed7220c_controller_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int ed7220c_controller_step_checkout(void);
 void ed7220c_controller_step_release(int mem);
@@ -292,6 +310,7 @@ typedef struct {
   const casadi_real* loe;  /* steps x NQ loss of effectiveness rho */
   const casadi_real* q_noise;  /* steps x NQ position-sensor noise, rad */
   const casadi_real* v_noise;  /* steps x NQ velocity-measurement noise, rad/s */
+  const casadi_real* plant_scale;  /* 3NQ the plant's [mass, inertia, friction] factors over the model's (uncertain_plant_step); NULL: plant_step, the model itself */
   casadi_real* x;  /* out: steps x NX plant state after each tick */
   casadi_real* xc;  /* out: steps x NC controller state after each tick */
   casadi_real* tau;  /* out: steps x NQ commanded torque */
@@ -314,6 +333,8 @@ typedef struct {
   const casadi_real* offset;  /* steps x 2NQ encoder offset, rad */
   const casadi_real* stuck;  /* steps x 2NQ 1: the encoder repeats its last reading */
   const casadi_real* invalid;  /* steps x 2NQ 1: the encoder reads NaN */
+  const casadi_real* y0;  /* 2NQ readings before tick 0, repeated by an encoder stuck from tick 0; NULL: the true angle */
+  const casadi_real* plant_scale;  /* 3NQ the plant's [mass, inertia, friction] factors over the model's (uncertain_plant_step); NULL: plant_step, the model itself */
   casadi_real* x;  /* out: steps x NX plant state after each tick */
   casadi_real* s;  /* out: steps x NS tick state after each tick */
   casadi_real* y;  /* out: steps x 2NQ encoder readings fed to the tick */
@@ -328,6 +349,7 @@ int ed7220c_energy_batch(casadi_int count, const casadi_real** arg, casadi_real*
 int ed7220c_friction_batch(casadi_int count, const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w);
 int ed7220c_forward_dynamics_batch(casadi_int count, const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w);
 int ed7220c_plant_step_batch(casadi_int count, const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w);
+int ed7220c_uncertain_plant_step_batch(casadi_int count, const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w);
 int ed7220c_controller_step_batch(casadi_int count, const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w);
 int ed7220c_error_dynamics_batch(casadi_int count, const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w);
 int ed7220c_ftc_tick_batch(casadi_int count, const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w);

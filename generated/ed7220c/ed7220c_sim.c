@@ -57,8 +57,8 @@ int ed7220c_plant_rollout(const casadi_real* x0, const casadi_real* tau, casadi_
 int ed7220c_closed_loop(const ed7220c_closed_loop_io* io, casadi_int* iw, casadi_real* w) {
   const casadi_real* carg[ed7220c_controller_step_SZ_ARG];
   casadi_real* cres[ed7220c_controller_step_SZ_RES];
-  const casadi_real* parg[ed7220c_plant_step_SZ_ARG];
-  casadi_real* pres[ed7220c_plant_step_SZ_RES];
+  const casadi_real* parg[ed7220c_uncertain_plant_step_SZ_ARG];   /* also holds plant_step's, and plant_scale */
+  casadi_real* pres[ed7220c_uncertain_plant_step_SZ_RES];
   casadi_real q_meas[ED7220C_NQ], v_meas[ED7220C_NQ], applied[ED7220C_NQ];
   casadi_int k, i;
   for (k = 0; k < io->steps; ++k) {
@@ -76,9 +76,9 @@ int ed7220c_closed_loop(const ed7220c_closed_loop_io* io, casadi_int* iw, casadi
     if (ed7220c_controller_step(carg, cres, iw, w, 0)) return 1;
     for (i = 0; i < ED7220C_NQ; ++i)
       applied[i] = (1 - io->loe[k * ED7220C_NQ + i]) * cres[0][i] + io->f_add[k * ED7220C_NQ + i];
-    parg[0] = x; parg[1] = applied; parg[2] = &io->dt; parg[3] = &io->friction;
+    parg[0] = x; parg[1] = applied; parg[2] = &io->dt; parg[3] = &io->friction; parg[4] = io->plant_scale;
     pres[0] = io->x + k * ED7220C_NX;
-    if (ed7220c_plant_step(parg, pres, iw, w, 0)) return 1;
+    if (io->plant_scale ? ed7220c_uncertain_plant_step(parg, pres, iw, w, 0) : ed7220c_plant_step(parg, pres, iw, w, 0)) return 1;
   }
   return 0;
 }
@@ -88,8 +88,8 @@ int ed7220c_closed_loop(const ed7220c_closed_loop_io* io, casadi_int* iw, casadi
 int ed7220c_ftc_loop(const ed7220c_ftc_loop_io* io, casadi_int* iw, casadi_real* w) {
   const casadi_real* targ[ed7220c_ftc_tick_SZ_ARG];
   casadi_real* tres[ed7220c_ftc_tick_SZ_RES];
-  const casadi_real* parg[ed7220c_plant_step_SZ_ARG];
-  casadi_real* pres[ed7220c_plant_step_SZ_RES];
+  const casadi_real* parg[ed7220c_uncertain_plant_step_SZ_ARG];   /* also holds plant_step's, and plant_scale */
+  casadi_real* pres[ed7220c_uncertain_plant_step_SZ_RES];
   casadi_real applied[ED7220C_NQ];
   casadi_int k, i;
   for (k = 0; k < io->steps; ++k) {
@@ -100,7 +100,7 @@ int ed7220c_ftc_loop(const ed7220c_ftc_loop_io* io, casadi_int* iw, casadi_real*
       casadi_int at = k * 2 * ED7220C_NQ + i;
       casadi_real reading = io->gain[at] * (x[i % ED7220C_NQ] + io->noise[at]) + io->offset[at];
       if (io->q_quantum > 0) reading = io->q_quantum * floor(reading / io->q_quantum + 0.5);
-      if (io->stuck[at] > 0.5) reading = k ? y[i - 2 * ED7220C_NQ] : x[i % ED7220C_NQ];
+      if (io->stuck[at] > 0.5) reading = k ? y[i - 2 * ED7220C_NQ] : io->y0 ? io->y0[i] : x[i % ED7220C_NQ];
       y[i] = io->invalid[at] > 0.5 ? NAN : reading;
     }
     targ[0] = y; targ[1] = io->ref + k * 3 * ED7220C_NQ; targ[2] = s; targ[3] = io->p;
@@ -110,9 +110,9 @@ int ed7220c_ftc_loop(const ed7220c_ftc_loop_io* io, casadi_int* iw, casadi_real*
     if (ed7220c_ftc_tick(targ, tres, iw, w, 0)) return 1;
     for (i = 0; i < ED7220C_NQ; ++i)
       applied[i] = (1 - io->loe[k * ED7220C_NQ + i]) * tres[0][i] + io->f_add[k * ED7220C_NQ + i];
-    parg[0] = x; parg[1] = applied; parg[2] = &io->dt; parg[3] = &io->friction;
+    parg[0] = x; parg[1] = applied; parg[2] = &io->dt; parg[3] = &io->friction; parg[4] = io->plant_scale;
     pres[0] = io->x + k * ED7220C_NX;
-    if (ed7220c_plant_step(parg, pres, iw, w, 0)) return 1;
+    if (io->plant_scale ? ed7220c_uncertain_plant_step(parg, pres, iw, w, 0) : ed7220c_plant_step(parg, pres, iw, w, 0)) return 1;
   }
   return 0;
 }
@@ -237,6 +237,26 @@ int ed7220c_plant_step_batch(casadi_int count, const casadi_real** arg, casadi_r
     a[3] = arg[3] + k * 1;
     r[0] = res[0] + k * 15;
     if (ed7220c_plant_step(a, r, iw, w, 0)) return 1;
+  }
+  return 0;
+}
+
+/* ed7220c_uncertain_plant_step at count points: input i and output j hold count consecutive blocks. */
+int ed7220c_uncertain_plant_step_batch(casadi_int count, const casadi_real** arg, casadi_real** res,
+    casadi_int* iw, casadi_real* w) {
+  const casadi_real* a[ed7220c_uncertain_plant_step_SZ_ARG];
+  casadi_real* r[ed7220c_uncertain_plant_step_SZ_RES];
+  casadi_int k, i;
+  for (i = 0; i < ed7220c_uncertain_plant_step_SZ_ARG; ++i) a[i] = 0;
+  for (i = 0; i < ed7220c_uncertain_plant_step_SZ_RES; ++i) r[i] = 0;
+  for (k = 0; k < count; ++k) {
+    a[0] = arg[0] + k * 15;
+    a[1] = arg[1] + k * 5;
+    a[2] = arg[2] + k * 1;
+    a[3] = arg[3] + k * 1;
+    a[4] = arg[4] + k * 15;
+    r[0] = res[0] + k * 15;
+    if (ed7220c_uncertain_plant_step(a, r, iw, w, 0)) return 1;
   }
   return 0;
 }
