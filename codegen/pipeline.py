@@ -121,7 +121,6 @@ def rigid_body_model(robot: RobotDescription, formulation: str | None = None):
 def build_programs(robot: RobotDescription, progress: Progress = None, formulation: str | None = None):
     """The derived model and laws as Programs, in the order they appear in the C file."""
     from . import control_laws, dynamics, ftc_tick, plant, uncertain_plant
-    from .lagrange import LagrangeModel
 
     with stage(progress, f"rigid body ({robot.n} joints)"):
         model = rigid_body_model(robot, formulation)
@@ -138,7 +137,7 @@ def build_programs(robot: RobotDescription, progress: Progress = None, formulati
         ("error_dynamics", lambda: control_laws.error_dynamics(model, programs["forward_dynamics"])),
         ("ftc_tick", lambda: ftc_tick.ftc_tick(model)),
     ]
-    if isinstance(model, LagrangeModel):     # per-link factors need each link's part of M, C, G
+    if uncertain_plant.supported(model):
         builders.insert(7, ("uncertain_plant_step",
                             lambda: uncertain_plant.uncertain_plant_step(model, PLANT_SUBSTEPS)))
     for name, build in builders:

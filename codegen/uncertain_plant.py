@@ -25,6 +25,14 @@ from .plant import period
 from .program import Program
 
 
+def supported(model) -> bool:
+    """Per-link factors need each link's part of M, C and G (the Lagrangian formulation) and
+    the link's mass and inertia as fields of the robot description (a DH table; a URDF robot's
+    inertials live in its chain description)."""
+    return isinstance(model, LagrangeModel) and all(
+        hasattr(j, "mass") and hasattr(j, "inertia") for j in model.robot.joints)
+
+
 def _with_link(robot, i: int, **changes):
     joints = list(robot.joints)
     joints[i] = dataclasses.replace(joints[i], **changes)
