@@ -64,13 +64,19 @@ def period(prog: Program, model, x, tau, dt, friction, substeps: int) -> sp.Matr
     return sp.Matrix.vstack(q, qd, z)
 
 
+def plant_inputs(prog: Program, n: int):
+    """The inputs every plant step shares, in order: x, tau, dt, friction."""
+    x = prog.input("x", 3 * n, "rad, rad/s, rad", "state [q, qd, z]")
+    tau = prog.input("tau", n, "N m", "joint torque held over the period (zero-order hold)")
+    dt = prog.input("dt", 1, "s", "period")[0]
+    friction = prog.input("friction", 1, "1", "1 = LuGre friction on, 0 = frictionless")[0]
+    return x, tau, dt, friction
+
+
 def plant_step(model: RigidBodyModel, substeps: int) -> Program:
     n = model.robot.n
     prog = Program("plant_step", f"One servo period of the plant: {substeps} Strang sub-step(s) "
                    "of exact bristle half-steps around a second-order rigid-body step")
-    x = prog.input("x", 3 * n, "rad, rad/s, rad", "state [q, qd, z]")
-    tau = prog.input("tau", n, "N m", "joint torque held over the period (zero-order hold)")
-    dt = prog.input("dt", 1, "s", "period")[0]
-    scale = prog.input("friction", 1, "1", "1 = LuGre friction on, 0 = frictionless")[0]
+    x, tau, dt, scale = plant_inputs(prog, n)
     prog.output("x_next", period(prog, model, x, tau, dt, scale, substeps), "rad, rad/s, rad", "state after dt")
     return prog

@@ -21,7 +21,7 @@ import dataclasses
 import sympy as sp
 
 from .lagrange import LagrangeModel, derive_lagrange
-from .plant import period
+from .plant import period, plant_inputs
 from .program import Program
 
 
@@ -89,10 +89,7 @@ def uncertain_plant_step(model: LagrangeModel, substeps: int) -> Program:
     n = model.robot.n
     prog = Program("uncertain_plant_step", f"One servo period of the plant with model error: plant_step "
                    "with per-link mass, inertia and friction factors (simulation hosts only)")
-    x = prog.input("x", 3 * n, "rad, rad/s, rad", "state [q, qd, z]")
-    tau = prog.input("tau", n, "N m", "joint torque held over the period (zero-order hold)")
-    dt = prog.input("dt", 1, "s", "period")[0]
-    on = prog.input("friction", 1, "1", "1 = LuGre friction on, 0 = frictionless")[0]
+    x, tau, dt, on = plant_inputs(prog, n)
     scale = prog.input("scale", 3 * n, "1", "the plant's [mass, inertia, friction] per link over the "
                        "model's (1: the model)")
     scaled = ScaledModel(model, scale[:n, 0], scale[n:2 * n, 0])
