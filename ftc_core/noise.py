@@ -37,10 +37,11 @@ def normals(lib, prefix: str, seed: int, stream: int, rows: int, std) -> np.ndar
         check_seed(seed)
         return np.zeros((rows, std.size))
     out = np.empty((rows, std.size))
-    fill = lib[f"{prefix}_normal_fill"]
-    fill.restype = ctypes.c_int
-    fill.argtypes = [ctypes.c_ulonglong, ctypes.c_ulonglong, ctypes.c_int, ctypes.c_int,
-                     ctypes.c_void_p, ctypes.c_void_p]
+    fill = getattr(lib, f"{prefix}_normal_fill")   # attribute access caches it: argtypes set once
+    if fill.argtypes is None:
+        fill.restype = ctypes.c_int
+        fill.argtypes = [ctypes.c_ulonglong, ctypes.c_ulonglong, ctypes.c_int, ctypes.c_int,
+                         ctypes.c_void_p, ctypes.c_void_p]
     if rows and fill(check_seed(seed), stream, rows, std.size, std.ctypes.data, out.ctypes.data):
         raise RuntimeError(f"{prefix}_normal_fill returned an error")
     return out
