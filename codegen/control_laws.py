@@ -139,10 +139,11 @@ class ControlTick:
     stribeck: sp.Matrix       # g(v) per joint, named
 
 
-def control_law(prog: Program, model: RigidBodyModel, q, v, ref, xc, g: Gains, dt) -> ControlTick:
+def control_law(prog: Program, model: RigidBodyModel, q, v, ref, xc, g: Gains, dt, adapt_gate=None) -> ControlTick:
     """The discrete law at (q, v) into `prog`: backstepping torque, saturation, anti-windup,
     adaptation with projection, exact LuGre observer update.  The trig symbols of q are
-    assigned here."""
+    assigned here.  adapt_gate: per joint 0/1, 0 holds that joint's f_hat and rho_hat (the
+    firmware tick holds them while its encoders disagree unexplained); None: adapt everywhere."""
     n = model.robot.n
     q_d, qd_d, qdd_d = ref[:n, 0], ref[n:2 * n, 0], ref[2 * n:, 0]
     z_hat, f_hat, rho_hat = xc[:n, 0], xc[n:2 * n, 0], xc[2 * n:, 0]
@@ -169,7 +170,8 @@ def control_law(prog: Program, model: RigidBodyModel, q, v, ref, xc, g: Gains, d
                                      for i in range(n)]), "tau")
     saturated = sp.Matrix([prog.let(sp.Piecewise((1, sp.Abs(tau_demand[i]) > g.tau_max[i]), (0, True)), "sat")
                            for i in range(n)])
-    free = [1 - saturated[i] for i in range(n)]          # anti-windup: adapt only when unsaturated
+    gate = [1] * n if adapt_gate is None else list(adapt_gate)
+    free = [(1 - saturated[i]) * gate[i] for i in range(n)]   # anti-windup: adapt only when unsaturated
     f_next = [_clamp(f_hat[i] + dt * g.adapt_f * free[i] * (g.gamma_f[i] * e2[i] - g.leak_f[i] * f_hat[i]),
                      -g.f_max[i], g.f_max[i]) for i in range(n)]
     # the saturated tau equals the demand wherever adaptation runs (free = 1), and stays finite

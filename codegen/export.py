@@ -188,8 +188,10 @@ def _header(prefix: str, casadi_header: str, meta: dict, functions: list[ca.Func
         lines += [f"#define {up}_S_{e['name'].upper()} {e['offset']}  /* {e['size']} x {e['unit']} */"
                   for e in tick["state"]]
         lines += [f"#define {up}_NDT {tick['diag_size']}  /* ftc_tick diagnostics, {up}_NQ each: "
-                  f"{', '.join(tick['diag'])} */",
-                  f"#define {up}_NPT {tick['param_count']}  /* ftc_tick parameters: the controller's, then: */"]
+                  f"{', '.join(tick['diag'])} */"]
+        lines += [f"#define {up}_DT_{name.upper()} ({k} * {up}_NQ)  /* diagnostics offset of {name} */"
+                  for k, name in enumerate(tick["diag"])]
+        lines += [f"#define {up}_NPT {tick['param_count']}  /* ftc_tick parameters: the controller's, then: */"]
         lines += [f"#define {up}_PT_{e['name'].upper()} {e['offset']}  /* {e['size']} x {e['unit']}: {e['doc']} */"
                   for e in tick["params"][len(ctrl["params"]):]]
     lines.append("/* work sizes large enough for every function of this file */")

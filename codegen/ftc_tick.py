@@ -1,60 +1,67 @@
 """The firmware entry point <robot>_ftc_tick: one servo tick of sensor and actuator FTC.
 
-Per joint there are two encoders (primary, backup) and one super-twisting observer (STO,
-Davila, Fridman & Levant 2005; paper Eqs 44-45) per encoder, on the model dynamics:
-    e = y - q1_hat,  q1_hat' = q2_hat + lambda |e|^1/2 sgn e,  q2_hat' = a_model + alpha sgn e
-Residuals and decision, every tick:
-  - validity: NaN, Inf or outside [q_min - margin, q_max + margin] -> invalid; the reading
-    is replaced by the observer's prediction, so it never reaches the torque;
-  - R = y - q1_hat per encoder (paper Eq 49, threshold thr_residual): jumps;
-  - eta = low-pass of alpha sgn e, the equivalent output injection: the model mismatch the
-    observer must inject, in rad/s^2.  An observer driven by a drifting or stuck encoder
-    follows it, so R returns toward zero, but the motion it then implies disagrees with the
-    torque through gravity and friction, and eta shows it;
-  - D = y_primary - y_backup (threshold thr_disagree): with two encoders and the model as
-    voters, the encoder with the larger score |R|/thr_residual + |eta|/thr_injection is
-    blamed; a suspect encoder's observer coasts on the model (no correction).
-  - an encoder suspect for `persistence` consecutive ticks is latched as failed (time
-    recorded); the feedback switches to the backup in the same tick if the primary failed.
-The feedback is the active encoder's reading (its observer's prediction while suspect) and
-its observer's velocity; the backup's observer has tracked the backup all along, so the
-switch needs no re-seeding and causes no torque jump.  Then the control law of
-control_laws.py runs at that feedback, and both observers are advanced with the torque
-just commanded (one M, one LDL^T, shared with the law).
+Per joint there are two encoders (primary, backup) and one observer per encoder, run on the
+model dynamics with the torque just commanded:
+    e = y - q1,  q1' = q2 + l1 phi1(e),  q2' = a_model + d + l2 phi2(e),  d' = l3 e
+  - the default: a linear extended-state observer (phi(e) = e, poles at -omega_o); d is its
+    estimate of the acceleration the model misses (the equivalent output injection);
+  - super_twisting = 1: the paper's super-twisting observer (Eqs 44-45, phi1 = |e|^1/2 sgn e,
+    phi2 = sgn e, l3 = 0).
+The tick runs four stages (docs/sensor_ftc.md draws the decision as a state diagram):
+  1. readings: NaN, Inf or outside [q_min - margin, q_max + margin] is invalid; an invalid
+     reading never reaches the torque (its observer coasts on the model);
+  2. residuals: R = y - q1 per encoder, D = y_primary - y_backup, and each observer's d against
+     the common baseline the two shared before they disagreed;
+  3. decision: |D| > thr_disagree is a detection.  An encoder is blamed only by evidence that a
+     healthy encoder cannot produce: its |R| exceeds the other's by thr_residual (a reading that
+     moved in a way no motion explains) or its |d - baseline| exceeds the other's by
+     thr_injection (an acceleration the torque does not explain; model error is common to both
+     observers and cancels), both within evidence_window of the detection's start, when the
+     baseline is fresh; or, at any time, its |d| exceeds the other's by thr_model, the bound
+     of what model error can make a healthy observer inject, while |D| < linear_range (the
+     observers' model is shifted to first order from the feedback).  Blamed for `persistence` consecutive ticks (or invalid) -> latched
+     failed, and the other encoder feeds back.  A detection that blames neither is `unisolated`:
+     the feedback is the midpoint of the two estimates, whose error is at most |D|/2 whichever
+     encoder is wrong; no encoder is latched on it.
+  4. control and observers: the law of control_laws.py at the feedback; both observers advance
+     with one M and one LDL^T shared with the law.
 """
 from __future__ import annotations
 
 import sympy as sp
 
-from . import friction as lugre
 from .control_laws import Gains, append_layout, control_law, param_layout as controller_layout
 from .dynamics import RigidBodyModel, bias, ldl_factor, ldl_substitute
 from .program import Program
 from .trigpoly import exact
 
 TICK_JOINT_PARAMS = [
-    ("sto_lambda", "rad^0.5/s", "STO position gain lambda"),
-    ("sto_alpha", "rad/s^2", "STO velocity gain alpha (> the unknown-input bound f+)"),
-    ("thr_residual", "rad", "threshold on |R| = |y - q1_hat| per encoder"),
-    ("thr_disagree", "rad", "threshold on |y_primary - y_backup|"),
-    ("thr_injection", "rad/s^2", "scale of the injection residual in the isolation score"),
+    ("obs_l1", "1/s", "observer position gain l1 (super-twisting: lambda, rad^0.5/s)"),
+    ("obs_l2", "1/s^2", "observer velocity gain l2 (super-twisting: alpha, rad/s^2)"),
+    ("obs_l3", "1/s^3", "observer disturbance gain l3 (0 for the super-twisting observer)"),
+    ("thr_residual", "rad", "blame: |R| of an encoder beyond the other's by this much"),
+    ("thr_disagree", "rad", "detection: |y_primary - y_backup| beyond this"),
+    ("thr_injection", "rad/s^2", "blame: |d - baseline| of an observer beyond the other's by this much"),
+    ("thr_model", "rad/s^2", "blame: |d| of an observer beyond the other's by this much (the model's bound)"),
+    ("linear_range", "rad", "the model test blames only while |D| is below this (first-order model shift)"),
     ("range_margin", "rad", "readings outside [q_min - margin, q_max + margin] are invalid"),
 ]
 TICK_FLAG_PARAMS = [
-    ("persistence", "ticks", "consecutive suspect ticks before an encoder is declared failed"),
-    ("injection_tau", "s", "time constant of the injection-residual filter"),
-    ("evidence_margin", "1", "mean score difference needed to name the faulty encoder"),
+    ("persistence", "ticks", "consecutive blamed ticks before an encoder is latched failed"),
+    ("evidence_window", "ticks", "the injection test blames only this long after a detection begins"),
+    ("baseline_tau", "s", "time constant of the observers' common injection baseline"),
+    ("super_twisting", "0/1", "observer: 1 the paper's super-twisting, 0 the linear extended-state"),
     ("sensor_ftc", "0/1", "isolation and switching on (off: the primary always feeds back)"),
 ]
 STATE = [  # (name, unit): n values each, then the clock
-    ("q1p", "rad"), ("q2p", "rad/s"), ("q1b", "rad"), ("q2b", "rad/s"),
-    ("etap", "rad/s^2"), ("etab", "rad/s^2"),
-    ("z_hat", "rad"), ("f_hat", "N m"), ("rho_hat", "1"),
+    ("q1p", "rad"), ("q2p", "rad/s"), ("dp", "rad/s^2"), ("q1b", "rad"), ("q2b", "rad/s"), ("db", "rad/s^2"),
+    ("base", "rad/s^2"), ("ndet", "ticks"), ("z_hat", "rad"), ("f_hat", "N m"), ("rho_hat", "1"),
     ("cntp", "ticks"), ("cntb", "ticks"), ("failp", "0/1"), ("failb", "0/1"), ("active", "0/1"),
-    ("tfailp", "s"), ("tfailb", "s"), ("evid", "s"), ("watch", "s"),
+    ("tfailp", "s"), ("tfailb", "s"),
 ]
-DIAG = ["Rp", "Rb", "etap", "etab", "D", "active", "failp", "failb", "unisolated", "e1", "e2",
+DIAG = ["Rp", "Rb", "etap", "etab", "D", "detected", "active", "failp", "failb", "unisolated", "e1", "e2",
         "tau_demand", "saturated"]
+ENCODERS = ("p", "b")
 
 
 def param_layout(n: int) -> list[dict]:
@@ -89,10 +96,100 @@ def _or(*flags) -> sp.Expr:
     return 1 - out
 
 
+def _friction_change(fp, friction_fb, v_fb, v_own, g_fb) -> sp.Expr:
+    """F_model(v_fb) - F(v_own) for an observer at another velocity than the feedback's.
+    The law's LuGre state belongs to v_fb (at rest it holds the stiction), so the other
+    velocity gets the steady curve sgn(v) g + sigma2 v (the sign smoothed over the Stribeck
+    velocity vs, g from g(v_fb) toward Fc), blended in as |v_own - v_fb| grows to vs: equal
+    velocities get the same model, a joint sliding under a stuck reading its sliding friction."""
+    vs, fc = exact(fp.vs), exact(fp.fc)
+    unit = lambda x: sp.Min(sp.Max(x, -1), 1)
+    weight = sp.Min(sp.Abs(v_own - v_fb) / vs, 1)
+    g_own = fc + (g_fb - fc) * (1 - weight)     # toward Coulomb friction once sliding apart
+    steady = g_own * unit(v_own / vs) + exact(fp.sigma2) * v_own
+    return weight * (friction_fb - steady)
+
+
+def _readings(prog, joint, i, y, n, st, par):
+    """Stage 1 and the residuals: per encoder its validity, the reading it may use (the
+    observer's prediction when invalid) and R."""
+    lo, hi = exact(joint.q_min) - par["range_margin"][i], exact(joint.q_max) + par["range_margin"][i]
+    enc = {}
+    for t, raw in (("p", y[i]), ("b", y[n + i])):
+        q1 = st["q1" + t][i]
+        # NaN fails both comparisons and +-Inf one of them: the range check is the validity check
+        valid = prog.let(_flag(raw >= lo) * _flag(raw <= hi), "ok")
+        e = prog.let(_guard(valid, raw - q1, 0), "R")
+        enc[t] = {"valid": valid, "y": prog.let(q1 + e, "ys"), "R": e}
+    return enc
+
+
+def _estimates(prog, i, enc, st, par):
+    """Each observer's correction and its estimate now.  A suspect encoder's observer is not
+    corrected (it coasts on the model), so a faulty reading drags neither it nor the torque;
+    with sensor FTC off only an invalid reading is held back."""
+    sto = par["super_twisting"]
+    for t in ENCODERS:
+        e = prog.let(enc[t]["R"] * (1 - enc[t]["freeze"]), "ec")
+        sgn = sp.sign(e)
+        phi1 = prog.let(_select(sto, sp.sqrt(sp.Abs(e)) * sgn, e), "p1")
+        phi2 = prog.let(_select(sto, sgn, e), "p2")
+        enc[t].update(e=e, phi1=phi1, phi2=phi2,
+                      q=prog.let(st["q1" + t][i] + par["dt"] * par["obs_l1"][i] * phi1, "qh"),
+                      v=prog.let(st["q2" + t][i] + par["dt"] * par["obs_l2"][i] * phi2, "vh"))
+
+
+def _decide(prog, i, enc, st, par):
+    """Stage 3: detection, blame, latching, the active encoder and the feedback."""
+    ftc_on = par["sensor_ftc"]
+    both_valid = enc["p"]["valid"] * enc["b"]["valid"]
+    healthy_pair = (1 - st["failp"][i]) * (1 - st["failb"][i])
+    disagree = prog.let(enc["p"]["y"] - enc["b"]["y"], "D")
+    # a detection begins at thr_disagree and lasts while |D| > thr_disagree / 2 (no flicker)
+    lasting = _flag(st["ndet"][i] > sp.Rational(1, 2))
+    over = _flag(sp.Abs(disagree) > par["thr_disagree"][i] * (1 - lasting / 2))
+    detect = prog.let(over * both_valid * healthy_pair, "det")
+    ndet = prog.let(detect * (st["ndet"][i] + 1), "nd")
+    # the baseline is the observers' common model mismatch when the detection began; the
+    # mismatch moves with the motion, so the comparison with it is trusted only for a while
+    fresh = _flag(ndet <= par["evidence_window"])
+    dev = {t: sp.Abs(st["d" + t][i] - st["base"][i]) for t in ENCODERS}
+    residual_gap = prog.let(sp.Abs(enc["p"]["R"]) - sp.Abs(enc["b"]["R"]), "rg")
+    injection_gap = prog.let(dev["p"] - dev["b"], "ig")
+    # the other observer's model is shifted to first order from the feedback: trusted near it
+    in_range = _flag(sp.Abs(disagree) < par["linear_range"][i])
+    model_gap = prog.let(sp.Abs(st["dp"][i]) - sp.Abs(st["db"][i]), "mg")
+    blame = {}
+    for t, sign in (("p", 1), ("b", -1)):
+        fresh_evidence = fresh * _or(_flag(sign * residual_gap > par["thr_residual"][i]),
+                                     _flag(sign * injection_gap > par["thr_injection"][i]))
+        model_evidence = in_range * _flag(sign * model_gap > par["thr_model"][i])
+        blame[t] = prog.let(detect * _or(fresh_evidence, model_evidence), "b" + t)
+    out = {"D": disagree, "detect": detect, "ndet": ndet,
+           "unisolated": prog.let(ftc_on * detect * (1 - blame["p"]) * (1 - blame["b"]), "uni")}
+    for t in ENCODERS:
+        suspect = prog.let(_or(1 - enc[t]["valid"], blame[t]), "sus")
+        enc[t]["freeze"] = prog.let(_select(ftc_on, suspect, 1 - enc[t]["valid"]), "frz")
+        cnt = prog.let(suspect * (st["cnt" + t][i] + 1), "cnt")
+        failed_before = st["fail" + t][i]
+        new = prog.let((1 - failed_before) * _flag(cnt >= par["persistence"]) * ftc_on, "new")
+        out.update({"cnt" + t: cnt, "new" + t: new, "fail" + t: prog.let(_or(failed_before, new), "fail")})
+    active = prog.let(_or(st["active"][i], out["failp"] * (1 - out["failb"])), "act")
+    _estimates(prog, i, enc, st, par)
+    # while the active encoder is suspect and the other is not, the other feeds back
+    held = _select(active, enc["b"]["freeze"], enc["p"]["freeze"])
+    spare = _select(active, enc["p"]["freeze"], enc["b"]["freeze"])
+    use_b = prog.let(_select(ftc_on * held * (1 - spare), 1 - active, active), "ub")
+    for key in ("q", "v"):
+        out[key + "fb"] = prog.let(_select(use_b, enc["b"][key], enc["p"][key]), key + "fb")
+    out["active"] = active
+    return out
+
+
 def ftc_tick(model: RigidBodyModel) -> Program:
     n, robot = model.robot.n, model.robot
-    prog = Program("ftc_tick", "One servo tick: encoder validation, two super-twisting observers, "
-                   "residuals, isolation and switching, adaptive backstepping")
+    prog = Program("ftc_tick", "One servo tick: encoder validation, two observers, residuals, "
+                   "isolation and switching, adaptive backstepping")
     y = prog.input("y", 2 * n, "rad", "encoder readings [primary, backup] (NaN/Inf allowed)",
                    nonfinite_ok=True)
     ref = prog.input("ref", 3 * n, "rad, rad/s, rad/s^2", "reference [q_d, qd_d, qdd_d]")
@@ -105,139 +202,77 @@ def ftc_tick(model: RigidBodyModel) -> Program:
     own = per_joint | {name for name, _, _ in TICK_FLAG_PARAMS}
     par = {e["name"]: p[e["offset"]:e["offset"] + e["size"], 0] if e["name"] in per_joint
            else p[e["offset"], 0] for e in layout if e["name"] in own}
+    par["dt"] = dt
     st = {e["name"]: s[e["offset"]:e["offset"] + e["size"], 0] for e in state_layout(n)}
-    ftc_on = par["sensor_ftc"]
 
-    cols = {k: [] for k in ("valid_p", "valid_b", "yp", "yb", "Rp", "Rb", "D", "frz_p", "frz_b", "cnt_p",
-                            "cnt_b", "fail_p", "fail_b", "new_p", "new_b", "active", "qfb", "vfb",
-                            "evid", "watch", "unisolated", "switch")}
+    enc, dec = [], []
     for i, joint in enumerate(robot.joints):
-        lo, hi = exact(joint.q_min) - par["range_margin"][i], exact(joint.q_max) + par["range_margin"][i]
-        enc = {}
-        for tag, raw, q1 in (("p", y[i], st["q1p"][i]), ("b", y[n + i], st["q1b"][i])):
-            # NaN fails both comparisons and +-Inf one of them: the range check is the validity check
-            valid = prog.let(_flag(raw >= lo) * _flag(raw <= hi), "ok")
-            safe = prog.let(_guard(valid, raw, q1), "ys")
-            enc[tag] = {"valid": valid, "y": safe, "R": prog.let(safe - q1, "R")}
-        eta = {"p": st["etap"][i], "b": st["etab"][i]}
-        disagree = prog.let(enc["p"]["y"] - enc["b"]["y"], "D")
-        dis = prog.let(_flag(sp.Abs(disagree) > par["thr_disagree"][i]) * enc["p"]["valid"] * enc["b"]["valid"],
-                       "dis")
-        # score difference primary - backup, |R|/thr_residual + |eta|/thr_injection each
-        # (two divisions, not four: a VDIV is 14 cycles on a Cortex-M4F)
-        score_diff = ((sp.Abs(enc["p"]["R"]) - sp.Abs(enc["b"]["R"])) / par["thr_residual"][i]
-                      + (sp.Abs(eta["p"]) - sp.Abs(eta["b"])) / par["thr_injection"][i])
-        # evidence: the mean score difference since the encoders began to disagree
-        # (|D| > thr_disagree / 4); at |D| > thr_disagree it names the encoder, or nobody if
-        # the mean is within +-evidence_margin (reported as unisolated)
-        watching = prog.let(_flag(sp.Abs(disagree) > par["thr_disagree"][i] / 4)
-                            * enc["p"]["valid"] * enc["b"]["valid"], "w")
-        evidence = prog.let(watching * (st["evid"][i] + dt * score_diff), "ev")
-        watched = prog.let(watching * (st["watch"][i] + dt), "wt")
-        bar = prog.let(par["evidence_margin"] * sp.Max(watched, dt), "bar")   # mean > margin
-        # once one encoder has failed, disagreeing with it says nothing about the other
-        healthy_pair = (1 - st["failp"][i]) * (1 - st["failb"][i])
-        blame = {"p": prog.let(dis * healthy_pair * _flag(evidence > bar), "bp"),
-                 "b": prog.let(dis * healthy_pair * _flag(evidence < -bar), "bb")}
-        cols["evid"].append(evidence)
-        cols["watch"].append(watched)
-        # a disagreement between two healthy encoders that names neither (once one has failed,
-        # the disagreement with it is explained and nothing is left unisolated)
-        cols["unisolated"].append(dis * healthy_pair * (1 - blame["p"]) * (1 - blame["b"]))
-        cnt, fail, new = {}, {}, {}
-        for t in ("p", "b"):
-            jump = _flag(sp.Abs(enc[t]["R"]) > par["thr_residual"][i])
-            suspect = prog.let(_or(1 - enc[t]["valid"], jump, blame[t]), "sus")
-            enc[t]["suspect"] = suspect
-            # with sensor FTC off only invalid readings are held back (NaN safety); the observer
-            # is otherwise the paper's plain STO on the primary
-            enc[t]["freeze"] = prog.let(_select(ftc_on, suspect, 1 - enc[t]["valid"]), "frz")
-            cnt[t] = prog.let(suspect * (st["cnt" + t][i] + 1), "cnt")
-            failed_before = st["fail" + t][i]
-            new[t] = prog.let((1 - failed_before) * _flag(cnt[t] >= par["persistence"]) * ftc_on, "new")
-            fail[t] = prog.let(_or(failed_before, new[t]), "fail")
-        active = prog.let(_or(st["active"][i], fail["p"] * (1 - fail["b"])), "act")
-        y_act = _select(active, enc["b"]["y"], enc["p"]["y"])
-        q1_act = _select(active, st["q1b"][i], st["q1p"][i])
-        hold = prog.let(_select(active, enc["b"]["freeze"], enc["p"]["freeze"]), "hold")
-        cols["qfb"].append(prog.let(_select(hold, q1_act, y_act), "qfb"))
-        # the velocity of the observer that was active: on the switching tick it carries on,
-        # and the new active observer is re-seeded with it (no step in the torque)
-        cols["vfb"].append(prog.let(_select(st["active"][i], st["q2b"][i], st["q2p"][i]), "vfb"))
-        cols["switch"].append(active - st["active"][i])
-        for key, value in (("valid_p", enc["p"]["valid"]), ("valid_b", enc["b"]["valid"]),
-                           ("yp", enc["p"]["y"]), ("yb", enc["b"]["y"]), ("Rp", enc["p"]["R"]),
-                           ("Rb", enc["b"]["R"]), ("D", disagree), ("frz_p", enc["p"]["freeze"]),
-                           ("frz_b", enc["b"]["freeze"]), ("cnt_p", cnt["p"]), ("cnt_b", cnt["b"]),
-                           ("fail_p", fail["p"]), ("fail_b", fail["b"]), ("new_p", new["p"]),
-                           ("new_b", new["b"]), ("active", active)):
-            cols[key].append(value)
-    c = {k: sp.Matrix(v) for k, v in cols.items()}
+        enc.append(_readings(prog, joint, i, y, n, st, par))
+        dec.append(_decide(prog, i, enc[-1], st, par))
+    column = lambda key: sp.Matrix([d[key] for d in dec])
+    active = column("active")
 
     xc = sp.Matrix.vstack(st["z_hat"], st["f_hat"], st["rho_hat"])
-    law = control_law(prog, model, c["qfb"], c["vfb"], ref, xc, g, dt)
+    # while a disagreement is unexplained the feedback may be wrong: the adaptive estimates hold
+    # (a stuck reading would otherwise wind f_hat up and drive the joint away)
+    law = control_law(prog, model, column("qfb"), column("vfb"), ref, xc, g, dt,
+                      adapt_gate=sp.Matrix([1 - d["unisolated"] for d in dec]))
 
-    # the observers' model acceleration: at the feedback for the active encoder's observer
-    # (M, C, G and F_hat shared with the law); the other observer's adds the gravity change
-    # to its own reading to first order, M^-1 dG/dq (q_fb - y_other), so that each observer
-    # judges its own encoder against the model
+    # Stage 4, the observers' model acceleration: at the feedback for the active encoder's
+    # observer (M, C, G and F_hat shared with the law); the other observer's adds the gravity
+    # and friction change to its own estimate to first order, M^-1 dG/dq (q_fb - q_other), so
+    # that each observer judges its own encoder against the model.  The observers take the
+    # torque commanded, not the law's estimate of what reaches the joint ((1 - rho_hat) tau +
+    # f_hat): an actuator fault then shows in both observers' d alike and cancels in their
+    # comparison, while f_hat winding up behind a faulty encoder leaves the healthy
+    # encoder's observer untouched.
     factor = ldl_factor(prog, law.mass)
-    # the torque the joint gets, as the law estimates it: (1 - rho_hat) tau + f_hat; friction
-    # modelled exactly when the law compensates it (friction_comp: the tick's friction model)
-    applied = sp.Matrix([(1 - st["rho_hat"][i]) * law.tau[i] + st["f_hat"][i] for i in range(n)])
-    rhs = prog.let_matrix(applied - bias(prog, model, c["vfb"]) - g.friction_comp * law.friction_hat, "ra")
-    acc_act = ldl_substitute(prog, factor, rhs)
-    # what the adaptive estimates add to the model, M^-1 (applied - tau): added back into the
-    # injection residual, which thus measures the mismatch of the bare model.  f_hat learns any
-    # persistent mismatch, a drifting encoder's included; a residual net of it would hide the
-    # drift, while an actuator fault, common to both observers, cancels in their difference.
-    adapt_acc = ldl_substitute(prog, factor, prog.let_matrix(applied - law.tau, "rf"))
-    y_other = sp.Matrix([_select(c["active"][i], c["yp"][i], c["yb"][i]) for i in range(n)])
-    v_other = sp.Matrix([_select(c["active"][i], st["q2p"][i], st["q2b"][i]) for i in range(n)])
-    f_other = []
-    for i, joint in enumerate(robot.joints):
-        fp, v = joint.friction, prog.let(v_other[i], "vo")
-        gi = law.stribeck[i]     # g at the feedback velocity: close, and no second exp per joint
-        zd = v - lugre.bristle_rate_coefficient(fp, v, gi) * st["z_hat"][i]
-        f_other.append(lugre.friction_force(fp, v, st["z_hat"][i], zd))
-    shift = prog.let_matrix(model.gravity_jacobian_times(prog, c["qfb"] - y_other)
-                            + g.friction_comp * (law.friction_hat - sp.Matrix(f_other)), "dg")
-    acc_oth = prog.let_matrix(acc_act + ldl_substitute(prog, factor, shift), "ao")
+    applied = law.tau
+    qfb, vfb = column("qfb"), column("vfb")
+    rhs = prog.let_matrix(applied - bias(prog, model, vfb) - g.friction_comp * law.friction_hat, "ra")
+    acc_fb = ldl_substitute(prog, factor, rhs)
+    pick = lambda key, t: sp.Matrix([enc[i][t][key] for i in range(n)])
+    acc = {}
+    for t in ENCODERS:
+        q_t, v_t = pick("q", t), pick("v", t)
+        friction_change = sp.Matrix([_friction_change(joint.friction, law.friction_hat[i], vfb[i], v_t[i],
+                                                      law.stribeck[i]) for i, joint in enumerate(robot.joints)])
+        shift = prog.let_matrix(model.gravity_jacobian_times(prog, qfb - q_t)
+                                + g.friction_comp * friction_change, "dg" + t)
+        acc[t] = prog.let_matrix(acc_fb + ldl_substitute(prog, factor, shift), "a" + t)
 
     nxt = {k: [] for k, _ in STATE}
-    eta_k = dt / par["injection_tau"]
+    base_k = dt / par["baseline_tau"]
     for i in range(n):
-        for t in ("p", "b"):
-            a = _select(c["active"][i], acc_oth[i] if t == "p" else acc_act[i],
-                        acc_act[i] if t == "p" else acc_oth[i])
-            q1, q2, e = st["q1" + t][i], st["q2" + t][i], c["R" + t][i]
-            on = 1 - c["frz_" + t][i]
-            sgn = sp.sign(e)
-            corr2 = on * par["sto_alpha"][i] * sgn
-            nxt["q1" + t].append(q1 + dt * (q2 + on * par["sto_lambda"][i] * sp.sqrt(sp.Abs(e)) * sgn))
-            nxt["q2" + t].append(q2 + dt * (a + corr2))
-            nxt["eta" + t].append(st["eta" + t][i] + eta_k * (corr2 + on * adapt_acc[i] - st["eta" + t][i]))
-            nxt["cnt" + t].append(c["cnt_" + t][i])
-            nxt["fail" + t].append(c["fail_" + t][i])
-            nxt["tfail" + t].append(_select(c["new_" + t][i], st["time"][0], st["tfail" + t][i]))
-        nxt["active"].append(c["active"][i])
-        nxt["evid"].append(c["evid"][i])
-        nxt["watch"].append(c["watch"][i])
+        e, d = enc[i], dec[i]
+        for t in ENCODERS:
+            q1, q2, dh = st["q1" + t][i], st["q2" + t][i], st["d" + t][i]
+            nxt["q1" + t].append(q1 + dt * (q2 + par["obs_l1"][i] * e[t]["phi1"]))
+            nxt["q2" + t].append(q2 + dt * (acc[t][i] + dh + par["obs_l2"][i] * e[t]["phi2"]))
+            nxt["d" + t].append(dh + dt * par["obs_l3"][i] * e[t]["e"])
+            nxt["cnt" + t].append(d["cnt" + t])
+            nxt["fail" + t].append(d["fail" + t])
+            nxt["tfail" + t].append(_select(d["new" + t], st["time"][0], st["tfail" + t][i]))
+        # the baseline follows the observers' mean while they agree and holds once they disagree
+        mean_d = (st["dp"][i] + st["db"][i]) / 2
+        nxt["base"].append(st["base"][i] + (1 - d["detect"]) * base_k * (mean_d - st["base"][i]))
+        nxt["ndet"].append(d["ndet"])
+        nxt["active"].append(d["active"])
     # a failed encoder's observer is re-seeded from the active one: finite, and ready
     for i in range(n):
-        q1p, q2p, q1b, q2b = (prog.let(nxt[k][i], k) for k in ("q1p", "q2p", "q1b", "q2b"))
-        act = c["active"][i]
-        nxt["q1p"][i] = _select(c["fail_p"][i] * act, q1b, q1p)
-        nxt["q2p"][i] = _select(c["fail_p"][i] * act, q2b, q2p)
-        nxt["q1b"][i] = _select(c["fail_b"][i] * (1 - act), q1p, q1b)
-        nxt["q2b"][i] = _select(c["fail_b"][i] * (1 - act), q2p, _select(c["switch"][i], q2p, q2b))
+        act, d = dec[i]["active"], dec[i]
+        for key in ("q1", "q2", "d"):
+            vp, vb = prog.let(nxt[key + "p"][i], key + "p"), prog.let(nxt[key + "b"][i], key + "b")
+            nxt[key + "p"][i] = _select(d["failp"] * act, vb, vp)
+            nxt[key + "b"][i] = _select(d["failb"] * (1 - act), vp, vb)
     nxt["z_hat"], nxt["f_hat"], nxt["rho_hat"] = (list(law.xc_next[k * n:(k + 1) * n, 0]) for k in range(3))
     s_next = sp.Matrix([v for k, _ in STATE for v in nxt[k]] + [st["time"][0] + dt])
     prog.output("tau", law.tau, "N m", "saturated joint torque command (finite for any reading)")
     prog.output("s_next", s_next, "mixed", "tick state after dt")
     e1, e2, td, sat = (law.diag[k * n:(k + 1) * n, 0] for k in range(4))
-    eta_now = [sp.Matrix(nxt["etap"]), sp.Matrix(nxt["etab"])]
-    prog.output("diag", sp.Matrix.vstack(c["Rp"], c["Rb"], *eta_now, c["D"], c["active"], c["fail_p"],
-                                         c["fail_b"], c["unisolated"], e1, e2, td, sat),
+    dev = [sp.Matrix([st["d" + t][i] - st["base"][i] for i in range(n)]) for t in ENCODERS]
+    prog.output("diag", sp.Matrix.vstack(pick("R", "p"), pick("R", "b"), *dev, column("D"), column("detect"), active,
+                                         column("failp"), column("failb"), column("unisolated"),
+                                         e1, e2, td, sat),
                 "mixed", "[" + ", ".join(DIAG) + "]")
     return prog

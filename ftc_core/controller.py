@@ -68,33 +68,39 @@ class ControllerParams:
             raise ValueError(f"controller parameter 'rho_max': must be < 1, got {self.rho_max}")
 
 
-TICK_JOINT_FIELDS = ("sto_lambda", "sto_alpha", "thr_residual", "thr_disagree", "thr_injection",
-                     "range_margin")
+TICK_JOINT_FIELDS = ("obs_l1", "obs_l2", "obs_l3", "thr_residual", "thr_disagree", "thr_injection",
+                     "thr_model", "linear_range", "range_margin")
 
 
 @dataclass(frozen=True)
 class TickParams:
     """Parameters of the firmware tick: the controller's, then observer and isolation ones.
 
-    Defaults (design.tick_params): STO gains from f+; thresholds 0.22 rad, the paper's
-    residual threshold for the shoulder, on every joint; the injection score scaled by
-    alpha / 2; 5 consecutive suspect ticks (5 ms) to declare an encoder failed."""
+    Defaults (design.tick_params): a linear extended-state observer per encoder with its
+    poles at -50 rad/s, thresholds derived from the encoder resolution and noise (detection)
+    and from the model's uncertainty (blame), 5 consecutive blamed ticks (5 ms) to latch an
+    encoder.  design.tick_params(..., threshold=0.22, observer="super_twisting") is the paper's
+    configuration."""
 
     controller: ControllerParams
-    sto_lambda: np.ndarray
-    sto_alpha: np.ndarray
+    obs_l1: np.ndarray
+    obs_l2: np.ndarray
+    obs_l3: np.ndarray
     thr_residual: np.ndarray
     thr_disagree: np.ndarray
     thr_injection: np.ndarray
+    thr_model: np.ndarray
+    linear_range: np.ndarray
     range_margin: np.ndarray
     persistence: int = 5
-    injection_tau: float = 0.2
-    evidence_margin: float = 0.1
+    evidence_window: int = 100
+    baseline_tau: float = 0.02
+    super_twisting: bool = False
     sensor_ftc: bool = True
 
     def with_(self, **changes) -> "TickParams":
         """A copy with some fields changed (scalars broadcast to every joint)."""
-        return _with(self, TICK_JOINT_FIELDS, self.sto_lambda.size, changes)
+        return _with(self, TICK_JOINT_FIELDS, self.obs_l1.size, changes)
 
     def vector(self, layout: list[dict]) -> np.ndarray:
         own = {e["name"] for e in layout} - set(JOINT_FIELDS) - set(FLAG_FIELDS)
@@ -108,9 +114,11 @@ class TickParams:
                     raise ValueError(f"tick parameter '{entry['name']}': expected {entry['size']} finite "
                                      f"values, got {value}")
                 p[entry["offset"]:entry["offset"] + entry["size"]] = value
-        for name in ("sto_lambda", "sto_alpha", "thr_residual", "thr_disagree", "thr_injection"):
+        for name in ("obs_l1", "obs_l2", "thr_residual", "thr_disagree", "thr_injection", "thr_model"):
             if np.any(getattr(self, name) <= 0):
                 raise ValueError(f"tick parameter '{name}': must be > 0, got {getattr(self, name)}")
-        if self.persistence < 1 or self.injection_tau <= 0:
-            raise ValueError("tick parameters 'persistence' >= 1 and 'injection_tau' > 0 required")
+        if np.any(self.obs_l3 < 0):
+            raise ValueError(f"tick parameter 'obs_l3': must be >= 0, got {self.obs_l3}")
+        if self.persistence < 1 or self.baseline_tau <= 0:
+            raise ValueError("tick parameters 'persistence' >= 1 and 'baseline_tau' > 0 required")
         return p

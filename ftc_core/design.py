@@ -165,14 +165,67 @@ def observer_gains(robot, f_plus=None) -> tuple[np.ndarray, np.ndarray]:
     return 1.5 * np.sqrt(f_plus), 1.1 * f_plus
 
 
-def tick_params(robot, controller: ControllerParams, threshold=0.22, **changes):
-    """Firmware-tick parameters around `controller`: STO gains from f+, thresholds."""
+# Blame thresholds as fractions of f+ (unknown_input_bound: the acceleration 2 Fs + 10 % tau_max
+# can cause).  Fault-free, over random motions with the plant's masses and inertias +-20 % and
+# friction +-50 % from the model, the observers' |d| peaked at 0.09-0.17 f+ per joint and
+# |d - baseline| at 0.04-0.07 f+ (docs/sensor_ftc.md says how it was measured).
+INJECTION_FRACTION = 0.08    # |d - baseline| gap
+MODEL_FRACTION = 0.3         # |d| gap
+LINEAR_RANGE = 0.25          # rad: |D| up to which the model test may blame
+OBSERVERS = ("linear", "super_twisting")
+OBSERVER_BANDWIDTH = 80.0     # rad/s, the linear observers' triple pole
+ENCODER_QUANTUM = float(np.radians(1.0 / 48))   # rad, the ED-7220C's 48 counts per degree
+ENCODER_NOISE = 1e-4          # rad, per encoder
+
+
+def linear_observer_gains(n: int, omega=OBSERVER_BANDWIDTH):
+    """l1, l2, l3 of the extended-state observer with its three poles at -omega:
+    (s + omega)^3 = s^3 + 3 omega s^2 + 3 omega^2 s + omega^3."""
+    omega = np.broadcast_to(np.asarray(omega, dtype=float), (n,))
+    return 3 * omega, 3 * omega**2, omega**3
+
+
+def detection_threshold(q_quantum: float, noise_std: float) -> float:
+    """The smallest |y_p - y_b| two healthy encoders never reach: each reading is the angle
+    plus its noise, rounded to a count, so |D| <= |noise_p - noise_b| + one count, and the
+    noise difference stays within 7 standard deviations (sqrt(2) sigma) in 1e11 samples;
+    one more count of margin."""
+    return 2 * q_quantum + 7 * np.sqrt(2) * noise_std
+
+
+def residual_threshold(q_quantum: float, noise_std: float) -> float:
+    """The largest gap |R| - |R_other| between two healthy encoders' residuals, with margin:
+    each residual is the reading's rounding and noise plus the observer's own ripple
+    (about one count at 50 rad/s), so four counts and 10 sigma."""
+    return 4 * q_quantum + 10 * noise_std
+
+
+def tick_params(robot, controller: ControllerParams, threshold=None, observer: str = "linear",
+                q_quantum: float = ENCODER_QUANTUM, noise_std: float = ENCODER_NOISE, **changes):
+    """Firmware-tick parameters around `controller`.
+
+    observer "linear": extended-state observers at -OBSERVER_BANDWIDTH; "super_twisting": the
+    paper's observer, gains from f+ (observer_gains).  threshold None: detection and residual
+    thresholds from the encoder resolution q_quantum and noise_std; a number (the paper's
+    0.22 rad) sets both."""
     from .controller import TickParams
 
+    if observer not in OBSERVERS:
+        raise ValueError(f"observer must be one of {OBSERVERS}, got {observer!r}")
     n = robot.n
-    lam, alpha = observer_gains(robot)
     full = lambda v: np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy()
-    params = TickParams(controller, lam, alpha, full(threshold), full(threshold), alpha / 20, full(0.2))
+    if observer == "linear":
+        l1, l2, l3 = linear_observer_gains(n)
+    else:
+        (l1, l2), l3 = observer_gains(robot), np.zeros(n)
+    if threshold is None:
+        disagree = full(detection_threshold(q_quantum, noise_std))
+        residual = full(residual_threshold(q_quantum, noise_std))
+    else:
+        disagree = residual = full(threshold)
+    f_plus = unknown_input_bound(robot)
+    params = TickParams(controller, l1, l2, l3, residual, disagree, INJECTION_FRACTION * f_plus, MODEL_FRACTION * f_plus,
+                        full(LINEAR_RANGE), full(0.2), super_twisting=observer == "super_twisting")
     return params.with_(**changes) if changes else params
 
 

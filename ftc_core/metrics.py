@@ -24,7 +24,7 @@ see ftc_core.scenario.running, has empty `joints`), and `joints`, per joint name
 | `recovery_time` | s | see below; null: not recovered |
 | `fault_estimate_rms_error` | N m | RMS of f̂ − f (estimated minus true additive actuator fault torque) over [split, end] (whole run without a split) |
 | `loe_estimate_error` | – | \\|ρ̂ − ρ\\| at the end of the run (estimated minus true loss of effectiveness) |
-| `detection_delay` | s | from this joint's first sensor fault to the first tick that suspects an encoder (a residual \\|R\\| = \\|y − q̂\\| beyond its threshold, an invalid reading, or \\|y_primary − y_backup\\| beyond its threshold); null: no sensor fault here, or never |
+| `detection_delay` | s | from this joint's first sensor fault to the first tick that suspects an encoder (a blamed encoder, an invalid reading, or the tick's detection: \\|y_primary − y_backup\\| beyond thr_disagree); null: no sensor fault here, or never |
 | `isolation_delay` | s | from this joint's first sensor fault to the tick that latches *that* encoder as failed; null: never (always null with sensor FTC off) |
 | `isolated_encoder` | – | the first encoder latched failed at or after that fault ("primary", "backup"), or null |
 | `suspect_time` | s | total time the tick suspected an encoder of this joint (the same three tests) |
@@ -162,9 +162,8 @@ def _sensor_metrics(scenario, run, j: int) -> dict:
     tick_t = res.t[:-1]
     mine = [f for f in variant.faults if f.is_sensor and f.model.joint == j]
     t_fault = min((f.model.t0 for f in mine), default=math.inf)
-    thr = scenario.threshold[j]
     cnt = {enc: res.state_block("cnt" + enc[0])[1:, j] > 0 for enc in ("primary", "backup")}
-    suspect = cnt["primary"] | cnt["backup"] | (np.abs(res.diag_block("D")[:, j]) > thr)
+    suspect = cnt["primary"] | cnt["backup"] | (res.diag_block("detected")[:, j] > 0.5)
     failed = {enc: res.diag_block("fail" + enc[0])[:, j] > 0.5 for enc in ("primary", "backup")}
     unisolated = res.diag_block("unisolated")[:, j] > 0.5
     out = {"detection_delay": None, "isolation_delay": None, "isolated_encoder": None}

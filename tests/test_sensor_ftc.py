@@ -1,7 +1,8 @@
 """Sensor fault tolerance through the firmware tick <robot>_ftc_tick (ED-7220C, 1 kHz,
 friction on).  Sensing: two encoders per joint, each quantised at 48 counts per degree
-with 1e-4 rad white noise of its own; velocity only from the observers.  Controller gains
-60 rad/s; thresholds 0.22 rad (the paper's, every joint); 5 ticks to declare a failure."""
+with 1e-4 rad white noise of its own; velocity only from the observers.  The shipped
+defaults: controller gains 60 rad/s, linear observers at 80 rad/s, thresholds derived from the
+encoders (detection 1.7 mrad, docs/sensor_ftc.md), 5 blamed ticks to latch an encoder."""
 import numpy as np
 import pytest
 
@@ -32,13 +33,13 @@ def _alarms(res) -> float:
 
 
 def test_fault_free_observer_velocity_error_is_bounded(fault_free):
-    """After 1 s: RMS velocity error <= 0.25 rad/s, max <= 0.8 rad/s per joint (measured
-    0.06-0.18 and 0.2-0.57: encoder quantisation, 3.6e-4 rad, drives the STO's sgn terms),
-    and tracking within 1 mrad RMS."""
+    """After 1 s: RMS velocity error <= 0.008 rad/s, max <= 0.035 rad/s per joint (measured
+    0.0045-0.0047 and 0.017-0.020: the encoder's quantisation, 3.6e-4 rad, through the
+    observers' 80 rad/s), and tracking within 0.1 mrad RMS (measured 0.050-0.054)."""
     err = fault_free.velocity_estimate()[1000:] - fault_free.qd[1000:]
-    assert np.all(np.sqrt(np.mean(err**2, axis=0)) <= 0.25)
-    assert np.all(np.abs(err).max(axis=0) <= 0.8)
-    assert np.all(fault_free.rms_error(1.0) <= 1e-3)
+    assert np.all(np.sqrt(np.mean(err**2, axis=0)) <= 0.008)
+    assert np.all(np.abs(err).max(axis=0) <= 0.035)
+    assert np.all(fault_free.rms_error(1.0) <= 1e-4)
 
 
 def test_no_false_alarms_over_100_fault_free_runs(robot, params):
@@ -58,9 +59,9 @@ def test_abrupt_primary_offset_is_isolated_and_tracking_recovers(robot, params, 
     assert res.active_backup[int(round(isolated / res.dt)), joint]   # switched in the same tick
     window = (isolated + 0.5, 10.0)
     assert res.rms_error(*window)[joint] <= 2 * fault_free.rms_error(*window)[joint]
-    k = int(round(isolated / res.dt))                                # no torque jump at the switch:
-    around = np.abs(np.diff(res.tau[k - 20:k + 50], axis=0)).max(axis=0)   # no worse than the
-    assert np.all(around <= np.abs(np.diff(fault_free.tau, axis=0)).max(axis=0))  # fault-free tick noise
+    k = int(round(isolated / res.dt))           # no torque jump at the switch: the two encoders'
+    around = np.abs(np.diff(res.tau[k - 20:k + 50], axis=0)).max(axis=0)   # estimates differ by
+    assert np.all(around <= 0.03 * robot.limits.tau_max)     # their noise only (measured <= 2.2 %)
     others = [j for j in range(robot.n) if j != joint]
     assert _alarms_on(res, others) == 0
     assert res.diag_block("unisolated")[:, joint].max() == 0          # isolated, so never unisolated
@@ -70,19 +71,30 @@ def _alarms_on(res, joints) -> float:
     return sum(res.diag_block(k)[:, joints].max() for k in ("failp", "failb", "unisolated"))
 
 
+def _detection_delay(res, joint, t0) -> float:
+    detected = (res.diag_block("detected")[:, joint] > 0.5) & (res.t[:-1] >= t0)
+    return res.t[:-1][np.argmax(detected)] - t0 if detected.any() else np.inf
+
+
 @pytest.mark.parametrize("encoder", ["primary", "backup"])
 @pytest.mark.parametrize("joint", [WAIST, SHOULDER, ELBOW])
 @pytest.mark.parametrize("rate", [0.05, -0.05])
-def test_incipient_drift_is_isolated_before_twice_the_threshold(robot, params, joint, encoder, rate):
-    res = simulate_ftc(robot, MOTION, 10.0, params,
-                       sensor_faults=[SensorFault(joint, encoder, "drift", 2.0, rate)], **SENSING)
-    other = "backup" if encoder == "primary" else "primary"
-    assert res.isolation_time(joint, other) == np.inf
-    drift_at_isolation = abs(rate) * (res.isolation_time(joint, encoder) - 2.0)
-    # isolation waits for |y_primary - y_backup| > 0.22 rad (the paper's threshold), then the
-    # 5-tick persistence: measured 0.2203-0.2206 rad over noise seeds 3-5 and all 12 cases
-    assert 0.219 <= drift_at_isolation <= 0.222
-    assert res.active_backup[-1, joint] == (encoder == "primary")
+def test_slow_drift_is_detected_at_once_and_reported_never_blamed(robot, params, joint, encoder, rate):
+    """A 0.05 rad/s drift is detected when the encoders part by thr_disagree (1.7 mrad, so
+    about 34 ms; measured 26-35 ms over the 12 cases).  It is a velocity step of 0.05 rad/s,
+    which neither the jump nor the injection test can tell from the model error they allow
+    for, so the tick reports it as unisolated to the end, latches nothing and keeps its
+    encoder: with the backup drifting tracking is untouched, with the primary drifting the
+    arm does what it does without sensor FTC (the servo application stops it,
+    docs/sensor_ftc.md)."""
+    fault = SensorFault(joint, encoder, "drift", 2.0, rate)
+    res = simulate_ftc(robot, MOTION, 10.0, params, sensor_faults=[fault], **SENSING)
+    assert _detection_delay(res, joint, 2.0) <= 0.04
+    assert res.isolation_time(joint, "primary") == res.isolation_time(joint, "backup") == np.inf
+    assert res.diag_block("unisolated")[res.t[:-1] >= 2.05, joint].all()
+    assert not res.active_backup[:, joint].any()
+    off = simulate_ftc(robot, MOTION, 10.0, params.with_(sensor_ftc=False), sensor_faults=[fault], **SENSING)
+    assert res.rms_error(7.0, 10.0)[joint] <= 1.01 * off.rms_error(7.0, 10.0)[joint] + 1e-4
 
 
 def test_ambiguous_disagreement_is_reported_not_guessed(robot, params):
@@ -120,9 +132,17 @@ def test_intermittent_faults_are_isolated_at_their_first_episode(robot, params, 
 @pytest.mark.parametrize("kind, magnitude", [("offset", 0.3), ("stuck", 0.0), ("gain", 0.5),
                                              ("nan", 0.0), ("out_of_range", 10.0), ("spikes", 0.5)])
 def test_backup_fault_with_healthy_primary_is_isolated_without_switching(robot, params, kind, magnitude):
+    """Isolated in the 5-tick persistence, except the stuck backup: the shoulder moves slowly
+    there (0.05 rad/s), too little evidence, so it is reported unisolated (measured: detected
+    after 79 ms, unisolated to the end).  The healthy primary is never blamed and keeps
+    feeding back."""
     fault = SensorFault(SHOULDER, "backup", kind, 3.0, magnitude, period=1.0, duty=0.02)
     res = simulate_ftc(robot, MOTION, 10.0, params, sensor_faults=[fault], **SENSING)
-    assert res.isolation_time(SHOULDER, "backup") < 10.0
+    if kind == "stuck":
+        assert res.isolation_time(SHOULDER, "backup") == np.inf
+        assert res.diag_block("unisolated")[:, SHOULDER].sum() * res.dt >= 6.5    # measured 6.79 s
+    else:
+        assert res.isolation_time(SHOULDER, "backup") - 3.0 <= 0.005
     assert res.isolation_time(SHOULDER, "primary") == np.inf
     assert not res.active_backup[:, SHOULDER].any()
 
@@ -133,14 +153,13 @@ def test_other_primary_faults_switch_to_the_backup(robot, params, fault_free, ki
     res = simulate_ftc(robot, MOTION, 10.0, params,
                        sensor_faults=[SensorFault(ELBOW, "primary", kind, 3.0, magnitude)], **SENSING)
     delay = res.isolation_time(ELBOW, "primary") - 3.0
-    assert delay <= (0.07 if kind == "stuck" else 0.005)               # measured: stuck 58-60 ms, others 4 ms
+    assert delay <= (0.03 if kind == "stuck" else 0.005)               # measured: stuck 23 ms, others 4 ms
     assert res.active_backup[-1, ELBOW]
     assert res.rms_error(5.0, 10.0)[ELBOW] <= 2 * fault_free.rms_error(5.0, 10.0)[ELBOW]
 
 
-@pytest.mark.parametrize("kind, magnitude, start", [("offset", 0.3, 5.0), ("drift", 0.05, 2.0)])
-def test_without_sensor_ftc_the_same_faults_degrade_tracking(robot, params, fault_free, kind, magnitude, start):
-    fault = SensorFault(ELBOW, "primary", kind, start, magnitude)
+def test_without_sensor_ftc_the_same_fault_degrades_tracking(robot, params, fault_free):
+    fault = SensorFault(ELBOW, "primary", "offset", 5.0, 0.3)
     off = simulate_ftc(robot, MOTION, 10.0, params.with_(sensor_ftc=False), sensor_faults=[fault], **SENSING)
     on = simulate_ftc(robot, MOTION, 10.0, params, sensor_faults=[fault], **SENSING)
     window = (7.0, 10.0)

@@ -13,6 +13,7 @@ import time
 import numpy as np
 
 from ..design import gains_for_bandwidth, tick_params
+from ..scenario.running import paper_or
 from ..robot import load as load_robot
 from ..sensor_faults import sensor_arrays
 from ..simulate import simulate_ftc
@@ -46,7 +47,8 @@ def params_for(robot, campaign: Campaign, config: Config, **changes):
     """The tick parameters of a configuration (changes: flags of a comparison twin)."""
     flags = {"adapt_f": config.adapt_f, "adapt_rho": config.adapt_rho, "sensor_ftc": config.sensor_ftc,
              "friction_comp": config.friction_comp and campaign.friction} | changes
-    key = (robot.name, config.bandwidth, config.threshold, config.gamma_rho, campaign.dt, tuple(sorted(flags.items())))
+    key = (robot.name, config.bandwidth, config.threshold, config.paper_ftc, config.gamma_rho, campaign.dt,
+           campaign.q_quantum, campaign.noise_std, tuple(sorted(flags.items())))
     if key not in _PARAMS:
         try:
             gains = gains_for_bandwidth(robot, np.array(config.bandwidth), dt=campaign.dt)
@@ -55,8 +57,9 @@ def params_for(robot, campaign: Campaign, config: Config, **changes):
         controller = gains.with_(adapt_f=flags["adapt_f"], adapt_rho=flags["adapt_rho"],
                                  friction_comp=flags["friction_comp"],
                                  gamma_rho=config.gamma_rho if flags["adapt_rho"] else 0.0)
-        _PARAMS[key] = tick_params(robot, controller, threshold=np.array(config.threshold),
-                                   sensor_ftc=flags["sensor_ftc"])
+        threshold = None if config.threshold is None else np.array(config.threshold)
+        _PARAMS[key] = tick_params(robot, controller, sensor_ftc=flags["sensor_ftc"], q_quantum=campaign.q_quantum,
+                                   noise_std=campaign.noise_std, **paper_or(threshold, config.paper_ftc))
     return _PARAMS[key]
 
 

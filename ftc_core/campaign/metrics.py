@@ -35,7 +35,7 @@ Per joint `<joint>.<metric>`:
 | `rms_after_no_ftc`, `max_after_no_ftc` | rad | the FTC-off twin over the same window |
 | `saturation_time` | s | time the torque command spent at ±tau_max (whole run) |
 | `chatter` | N m | RMS of τ minus its centred moving average over `chatter_window` (20 ms), whole run |
-| `detected` | bool | sensor fault on this joint: the tick suspected one of its encoders at or after the onset (an invalid reading or \\|R\\| beyond thr_residual for a tick, i.e. a suspect counter > 0, or \\|y_p − y_b\\| > thr_disagree) |
+| `detected` | bool | sensor fault on this joint: the tick suspected one of its encoders at or after the onset (an invalid reading or a blamed encoder, i.e. a suspect counter > 0, or the tick's `detected`: \\|y_p − y_b\\| > thr_disagree) |
 | `detection_delay` | s | from the onset to that tick |
 | `visible` | bool | the faulty encoder's reading was ≥ `visible_error` (10 mrad) from the true angle, or NaN, for ≥ `visible_time` (20 ms) without a break |
 | `visible_delay` | s | from the onset to the start of the first such stretch (the reading crossing 10 mrad) |
@@ -117,7 +117,7 @@ class Trace:
 
     @classmethod
     def of(cls, res) -> "Trace":
-        names = ("Rp", "Rb", "etap", "etab", "D", "failp", "failb", "unisolated")
+        names = ("Rp", "Rb", "etap", "etab", "D", "detected", "failp", "failb", "unisolated")
         return cls(res.error, res.q, res.qd, res.tau, res.saturated, res.y,
                    {k: res.diag_block(k) for k in names},
                    {t: res.state_block("cnt" + t)[1:] for t in ("p", "b")}, res.f_hat, res.rho_hat,
@@ -261,8 +261,7 @@ def _alarms(campaign, config, run, j: int, main: Trace, ff: Trace, k0, sensors, 
                          "reading_error_at_detection", "isolated_encoder", "isolation_correct",
                          "isolation_delay", "reading_error_at_isolation", "isolable"))
     if mine:
-        suspect = (main.cnt["p"][k0:, j] > 0) | (main.cnt["b"][k0:, j] > 0) | \
-                  (np.abs(main.diag["D"][k0:, j]) > config.threshold[j])
+        suspect = (main.cnt["p"][k0:, j] > 0) | (main.cnt["b"][k0:, j] > 0) | (main.diag["detected"][k0:, j] > 0.5)
         k_det = k0 + int(np.argmax(suspect)) if suspect.any() else None
         out["detected"] = k_det is not None
         col = j + (0 if run.encoder == "primary" else n)

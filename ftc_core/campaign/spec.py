@@ -103,12 +103,13 @@ class Config:
 
     label: str
     bandwidth: tuple
-    threshold: tuple
+    threshold: tuple | None      # None: derived from the encoders (design.tick_params)
     adapt_f: bool
     adapt_rho: bool
     gamma_rho: float
     friction_comp: bool
     sensor_ftc: bool
+    paper_ftc: bool = False      # the paper's super-twisting observers and 0.22 rad thresholds
 
 
 @dataclass(frozen=True)
@@ -302,10 +303,11 @@ def _configs(top: _Table, data: dict, n: int) -> tuple:
         out.append(Config(
             label=label,
             bandwidth=tuple(table.numbers("bandwidth", np.full(n, 60.0), size=n, scalar_ok=True, above=0)),
-            threshold=tuple(table.numbers("threshold", np.full(n, 0.22), size=n, scalar_ok=True, above=0)),
+            threshold=(tuple(table.numbers("threshold", size=n, scalar_ok=True, above=0))
+                       if table.has("threshold") else None),
             adapt_f=table.boolean("adapt_f", True), adapt_rho=table.boolean("adapt_rho", False),
             gamma_rho=table.number("gamma_rho", 10.0, low=0), friction_comp=table.boolean("friction_comp", True),
-            sensor_ftc=table.boolean("sensor_ftc", True)))
+            sensor_ftc=table.boolean("sensor_ftc", True), paper_ftc=table.boolean("paper_ftc", False)))
     labels = [c.label for c in out]
     if len(set(labels)) != len(labels):
         top.fail("configs", f"duplicate label {next(l for l in labels if labels.count(l) > 1)!r}")
@@ -332,5 +334,5 @@ def describe(campaign: Campaign) -> dict:
                           for k, v in campaign.motions.items()}},
             "q_quantum": campaign.q_quantum, "noise_std": campaign.noise_std,
             "model_error": campaign.model_error, "detection": campaign.detection,
-            "configs": [c.__dict__ | {"bandwidth": list(c.bandwidth), "threshold": list(c.threshold)}
+            "configs": [c.__dict__ | {"bandwidth": list(c.bandwidth), "threshold": None if c.threshold is None else list(c.threshold)}
                         for c in campaign.configs]}

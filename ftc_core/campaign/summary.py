@@ -156,7 +156,7 @@ def summarize(rows: list[dict], campaign) -> dict:
                       for (c, j), rs in sorted(split.items(),
                                                key=lambda kv: (CLASSES.index(kv[0][0]), names.index(kv[0][1])))],
             "roc": {"D": _roc(clean, faulty, names, "D"), "R": _roc(clean, faulty, names, "R"),
-                    "configured_threshold": list(config.threshold)},
+                    "configured_threshold": None if config.threshold is None else list(config.threshold)},
             "acceptance": {
                 "runs": len(mine), "fault_free_runs": len(clean),
                 "healthy_encoder_latched_runs": _count(mine, lambda r: r["healthy_latched"] > 0),

@@ -21,8 +21,6 @@ import base64
 import numpy as np
 
 from .. import metrics
-from ..design import tick_params
-from ..scenario import controller_gains, robot_for
 
 BINS = 400
 COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f",
@@ -232,8 +230,7 @@ def sensors(outcome, marked: list, token: str) -> dict:
     if not ticks:
         f.note("no firmware-tick variant (loop = 'tick'): no encoders, no residuals")
         return f.finish(marked, token, "Sensor FTC")
-    robot = robot_for(sc)
-    eta_scale = tick_params(robot, controller_gains(robot, sc), threshold=sc.threshold).thr_injection
+    params = ticks[0][1].params
     t = outcome.runs[0].result.t[:-1]
     for i, j in enumerate(sc.focus):
         base = 4 * i
@@ -246,9 +243,9 @@ def sensors(outcome, marked: list, token: str) -> dict:
             f.line(base + 3, t, res.diag_block("etab")[:, j], label, color, dash="dot")
             f.line(base + 4, t, res.active_backup[:, j].astype(float), label, color, step=True,
                    width=1.3 + 2.0 * (len(ticks) - 1 - ticks.index((k, r))))
-        f.limits(base + 1, float(sc.threshold[j]), "threshold", "red")
-        f.limits(base + 2, float(sc.threshold[j]), "threshold", "red")
-        f.limits(base + 3, float(eta_scale[j]), "eta scale", "#c44")
+        f.limits(base + 1, float(params.thr_residual[j]), "thr_residual", "red")
+        f.limits(base + 2, float(params.thr_disagree[j]), "thr_disagree", "red")
+        f.limits(base + 3, float(params.thr_injection[j]), "thr_injection", "#c44")
     return f.finish(marked, token, "Sensor FTC: residuals, thresholds and the active encoder")
 
 

@@ -57,7 +57,8 @@ def load(name_or_path, *, extra_faults: Sequence[str] = (), compare: Sequence[st
     ctl, bandwidth, threshold, gamma_rho = schema.controller(top, len(joints))
     base = {"loop": top.text("loop", "tick", LOOPS), "friction": top.boolean("friction", True),
             "adapt_f": ctl.boolean("adapt_f", True), "adapt_rho": ctl.boolean("adapt_rho", False),
-            "friction_comp": ctl.boolean("friction_comp", True), "sensor_ftc": ctl.boolean("sensor_ftc", True)}
+            "friction_comp": ctl.boolean("friction_comp", True), "sensor_ftc": ctl.boolean("sensor_ftc", True),
+            "paper_ftc": ctl.boolean("paper_ftc", False)}
     references = schema.references(top, joints, limits, duration, dt)
 
     def fault(data, place, default_id, cli=False):

@@ -79,6 +79,16 @@ def divergence(result, joints, q_min, q_max) -> dict | None:
     return {"time": float(result.t[k]), "joint": joints[j], "reason": reason}
 
 
+def paper_or(threshold, paper: bool) -> dict:
+    """design.tick_params' observer and threshold: the paper's super-twisting observers and
+    0.22 rad, or the linear observers with the scenario's (None: derived) thresholds."""
+    from .schema import PAPER_THRESHOLD
+
+    if paper:
+        return {"observer": "super_twisting", "threshold": PAPER_THRESHOLD if threshold is None else threshold}
+    return {"observer": "linear", "threshold": threshold}
+
+
 def run_variant(robot, scenario: Scenario, variant: Variant) -> Run:
     from ..design import tick_params
     from ..simulate import simulate, simulate_ftc
@@ -90,7 +100,8 @@ def run_variant(robot, scenario: Scenario, variant: Variant) -> Run:
     actuator = [f.model for f in variant.faults if not f.is_sensor]
     start = time.perf_counter()
     if variant.loop == "tick":
-        params = tick_params(robot, controller, threshold=scenario.threshold, sensor_ftc=flags["sensor_ftc"])
+        params = tick_params(robot, controller, sensor_ftc=flags["sensor_ftc"], q_quantum=s["q_quantum"],
+                             noise_std=s["noise_std"], **paper_or(scenario.threshold, flags["paper_ftc"]))
         result = simulate_ftc(robot, scenario.references, scenario.duration, params, dt=scenario.dt,
                               faults=actuator, sensor_faults=[f.model for f in variant.faults if f.is_sensor],
                               friction=variant.friction, q_quantum=s["q_quantum"], noise_std=s["noise_std"],

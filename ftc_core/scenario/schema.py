@@ -19,11 +19,12 @@ from .. import locate
 from ..trajectory import Hold, Sinusoid, SmoothMove, Waypoints
 
 LOOPS = ("tick", "controller")
-FLAGS = ("adapt_f", "adapt_rho", "friction_comp", "sensor_ftc")
+FLAGS = ("adapt_f", "adapt_rho", "friction_comp", "sensor_ftc", "paper_ftc")
 TOP_KEYS = ("title", "robot", "duration", "dt", "friction", "loop", "focus", "controller", "sensing",
             "reference", "faults", "variants", "claims", "paper")
 CONTROLLER_KEYS = ("bandwidth", "threshold", "adapt_f", "adapt_rho", "gamma_rho", "friction_comp",
-                   "sensor_ftc")
+                   "sensor_ftc", "paper_ftc")
+PAPER_THRESHOLD = 0.22   # rad: the paper's residual threshold, with its super-twisting observers
 SENSING_KEYS = ("counts_per_degree", "noise_std", "velocity_noise_std", "seed")
 PAPER_KEYS = ("figure", "shows", "differences")
 REFERENCE_TYPES = {              # type -> (class, its fields; optional ones default to 0)
@@ -65,7 +66,7 @@ class Scenario:
     references: tuple
     focus: tuple[int, ...]
     bandwidth: np.ndarray
-    threshold: np.ndarray
+    threshold: np.ndarray | None   # None: derived from the encoders
     gamma_rho: float
     sensing: dict        # q_quantum, noise_std, velocity_noise_std, seed
     faults: tuple        # every Fault of the file and the command line
@@ -145,7 +146,9 @@ def robot(top: Table, path: Path, generated: Sequence[Path]) -> tuple[str, str, 
 def controller(top: Table, n: int) -> tuple[Table, np.ndarray, np.ndarray, float]:
     ctl = top.table("controller", CONTROLLER_KEYS, {})
     bandwidth = np.array(ctl.numbers("bandwidth", (60.0,) * n, size=n, scalar_ok=True, above=0, high=1e4))
-    threshold = np.array(ctl.numbers("threshold", (0.22,) * n, size=n, scalar_ok=True, above=0, high=math.pi))
+    # absent: derived from the encoders (design.tick_params); paper_ftc uses PAPER_THRESHOLD
+    threshold = (np.array(ctl.numbers("threshold", None, size=n, scalar_ok=True, above=0, high=math.pi))
+                 if ctl.has("threshold") else None)
     return ctl, bandwidth, threshold, ctl.number("gamma_rho", 10.0, low=0, high=1e6)
 
 

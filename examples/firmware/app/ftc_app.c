@@ -72,6 +72,55 @@ static casadi_real setpoint[3 * FTC_NQ];
 static casadi_real torque[FTC_NQ];
 static int need_reset = 1;
 
+#ifdef FTC_APP_FTC_TICK
+/* ---- the sensor-FTC reaction (docs/sensor_ftc.md) ---------------------------------------
+   The tick latches a failed encoder and switches to the other by itself.  What it cannot do
+   alone is decided here:
+   - both encoders of a joint failed: no position is left to control it, so safe torque off
+     (zero torque on every joint, FTC_APP_ERR_SENSORS; the brake is the board's business);
+   - an unisolated disagreement (the tick keeps the encoder it had) lasting
+     FTC_APP_UNISOLATED_TICKS: a controlled stop, the set-point frozen at the feedback
+     estimate with zero velocity and acceleration, until ftc_app_init. */
+#ifndef FTC_APP_UNISOLATED_TICKS
+#define FTC_APP_UNISOLATED_TICKS 100
+#endif
+static int stopping;                       /* controlled stop engaged */
+static int torque_off;                     /* safe torque off, until ftc_app_init */
+static casadi_real hold[3 * FTC_NQ];       /* its set-point */
+static unsigned unisolated_ticks[FTC_NQ];
+
+/* The set-point the law gets: the operator's, or the hold of a controlled stop. */
+static const casadi_real* reaction_setpoint(void) { return stopping ? hold : setpoint; }
+
+/* After a tick: FTC_APP_ERR_SENSORS if some joint lost both encoders, else FTC_APP_OK
+   (and a controlled stop engaged once a disagreement stays unisolated too long). */
+static int reaction_update(void) {
+  int i, j;
+  for (i = 0; i < FTC_NQ; ++i) {
+    if (law_s_next[FTC_UC(_S_FAILP) + i] > FTC_REAL(0.5) && law_s_next[FTC_UC(_S_FAILB) + i] > FTC_REAL(0.5)) {
+      torque_off = 1;
+      return FTC_APP_ERR_SENSORS;
+    }
+    unisolated_ticks[i] = law_diag[FTC_UC(_DT_UNISOLATED) + i] > FTC_REAL(0.5) ? unisolated_ticks[i] + 1 : 0;
+    if (!stopping && unisolated_ticks[i] >= FTC_APP_UNISOLATED_TICKS) {
+      stopping = 1;
+      status.stopped_joint = i;
+      for (j = 0; j < FTC_NQ; ++j) {      /* hold where the feedback says each joint is */
+        int backup = law_s_next[FTC_UC(_S_ACTIVE) + j] > FTC_REAL(0.5);
+        hold[j] = law_s_next[(backup ? FTC_UC(_S_Q1B) : FTC_UC(_S_Q1P)) + j];
+        hold[FTC_NQ + j] = hold[2 * FTC_NQ + j] = 0;
+      }
+    }
+  }
+  return FTC_APP_OK;
+}
+#define reaction_torque_off() torque_off
+#else
+static const casadi_real* reaction_setpoint(void) { return setpoint; }
+static int reaction_update(void) { return FTC_APP_OK; }
+#define reaction_torque_off() 0
+#endif
+
 int ftc_app_init(const casadi_real params[FTC_APP_NP], casadi_real dt) {
   int i;
   if (!(dt > 0) || !isfinite(dt)) return FTC_APP_ERR_PARAM;
@@ -83,6 +132,11 @@ int ftc_app_init(const casadi_real params[FTC_APP_NP], casadi_real dt) {
   for (i = 0; i < FTC_NQ; ++i) torque[i] = 0;
   status.ticks = status.faults = 0;
   status.last_error = FTC_APP_OK;
+  status.stopped_joint = -1;
+#ifdef FTC_APP_FTC_TICK
+  stopping = torque_off = 0;
+  for (i = 0; i < FTC_NQ; ++i) unisolated_ticks[i] = 0;
+#endif
   need_reset = 1;
   return FTC_APP_OK;
 }
@@ -99,7 +153,7 @@ static int tick_error(int code) {
 }
 
 int ftc_app_tick(void) {
-  int i, ok = 1;
+  int i, ok = 1, reaction;
   ftc_hal_read_sensors(&sensors);
   ftc_hal_read_setpoint(setpoint);
   if (need_reset) {
@@ -107,9 +161,12 @@ int ftc_app_tick(void) {
     need_reset = 0;
   }
   status.ticks++;
-  if (law_step(&sensors, setpoint, torque) != 0) return tick_error(FTC_APP_ERR_LAW);
+  if (reaction_torque_off()) return tick_error(FTC_APP_ERR_SENSORS);
+  if (law_step(&sensors, reaction_setpoint(), torque) != 0) return tick_error(FTC_APP_ERR_LAW);
   for (i = 0; i < FTC_NQ; ++i) ok &= isfinite(torque[i]) != 0;
   if (!ok) return tick_error(FTC_APP_ERR_NONFINITE);
+  reaction = reaction_update();
+  if (reaction != FTC_APP_OK) return tick_error(reaction);
   ftc_hal_write_torque(torque);
   for (i = 0; i < FTC_APP_NS; ++i) law_s[i] = law_s_next[i];
   return FTC_APP_OK;

@@ -29,13 +29,16 @@ enum {
   FTC_APP_OK = 0,
   FTC_APP_ERR_LAW = 1,        /* the generated function returned nonzero */
   FTC_APP_ERR_NONFINITE = 2,  /* it returned a NaN/Inf torque: zero torque, law state reset */
-  FTC_APP_ERR_PARAM = 3       /* ftc_app_init: a non-finite parameter or dt <= 0 */
+  FTC_APP_ERR_PARAM = 3,      /* ftc_app_init: a non-finite parameter or dt <= 0 */
+  FTC_APP_ERR_SENSORS = 4     /* FTC tick: both encoders of a joint failed: safe torque off */
 };
 
 typedef struct {
   unsigned long ticks;    /* servo ticks run */
   unsigned long faults;   /* ticks that ended in zero torque (FTC_APP_ERR_*) */
   int last_error;
+  int stopped_joint;      /* FTC tick: the joint whose unisolated disagreement engaged the
+                             controlled stop (set-point held), or -1 */
 } ftc_app_status;
 
 int ftc_app_init(const casadi_real params[FTC_APP_NP], casadi_real dt);
