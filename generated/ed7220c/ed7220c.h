@@ -31,35 +31,53 @@
 #define ED7220C_NS 91  /* ftc_tick state; offsets: */
 #define ED7220C_S_Q1P 0  /* 5 x rad */
 #define ED7220C_S_Q2P 5  /* 5 x rad/s */
-#define ED7220C_S_Q1B 10  /* 5 x rad */
-#define ED7220C_S_Q2B 15  /* 5 x rad/s */
-#define ED7220C_S_ETAP 20  /* 5 x rad/s^2 */
-#define ED7220C_S_ETAB 25  /* 5 x rad/s^2 */
-#define ED7220C_S_Z_HAT 30  /* 5 x rad */
-#define ED7220C_S_F_HAT 35  /* 5 x N m */
-#define ED7220C_S_RHO_HAT 40  /* 5 x 1 */
-#define ED7220C_S_CNTP 45  /* 5 x ticks */
-#define ED7220C_S_CNTB 50  /* 5 x ticks */
-#define ED7220C_S_FAILP 55  /* 5 x 0/1 */
-#define ED7220C_S_FAILB 60  /* 5 x 0/1 */
-#define ED7220C_S_ACTIVE 65  /* 5 x 0/1 */
-#define ED7220C_S_TFAILP 70  /* 5 x s */
-#define ED7220C_S_TFAILB 75  /* 5 x s */
-#define ED7220C_S_EVID 80  /* 5 x s */
-#define ED7220C_S_WATCH 85  /* 5 x s */
+#define ED7220C_S_DP 10  /* 5 x rad/s^2 */
+#define ED7220C_S_Q1B 15  /* 5 x rad */
+#define ED7220C_S_Q2B 20  /* 5 x rad/s */
+#define ED7220C_S_DB 25  /* 5 x rad/s^2 */
+#define ED7220C_S_BASE 30  /* 5 x rad/s^2 */
+#define ED7220C_S_NDET 35  /* 5 x ticks */
+#define ED7220C_S_Z_HAT 40  /* 5 x rad */
+#define ED7220C_S_F_HAT 45  /* 5 x N m */
+#define ED7220C_S_RHO_HAT 50  /* 5 x 1 */
+#define ED7220C_S_CNTP 55  /* 5 x ticks */
+#define ED7220C_S_CNTB 60  /* 5 x ticks */
+#define ED7220C_S_FAILP 65  /* 5 x 0/1 */
+#define ED7220C_S_FAILB 70  /* 5 x 0/1 */
+#define ED7220C_S_ACTIVE 75  /* 5 x 0/1 */
+#define ED7220C_S_TFAILP 80  /* 5 x s */
+#define ED7220C_S_TFAILB 85  /* 5 x s */
 #define ED7220C_S_TIME 90  /* 1 x s */
-#define ED7220C_NDT 65  /* ftc_tick diagnostics, ED7220C_NQ each: Rp, Rb, etap, etab, D, active, failp, failb, unisolated, e1, e2, tau_demand, saturated */
-#define ED7220C_NPT 87  /* ftc_tick parameters: the controller's, then: */
-#define ED7220C_PT_STO_LAMBDA 53  /* 5 x rad^0.5/s: STO position gain lambda */
-#define ED7220C_PT_STO_ALPHA 58  /* 5 x rad/s^2: STO velocity gain alpha (> the unknown-input bound f+) */
-#define ED7220C_PT_THR_RESIDUAL 63  /* 5 x rad: threshold on |R| = |y - q1_hat| per encoder */
-#define ED7220C_PT_THR_DISAGREE 68  /* 5 x rad: threshold on |y_primary - y_backup| */
-#define ED7220C_PT_THR_INJECTION 73  /* 5 x rad/s^2: scale of the injection residual in the isolation score */
-#define ED7220C_PT_RANGE_MARGIN 78  /* 5 x rad: readings outside [q_min - margin, q_max + margin] are invalid */
-#define ED7220C_PT_PERSISTENCE 83  /* 1 x ticks: consecutive suspect ticks before an encoder is declared failed */
-#define ED7220C_PT_INJECTION_TAU 84  /* 1 x s: time constant of the injection-residual filter */
-#define ED7220C_PT_EVIDENCE_MARGIN 85  /* 1 x 1: mean score difference needed to name the faulty encoder */
-#define ED7220C_PT_SENSOR_FTC 86  /* 1 x 0/1: isolation and switching on (off: the primary always feeds back) */
+#define ED7220C_NDT 70  /* ftc_tick diagnostics, ED7220C_NQ each: Rp, Rb, etap, etab, D, detected, active, failp, failb, unisolated, e1, e2, tau_demand, saturated */
+#define ED7220C_DT_RP (0 * ED7220C_NQ)  /* diagnostics offset of Rp */
+#define ED7220C_DT_RB (1 * ED7220C_NQ)  /* diagnostics offset of Rb */
+#define ED7220C_DT_ETAP (2 * ED7220C_NQ)  /* diagnostics offset of etap */
+#define ED7220C_DT_ETAB (3 * ED7220C_NQ)  /* diagnostics offset of etab */
+#define ED7220C_DT_D (4 * ED7220C_NQ)  /* diagnostics offset of D */
+#define ED7220C_DT_DETECTED (5 * ED7220C_NQ)  /* diagnostics offset of detected */
+#define ED7220C_DT_ACTIVE (6 * ED7220C_NQ)  /* diagnostics offset of active */
+#define ED7220C_DT_FAILP (7 * ED7220C_NQ)  /* diagnostics offset of failp */
+#define ED7220C_DT_FAILB (8 * ED7220C_NQ)  /* diagnostics offset of failb */
+#define ED7220C_DT_UNISOLATED (9 * ED7220C_NQ)  /* diagnostics offset of unisolated */
+#define ED7220C_DT_E1 (10 * ED7220C_NQ)  /* diagnostics offset of e1 */
+#define ED7220C_DT_E2 (11 * ED7220C_NQ)  /* diagnostics offset of e2 */
+#define ED7220C_DT_TAU_DEMAND (12 * ED7220C_NQ)  /* diagnostics offset of tau_demand */
+#define ED7220C_DT_SATURATED (13 * ED7220C_NQ)  /* diagnostics offset of saturated */
+#define ED7220C_NPT 103  /* ftc_tick parameters: the controller's, then: */
+#define ED7220C_PT_OBS_L1 53  /* 5 x 1/s: observer position gain l1 (super-twisting: lambda, rad^0.5/s) */
+#define ED7220C_PT_OBS_L2 58  /* 5 x 1/s^2: observer velocity gain l2 (super-twisting: alpha, rad/s^2) */
+#define ED7220C_PT_OBS_L3 63  /* 5 x 1/s^3: observer disturbance gain l3 (0 for the super-twisting observer) */
+#define ED7220C_PT_THR_RESIDUAL 68  /* 5 x rad: blame: |R| of an encoder beyond the other's by this much */
+#define ED7220C_PT_THR_DISAGREE 73  /* 5 x rad: detection: |y_primary - y_backup| beyond this */
+#define ED7220C_PT_THR_INJECTION 78  /* 5 x rad/s^2: blame: |d - baseline| of an observer beyond the other's by this much */
+#define ED7220C_PT_THR_MODEL 83  /* 5 x rad/s^2: blame: |d| of an observer beyond the other's by this much (the model's bound) */
+#define ED7220C_PT_LINEAR_RANGE 88  /* 5 x rad: the model test blames only while |D| is below this (first-order model shift) */
+#define ED7220C_PT_RANGE_MARGIN 93  /* 5 x rad: readings outside [q_min - margin, q_max + margin] are invalid */
+#define ED7220C_PT_PERSISTENCE 98  /* 1 x ticks: consecutive blamed ticks before an encoder is latched failed */
+#define ED7220C_PT_EVIDENCE_WINDOW 99  /* 1 x ticks: the injection test blames only this long after a detection begins */
+#define ED7220C_PT_BASELINE_TAU 100  /* 1 x s: time constant of the observers' common injection baseline */
+#define ED7220C_PT_SUPER_TWISTING 101  /* 1 x 0/1: observer: 1 the paper's super-twisting, 0 the linear extended-state */
+#define ED7220C_PT_SENSOR_FTC 102  /* 1 x 0/1: isolation and switching on (off: the primary always feeds back) */
 /* work sizes large enough for every function of this file */
 #define ED7220C_SZ_ARG_MAX 6
 #define ED7220C_SZ_RES_MAX 3
