@@ -2,6 +2,9 @@
 
 The library holds the generated C and the robot's CPython extension (ftc_core.extension,
 written from the manifest), so the same file serves ctypes (the loops) and Python calls.
+Each translation unit (the generated C is one per model function, plus the simulation loops
+and the extension) is compiled to an object by its own compiler process, as many at a time
+as this process may use CPUs, and the objects are linked into one shared library.
 It is cached under $FTC_CORE_CACHE (default ~/.cache/ftc_core), named by the SHA-256 of
 the C sources, the compiler command and the Python/numpy ABI, so an edited or regenerated
 folder is rebuilt and an unchanged one is loaded at once.  Written to a temporary name and
@@ -16,13 +19,14 @@ import subprocess
 import sys
 import sysconfig
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 from . import extension
 
-CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Wno-unused-parameter"]
+CFLAGS = ["-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Wno-unused-parameter"]
 
 
 class BuildError(RuntimeError):
@@ -67,11 +71,31 @@ def shared_library(folder: Path) -> Path:
     with tempfile.TemporaryDirectory(dir=target.parent) as work:
         ext_c = Path(work) / f"{extension.module_name(folder.name)}.c"
         ext_c.write_text(ext_source)
-        cmd = [cc, *CFLAGS, *(f"-I{i}" for i in includes), *map(str, srcs), str(ext_c),
-               "-o", str(tmp_path), "-lm"]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
+        units = [*srcs, ext_c]
+        objects = [Path(work) / f"{i}_{src.stem}.o" for i, src in enumerate(units)]
+        compile_cmds = [[cc, *CFLAGS, *(f"-I{i}" for i in includes), "-c", str(src), "-o", str(obj)]
+                        for src, obj in zip(units, objects)]
+        link_cmd = [cc, "-shared", *map(str, objects), "-o", str(tmp_path), "-lm"]
+        with ThreadPoolExecutor(max_workers=jobs()) as pool:       # biggest unit first
+            order = sorted(range(len(units)), key=lambda k: -units[k].stat().st_size)
+            procs = dict(zip(order, pool.map(_run, [compile_cmds[k] for k in order])))
+        failed = [k for k in range(len(units)) if procs[k].returncode != 0]
+        proc = procs[failed[0]] if failed else _run(link_cmd)
+        cmd = compile_cmds[failed[0]] if failed else link_cmd
     if proc.returncode != 0:
         tmp_path.unlink(missing_ok=True)
         raise BuildError(f"compiling {folder} failed:\n{' '.join(cmd)}\n{proc.stderr}")
     os.replace(tmp_path, target)
     return target
+
+
+def jobs() -> int:
+    """Compiler processes at a time: the CPUs this process may run on."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:                      # not Linux
+        return os.cpu_count() or 1
+
+
+def _run(cmd: list[str]) -> subprocess.CompletedProcess:
+    return subprocess.run(cmd, capture_output=True, text=True)

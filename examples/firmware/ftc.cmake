@@ -9,16 +9,19 @@
 #   <generated dir>  the generated/<robot>/ folder; <robot> is its last component
 #   FLOAT            casadi_real = float (default double).  The definition is PUBLIC, like the
 #                    include directory, so every target linking the library sees the same type.
-# Only <robot>.c is compiled: <robot>_sim.c holds host simulation loops.  Works with any
+# The model C is one translation unit per function, <robot>_<function>.c; every <robot>_*.c
+# except <robot>_sim.c (host simulation loops) is compiled.  Works with any
 # toolchain file (host gcc/clang, arm-none-eabi-gcc, ...); links libm where there is one.
 function(ftc_add_robot target gen_dir)
   cmake_parse_arguments(FTC "FLOAT" "" "" ${ARGN})
   get_filename_component(gen_dir "${gen_dir}" ABSOLUTE)
   get_filename_component(robot "${gen_dir}" NAME)
-  if(NOT EXISTS "${gen_dir}/${robot}.c")
-    message(FATAL_ERROR "ftc_add_robot: ${gen_dir}/${robot}.c not found (run `make codegen`)")
+  file(GLOB sources "${gen_dir}/${robot}_*.c")
+  list(FILTER sources EXCLUDE REGEX "_sim\\.c$")
+  if(NOT sources)
+    message(FATAL_ERROR "ftc_add_robot: no ${gen_dir}/${robot}_*.c (run `make codegen`)")
   endif()
-  add_library(${target} STATIC "${gen_dir}/${robot}.c")
+  add_library(${target} STATIC ${sources})
   target_include_directories(${target} PUBLIC "${gen_dir}")
   if(FTC_FLOAT)
     target_compile_definitions(${target} PUBLIC casadi_real=float)
