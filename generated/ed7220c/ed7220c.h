@@ -103,6 +103,9 @@ int ed7220c_mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casad
 #define ed7220c_mass_matrix_SZ_RES 1
 #define ed7220c_mass_matrix_SZ_IW 0
 #define ed7220c_mass_matrix_SZ_W 0
+void ed7220c_mass_matrix_casadi_version(int* major, int* minor, int* patch);
+int ed7220c_mass_matrix_casadi_int_size(void);
+int ed7220c_mass_matrix_casadi_real_size(void);
 int ed7220c_coriolis_matrix(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int ed7220c_coriolis_matrix_checkout(void);
 void ed7220c_coriolis_matrix_release(int mem);
@@ -121,6 +124,9 @@ int ed7220c_coriolis_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define ed7220c_coriolis_matrix_SZ_RES 1
 #define ed7220c_coriolis_matrix_SZ_IW 0
 #define ed7220c_coriolis_matrix_SZ_W 0
+void ed7220c_coriolis_matrix_casadi_version(int* major, int* minor, int* patch);
+int ed7220c_coriolis_matrix_casadi_int_size(void);
+int ed7220c_coriolis_matrix_casadi_real_size(void);
 int ed7220c_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int ed7220c_gravity_checkout(void);
 void ed7220c_gravity_release(int mem);
@@ -139,6 +145,9 @@ int ed7220c_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_in
 #define ed7220c_gravity_SZ_RES 1
 #define ed7220c_gravity_SZ_IW 0
 #define ed7220c_gravity_SZ_W 0
+void ed7220c_gravity_casadi_version(int* major, int* minor, int* patch);
+int ed7220c_gravity_casadi_int_size(void);
+int ed7220c_gravity_casadi_real_size(void);
 int ed7220c_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int ed7220c_energy_checkout(void);
 void ed7220c_energy_release(int mem);
@@ -157,6 +166,9 @@ int ed7220c_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int
 #define ed7220c_energy_SZ_RES 1
 #define ed7220c_energy_SZ_IW 0
 #define ed7220c_energy_SZ_W 0
+void ed7220c_energy_casadi_version(int* major, int* minor, int* patch);
+int ed7220c_energy_casadi_int_size(void);
+int ed7220c_energy_casadi_real_size(void);
 int ed7220c_friction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int ed7220c_friction_checkout(void);
 void ed7220c_friction_release(int mem);
@@ -175,6 +187,9 @@ int ed7220c_friction_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define ed7220c_friction_SZ_RES 2
 #define ed7220c_friction_SZ_IW 0
 #define ed7220c_friction_SZ_W 0
+void ed7220c_friction_casadi_version(int* major, int* minor, int* patch);
+int ed7220c_friction_casadi_int_size(void);
+int ed7220c_friction_casadi_real_size(void);
 int ed7220c_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int ed7220c_forward_dynamics_checkout(void);
 void ed7220c_forward_dynamics_release(int mem);
@@ -193,6 +208,9 @@ int ed7220c_forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, 
 #define ed7220c_forward_dynamics_SZ_RES 1
 #define ed7220c_forward_dynamics_SZ_IW 0
 #define ed7220c_forward_dynamics_SZ_W 0
+void ed7220c_forward_dynamics_casadi_version(int* major, int* minor, int* patch);
+int ed7220c_forward_dynamics_casadi_int_size(void);
+int ed7220c_forward_dynamics_casadi_real_size(void);
 int ed7220c_plant_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int ed7220c_plant_step_checkout(void);
 void ed7220c_plant_step_release(int mem);
@@ -211,6 +229,9 @@ int ed7220c_plant_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define ed7220c_plant_step_SZ_RES 1
 #define ed7220c_plant_step_SZ_IW 0
 #define ed7220c_plant_step_SZ_W 0
+void ed7220c_plant_step_casadi_version(int* major, int* minor, int* patch);
+int ed7220c_plant_step_casadi_int_size(void);
+int ed7220c_plant_step_casadi_real_size(void);
 int ed7220c_uncertain_plant_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int ed7220c_uncertain_plant_step_checkout(void);
 void ed7220c_uncertain_plant_step_release(int mem);
@@ -229,6 +250,9 @@ int ed7220c_uncertain_plant_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_r
 #define ed7220c_uncertain_plant_step_SZ_RES 1
 #define ed7220c_uncertain_plant_step_SZ_IW 0
 #define ed7220c_uncertain_plant_step_SZ_W 0
+void ed7220c_uncertain_plant_step_casadi_version(int* major, int* minor, int* patch);
+int ed7220c_uncertain_plant_step_casadi_int_size(void);
+int ed7220c_uncertain_plant_step_casadi_real_size(void);
 int ed7220c_controller_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int ed7220c_controller_step_checkout(void);
 void ed7220c_controller_step_release(int mem);
@@ -247,6 +271,9 @@ int ed7220c_controller_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define ed7220c_controller_step_SZ_RES 3
 #define ed7220c_controller_step_SZ_IW 0
 #define ed7220c_controller_step_SZ_W 0
+void ed7220c_controller_step_casadi_version(int* major, int* minor, int* patch);
+int ed7220c_controller_step_casadi_int_size(void);
+int ed7220c_controller_step_casadi_real_size(void);
 int ed7220c_error_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int ed7220c_error_dynamics_checkout(void);
 void ed7220c_error_dynamics_release(int mem);
@@ -265,6 +292,9 @@ int ed7220c_error_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, ca
 #define ed7220c_error_dynamics_SZ_RES 3
 #define ed7220c_error_dynamics_SZ_IW 0
 #define ed7220c_error_dynamics_SZ_W 0
+void ed7220c_error_dynamics_casadi_version(int* major, int* minor, int* patch);
+int ed7220c_error_dynamics_casadi_int_size(void);
+int ed7220c_error_dynamics_casadi_real_size(void);
 int ed7220c_ftc_tick(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int ed7220c_ftc_tick_checkout(void);
 void ed7220c_ftc_tick_release(int mem);
@@ -283,9 +313,9 @@ int ed7220c_ftc_tick_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define ed7220c_ftc_tick_SZ_RES 3
 #define ed7220c_ftc_tick_SZ_IW 0
 #define ed7220c_ftc_tick_SZ_W 0
-void ed7220c_casadi_version(int* major, int* minor, int* patch);
-int ed7220c_casadi_int_size(void);
-int ed7220c_casadi_real_size(void);
+void ed7220c_ftc_tick_casadi_version(int* major, int* minor, int* patch);
+int ed7220c_ftc_tick_casadi_int_size(void);
+int ed7220c_ftc_tick_casadi_real_size(void);
 #ifdef __cplusplus
 } /* extern "C" */
 #endif
