@@ -10,8 +10,9 @@ M, C and G are computed as a numerical library does, but symbolically, once:
     h(v) = C(q, v) v (the RNEA without gravity), which the same recursion gives with each
     product quadratic in the velocity symmetrised; it is the very C of lagrange.py, so
     dM/dt - 2C stays skew-symmetric (the Lyapunov proof),
-  - G's Jacobian along a direction, and the potential energy, from the centres of mass in
-    the base frame.
+  - G's Jacobian along a direction by differentiating the gravity recursion along it in the
+    link frames (560 SX operations for the Panda, against 694 from base-frame centres of mass),
+  - the potential energy from the centres of mass in the base frame.
 Each link's rotation is its exact placement times Rodrigues' formula in s_i = sin q_i,
 c_i = cos q_i (bound by dynamics.trig_assignments), so the chain's exact zeros and ones
 vanish before CasADi sees them, and vector entries are named (Program.let) so that trees
@@ -224,31 +225,35 @@ class RecursiveModel:
         return -sp.Add(*(m * dot(g, com) for _, _, com, m in self._base_frames(prog)))
 
     def gravity_jacobian_times(self, prog, delta) -> sp.Matrix:
-        """dG/dq delta.  G_i = -a_i . ((C_i - M_i o_i) x g), C_i = sum_{k>=i} m_k p_k,
-        M_i = sum_{k>=i} m_k; moving the joints by delta turns link k by w_k = sum_{j<=k}
-        delta_j a_j and moves its points p by w_k x p + b_k, b_k = -sum_{j<=k} delta_j a_j x o_j."""
-        frames = self._base_frames(prog)
-        n = self.robot.n
-        g = [exact(x) for x in self.robot.gravity]
-        w = b = [ZERO] * 3
-        twists = []                                   # (w, b) of each link
-        for j, (axis, origin, _, _) in enumerate(frames):
-            w = _name(prog, add(w, scale(delta[j], axis)), "tw")
-            b = _name(prog, add(b, scale(-delta[j], cross(axis, origin))), "tb")
-            twists.append((w, b))
+        """dG/dq delta: the gravity-only Newton-Euler recursion and its derivative along delta,
+        both in the link frames (no base-frame kinematics).  R_i = P_i Rot(a_i, q_i) turns by
+        R_i [a_i]x delta_i, so a parent vector seen from the child, R_i^T x, changes by
+        R_i^T dx - delta_i a_i x (R_i^T x), and a child vector seen from the parent, R_i y, by
+        R_i (dy + delta_i a_i x y)."""
+        rot, n = self._rot(prog), self.robot.n
+        lin = [-exact(g) for g in self.robot.gravity]          # the base accelerating at -g
+        dlin = [ZERO] * 3
+        accelerations = []
+        for i, joint in enumerate(self.joints):
+            lin = _name(prog, rotate_back(rot[i], lin), "gl")
+            dlin = _name(prog, add(rotate_back(rot[i], dlin), scale(-delta[i], cross(list(joint.axis), lin))), "dgl")
+            accelerations.append((lin, dlin))
         out = [ZERO] * n
-        moment = dmoment = [ZERO] * 3
-        mass_below = ZERO
+        f = nm = df = dnm = [ZERO] * 3
         for i in reversed(range(n)):
-            axis, origin, com, m = frames[i]
-            w, b = twists[i]
-            moment = _name(prog, add(moment, scale(m, com)), "Cm")
-            dmoment = _name(prog, add(dmoment, scale(m, add(cross(w, com), b))), "dCm")
-            mass_below += m
-            w_parent, b_parent = twists[i - 1] if i else ([ZERO] * 3, [ZERO] * 3)
-            daxis = cross(w_parent, axis)
-            dorigin = add(cross(w_parent, origin), b_parent)
-            lever = add(moment, scale(-mass_below, origin))
-            dlever = add(dmoment, scale(-mass_below, dorigin))
-            out[i] = prog.let(-dot(daxis, cross(lever, g)) - dot(axis, cross(dlever, g)), "dG")
+            if i + 1 < n:
+                r1, t1, a1 = rot[i + 1], list(self.joints[i + 1].translation), list(self.joints[i + 1].axis)
+                f_up = rotate(r1, f)
+                n_up = add(rotate(r1, nm), cross(t1, f_up))
+                df_up = rotate(r1, add(df, scale(delta[i + 1], cross(a1, f))))
+                dn_up = add(rotate(r1, add(dnm, scale(delta[i + 1], cross(a1, nm)))), cross(t1, df_up))
+            else:
+                f_up = n_up = df_up = dn_up = [ZERO] * 3
+            body = self.joints[i].link
+            lin, dlin = accelerations[i]
+            force, dforce = scale(body.mass, lin), scale(body.mass, dlin)
+            f, df = _name(prog, add(force, f_up), "gf"), _name(prog, add(dforce, df_up), "dgf")
+            nm = _name(prog, add(n_up, cross(list(body.com), force)), "gn")
+            dnm = _name(prog, add(dn_up, cross(list(body.com), dforce)), "dgn")
+            out[i] = prog.let(dot(list(self.joints[i].axis), dnm), "dG")
         return sp.Matrix(out)
