@@ -163,14 +163,16 @@ class RecursiveModel:
             r, t = rot[i], list(self.joints[i].translation)
             hr = rotate(r, h)
             rj = [rotate(r, [inertia[k][col] for k in range(3)]) for col in range(3)]   # columns of R J
-            jr = [[dot([rj[k][a] for k in range(3)], r[b]) for b in range(3)] for a in range(3)]   # R J R^T
             tt, th = dot(t, t), dot(t, hr)
             pm, ph, pj = comp[i - 1]
-            joined = [[pj[a][b] + jr[a][b] + m * ((tt if a == b else 0) - t[a] * t[b])
-                       + (2 * th if a == b else 0) - t[a] * hr[b] - hr[a] * t[b] for b in range(3)]
-                      for a in range(3)]
-            comp[i - 1] = (pm + m, _name(prog, add(ph, scale(m, t), hr), "hc"),
-                           [_name(prog, row, "Jc") for row in joined])
+            joined = [[None] * 3 for _ in range(3)]
+            for a in range(3):                  # symmetric: the upper triangle, mirrored
+                for b in range(a, 3):
+                    jr = dot([rj[k][a] for k in range(3)], r[b])          # (R J R^T)_ab
+                    joined[a][b] = joined[b][a] = prog.let(
+                        pj[a][b] + jr + m * ((tt if a == b else 0) - t[a] * t[b])
+                        + (2 * th if a == b else 0) - t[a] * hr[b] - hr[a] * t[b], "Jc")
+            comp[i - 1] = (pm + m, _name(prog, add(ph, scale(m, t), hr), "hc"), joined)
         out = sp.zeros(n, n)
         for i in range(n):
             _, h, inertia = comp[i]
