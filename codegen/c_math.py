@@ -12,8 +12,8 @@ portable(c_code) rewrites CasADi's code text.  It leaves comments, strings and p
 lines alone and rewrites only
   - calls of C99 <math.h> functions, `sin(x)` -> `FTC_SIN(x)`, and
   - floating literals, `2.` -> `FTC_R(2.)`, `-4.0899999999999999e-03` -> `-FTC_R(4.08...e-03)`,
-and prelude(prefix) defines those macros.  In a double build `FTC_SIN(x)` is `sin(x)` and
-`FTC_R(x)` is `x`: after preprocessing the code is token for token what CasADi wrote, so the
+and prelude(prefix, code) defines those macros (those `code` uses; all of them without code).
+In a double build `FTC_SIN(x)` is `sin(x)` and `FTC_R(x)` is `x`: after preprocessing the code is token for token what CasADi wrote, so the
 double build compiles to the same instructions as before.  In a float build `FTC_SIN(x)` is
 `sinf(x)` and `FTC_R(x)` pastes the `f` suffix, so constants are rounded once, from decimal
 to float.  The prelude includes <math.h> and nothing else.
@@ -54,7 +54,8 @@ def macro(name: str) -> str:
     return "FTC_" + name.upper()
 
 
-def prelude(prefix: str) -> str:
+def prelude(prefix: str, code: str | None = None) -> str:
+    """The includes and macros ahead of `code`, a translation unit rewritten by portable()."""
     lines = [
         "#include <math.h>",
         "",
@@ -82,7 +83,8 @@ def prelude(prefix: str) -> str:
         f"typedef char {prefix}_casadi_real_is_float_or_double[sizeof(casadi_real) == sizeof(double) ? 1 : -1];",
         "#endif",
     ]
-    lines += [f"#define {macro(f)} FTC_MATH({f})" for f in MATH_FUNCTIONS]
+    lines += [f"#define {macro(f)} FTC_MATH({f})" for f in MATH_FUNCTIONS
+              if code is None or f"{macro(f)}(" in code]
     return "\n".join(lines) + "\n\n"
 
 

@@ -259,7 +259,8 @@ def write_c(out_dir: Path, prefix: str, programs: list[Program], meta: dict, pro
     with stage(progress, "C generated"):
         for f in functions:
             c_code, h_code = casadi_c(f)
-            files[source_name(f)] = banner + c_math.prelude(prefix) + c_math.portable(c_code)
+            code = c_math.portable(c_code)
+            files[source_name(f)] = banner + c_math.prelude(prefix, code) + code
             headers.append((f.name(), h_code))
     files[f"{prefix}.h"] = banner + _header(prefix, joined_header(headers), meta, functions)
     files[f"{prefix}_sim.c"] = banner + c_sim.source(prefix, functions)
