@@ -1,4 +1,5 @@
 """ftc_core: argument checking, caching, and the promise not to import SymPy or CasADi."""
+import shutil
 import subprocess
 import sys
 
@@ -6,7 +7,7 @@ import numpy as np
 import pytest
 
 import ftc_core
-from ftc_core.build import shared_library
+from ftc_core.build import BuildError, shared_library
 from conftest import ROOT
 
 
@@ -46,6 +47,18 @@ def test_library_is_cached_by_source_hash(robot, tmp_path, monkeypatch):
     first = shared_library(robot.folder)
     mtime = first.stat().st_mtime_ns
     assert shared_library(robot.folder) == first and first.stat().st_mtime_ns == mtime
+
+
+def test_a_translation_unit_that_does_not_compile_is_named(robot, tmp_path, monkeypatch):
+    """The units compile in separate compiler processes; the error names the one that failed."""
+    monkeypatch.setenv("FTC_CORE_CACHE", str(tmp_path / "cache"))
+    folder = tmp_path / "ed7220c"
+    shutil.copytree(robot.folder, folder)
+    unit = folder / "ed7220c_gravity.c"
+    unit.write_text(unit.read_text() + "\nthis is not C;\n")
+    with pytest.raises(BuildError, match=r"ed7220c_gravity\.c") as error:
+        shared_library(folder)
+    assert "this is not C" in str(error.value) and not list((tmp_path / "cache").glob("*.so"))
 
 
 def test_load_by_folder_path_and_unknown_robot(robot):
