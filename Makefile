@@ -44,12 +44,12 @@ bench-panel: $(STAMP) browser
 demo: $(STAMP)
 	$(VENV)/bin/ftc report --out out
 
-# the same, and the README's results table rewritten from it
+# the same, and the results table of docs/results.md rewritten from it
 results: $(STAMP)
-	$(VENV)/bin/ftc report --out out --readme README.md
+	$(VENV)/bin/ftc report --out out --readme docs/results.md
 
 # how far the results table moves over noise seeds and libm code paths -> tests/results_spread.json
-# (the tolerance of the README check in tests/test_cli.py)
+# (the tolerance of the docs/results.md check in tests/test_cli.py)
 spread: $(STAMP)
 	$(PYTHON) tools/results_spread.py --out tests/results_spread.json
 

@@ -52,7 +52,7 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", type=Path, default=Path("out"), help="output folder (default out)")
     rep.add_argument("--only", action="append", default=[], metavar="NAME", help="only these scenarios")
     rep.add_argument("--readme", type=Path, metavar="FILE",
-                     help="also put results.md between FILE's results markers (the README)")
+                     help="also put results.md between FILE's results markers (docs/results.md)")
     for p in (lst, run, rep):
         p.add_argument("--generated", action="append", default=[], type=Path, metavar="DIR",
                        help="look for robot models in DIR first (repeatable; also $FTC_GENERATED)")

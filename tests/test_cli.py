@@ -222,13 +222,13 @@ def _table(md: str) -> list[list[str]]:
 
 
 def test_readme_results_are_the_reports(report):
-    """The README's results block is what `ftc report` writes on this machine (`make results`
+    """The results block of docs/results.md is what `ftc report` writes on this machine (`make results`
     splices it), to the spread measured over noise seeds and libm code paths: the same rows,
     faults and claims, every text equal, each number within the column's tolerance from
     tests/results_spread.json (`make spread`), or half a unit of its last printed digit."""
     from ftc_core.report import README_BEGIN, README_END
 
-    readme = (ROOT / "README.md").read_text()
+    readme = (ROOT / "docs" / "results.md").read_text()
     block = readme.split(README_BEGIN, 1)[1].split(README_END, 1)[0].strip()
     ours = (report / "results.md").read_text().strip()
     ours_rows, theirs_rows = _table(ours), _table(block)

@@ -166,7 +166,7 @@ def test_report_options(tmp_path, capsys):
 
 def test_the_run_size_limit_is_the_documented_one():
     assert MAX_TICKS == 100_000
-    assert f"{MAX_TICKS:,}".replace(",", " ") in (ROOT / "README.md").read_text().replace(",", " ")
+    assert f"{MAX_TICKS:,}".replace(",", " ") in (ROOT / "docs" / "scenarios.md").read_text().replace(",", " ")
 
 
 def test_errors_never_print_a_traceback_from_the_command_line(tmp_path):

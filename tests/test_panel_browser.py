@@ -2,7 +2,7 @@
 
 The page opens on fig16 (12 s, the waist's primary encoder 0.3 rad off from 5 s).  Every wait
 is bounded (panel_browser.WAIT, SERVER_START).  FTC_PANEL_SCREENSHOT=PATH keeps the
-screenshot (make panel-screenshot writes the README's docs/panel.png).
+screenshot (make panel-screenshot writes docs/panel.png, shown in the README).
 """
 from __future__ import annotations
 

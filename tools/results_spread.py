@@ -1,4 +1,4 @@
-"""Measure how much the README's results table moves: over noise seeds, and with glibc's
+"""Measure how much the results table (docs/results.md) moves: over noise seeds, and with glibc's
 FMA/AVX2 code paths off (other last bits from libm, as on another machine).
 
     python tools/results_spread.py [--offsets 0,1,2,3,4] [--out tests/results_spread.json]

@@ -123,7 +123,7 @@ def run_size(top: Table) -> tuple[float, float]:
         top.fail("dt", f"the servo period {dt:g} s is longer than the run ({duration:g} s)")
     if duration / dt > MAX_TICKS:
         top.fail("duration", f"{duration:g} s at dt = {dt:g} s is {duration / dt:.3g} ticks; at most "
-                             f"{MAX_TICKS} per run (memory: see README, Limits)")
+                             f"{MAX_TICKS} per run (memory: see docs/scenarios.md, Limits)")
     return duration, dt
 
 
