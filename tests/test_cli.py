@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ftc_core import demo, plots
+from ftc_core import plots
 from ftc_core import report as report_mod
 from ftc_core.cli import main
 from ftc_core.scenario import builtin_names, load
@@ -167,13 +167,6 @@ def test_errors_are_one_line_with_exit_code_2(tmp_path, args, expected):
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
     assert expected in proc.stderr, proc.stderr
-
-
-def test_demo_is_the_report(monkeypatch):
-    seen = []
-    monkeypatch.setattr(demo, "ftc", lambda argv: seen.append(argv) or 0)
-    assert demo.main(["--out", "out"]) == 0 and demo.main([]) == 0
-    assert seen == [["report", "--out", "out"]] * 2
 
 
 @pytest.fixture(scope="module")
