@@ -147,9 +147,44 @@ def simulate(robot, references: Sequence, duration: float, params: ControllerPar
              dt: float = 1e-3, faults: Sequence[ActuatorFault] = (), friction: bool = True,
              q0=None, q_quantum: float = 0.0, q_noise_std: float = 0.0, v_noise_std: float = 0.0,
              seed: int = 0, plant_scale=None) -> SimulationResult:
-    """Simulate `duration` s at period dt; references: one trajectory object per joint.
-    plant_scale: the plant's per-link [mass, inertia, friction] factors over the model's
-    (3n values, see uncertain_plant_step); None: the plant is the model."""
+    """The control law in closed loop with the plant, in one C call of <robot>_closed_loop.
+
+    Per tick the encoder reads q (+ noise, quantised), the velocity input is qd (+ noise),
+    controller_step computes tau, the actuator faults act, and plant_step advances the arm.
+
+    Parameters
+    ----------
+    robot : Robot
+        From ftc_core.load.
+    references : sequence
+        One trajectory per joint (ftc_core.trajectory: Hold, SmoothMove, Sinusoid, Waypoints).
+    duration : float
+        Simulated time, s (at least dt).
+    params : ControllerParams
+        The law's gains and switches (ftc_core.design.gains_for_bandwidth).
+    dt : float, optional
+        The servo period, s.
+    faults : sequence of ActuatorFault, optional
+        Actuator faults (ftc_core.faults).
+    friction : bool, optional
+        LuGre friction in the plant.
+    q0 : array_like, (n,), optional
+        Start angles, rad; the reference's start if omitted.
+    q_quantum : float, optional
+        Encoder resolution, rad (0: ideal).
+    q_noise_std, v_noise_std : float, optional
+        Position (rad) and velocity (rad/s) noise, drawn in the C from `seed`.
+    seed : int, optional
+        The noise seed.
+    plant_scale : array_like, (3n,), optional
+        The plant's per-link [mass, inertia, friction] factors over the model's (see
+        uncertain_plant_step); None: the plant is the model.
+
+    Returns
+    -------
+    SimulationResult
+        Traces on the tick grid: state, reference, controller state, torques, faults, diagnostics.
+    """
     _check_run(robot, references, duration, dt)
     n, steps = robot.n, int(round(duration / dt))
     t = dt * np.arange(steps + 1)
@@ -218,15 +253,50 @@ def simulate_ftc(robot, references: Sequence, duration: float, params, *, dt: fl
                  faults: Sequence[ActuatorFault] = (), sensor_faults: Sequence = (),
                  friction: bool = True, q0=None, q_quantum: float = 0.0, noise_std=0.0,
                  seed: int = 0, plant_scale=None, start: tuple | None = None) -> FtcResult:
-    """Simulate the firmware tick (two encoders per joint, observers, isolation, control)
-    in one C call.  noise_std: encoder noise, rad (scalar, or [primary, backup]).
-    plant_scale: as in simulate.
+    """The firmware tick in closed loop with the plant, in one C call of <robot>_ftc_loop:
+    two encoders per joint, observers, isolation, switching and the law.
 
-    start = (result, k): continue `result`, an FtcResult of the same references, duration,
-    friction, plant and parameters, from its tick k: ticks 0..k-1 are copied from it and only
-    k.. are simulated, with its reference and encoder noise (seed and noise_std are not used).  The loop is deterministic, so this equals the whole run
-    when the faults agree before tick k (checked); a campaign simulates the fault-free run
-    once and each faulty variant from its onset."""
+    Parameters
+    ----------
+    robot : Robot
+        From ftc_core.load.
+    references : sequence
+        One trajectory per joint (ftc_core.trajectory: Hold, SmoothMove, Sinusoid, Waypoints).
+    duration : float
+        Simulated time, s (at least dt).
+    params : TickParams
+        The tick's parameters (ftc_core.design.tick_params).
+    dt : float, optional
+        The servo period, s.
+    faults : sequence of ActuatorFault, optional
+        Actuator faults (ftc_core.faults).
+    sensor_faults : sequence of SensorFault, optional
+        Encoder faults (ftc_core.sensor_faults).
+    friction : bool, optional
+        LuGre friction in the plant.
+    q0 : array_like, (n,), optional
+        Start angles, rad; the reference's start if omitted.
+    q_quantum : float, optional
+        Encoder resolution, rad (0: ideal).
+    noise_std : float or (2,) array_like, optional
+        Encoder noise, rad: one for both encoders, or [primary, backup].
+    seed : int, optional
+        The noise seed.
+    plant_scale : array_like, (3n,), optional
+        As in `simulate`.
+    start : (FtcResult, int), optional
+        (result, k): continue `result`, a run of the same references, duration, friction, plant
+        and parameters, from its tick k.  Ticks 0..k-1 are copied from it and only k.. are
+        simulated, with its reference and encoder noise (seed and noise_std are not used).  The
+        loop is deterministic, so this equals the whole run when the faults agree before tick k
+        (checked); a campaign simulates the fault-free run once and each faulty variant from
+        its onset.
+
+    Returns
+    -------
+    FtcResult
+        The traces of `simulate`, plus the readings and the tick's state and diagnostics.
+    """
     from .sensor_faults import sensor_arrays
 
     _check_run(robot, references, duration, dt)

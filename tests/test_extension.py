@@ -11,8 +11,7 @@ from ftc_core.cfunction import check_input
 def ctypes_call(robot, short: str, args) -> list[np.ndarray]:
     """<robot>_<short> called through ctypes with contiguous copies: the reference."""
     entry = robot.manifest["functions"][f"{robot.name}_{short}"]
-    fn = robot._lib[f"{robot.name}_{short}"]
-    fn.restype = ctypes.c_int
+    fn = robot.c_function(short)
     ins = [np.array(a, dtype=float).ravel() for a in args]
     outs = [np.full(int(np.prod(p["shape"])), np.nan) for p in entry["outputs"]]
     work = entry["work"]

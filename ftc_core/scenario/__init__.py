@@ -38,14 +38,32 @@ __all__ = ["COMPARE_KEYS", "DIVERGENCE_MARGIN", "Fault", "KIND_FIELDS", "LOOPS",
 
 def load(name_or_path, *, extra_faults: Sequence[str] = (), compare: Sequence[str] = (),
          replace_faults: bool = False, generated: Sequence[Path] = ()) -> Scenario:
-    """Load and validate a scenario.
+    """Load and validate a scenario: the whole file is checked before anything is simulated.
 
-    extra_faults: --fault specs (parse_fault_spec), added to every variant that injects faults;
-    replace_faults: the file's faults are dropped, only extra_faults run (in the variants that do
-    not name file faults by id, which are dropped too); compare: --compare
-    specs, whose product replaces the file's variants (compare_variants); generated: folders
-    to look for the robot in (before $FTC_GENERATED and the built-in models).  Any of these
-    makes the file's claims unchecked."""
+    Parameters
+    ----------
+    name_or_path : str or path
+        A built-in scenario's name (`ftc list`) or a scenario file.
+    extra_faults : sequence of str, optional
+        --fault specs (parse_fault_spec), added to every variant that injects faults.
+    compare : sequence of str, optional
+        --compare specs, whose product replaces the file's variants (compare_variants).
+    replace_faults : bool, optional
+        Drop the file's faults: only extra_faults run (in the variants that do not name file
+        faults by id, which are dropped too).
+    generated : sequence of path, optional
+        Folders to look for the robot in (before $FTC_GENERATED and the built-in models).
+
+    Returns
+    -------
+    Scenario
+        Any of extra_faults, compare or replace_faults makes its claims unchecked.
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the file and the field.
+    """
     path = resolve(name_or_path)
     top = schema.read(path)
     where = top.where

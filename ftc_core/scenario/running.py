@@ -106,7 +106,22 @@ def run_variant(robot, scenario: Scenario, variant: Variant) -> Run:
 
 
 def run(scenario: Scenario, progress: Callable[[str], None] | None = None, robot=None) -> list[Run]:
-    """Simulate every variant; progress (if given) gets one line per variant."""
+    """Simulate every variant of a scenario.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        From `load`.
+    progress : callable, optional
+        Gets one line of text per finished variant.
+    robot : Robot, optional
+        The scenario's robot, already loaded (else robot_for(scenario) loads it).
+
+    Returns
+    -------
+    list of Run
+        One per variant, in the file's order.
+    """
     robot = robot or robot_for(scenario)
     if tuple(robot.joint_names) != scenario.joints:
         raise ScenarioError(display(scenario.path), "robot", f"{robot.name!r} has other joints")
