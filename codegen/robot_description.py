@@ -123,7 +123,7 @@ class RobotDescription:
 # file, the joint and the field.
 
 # Physical ranges: a robot arm's link, from a hobby servo to an industrial arm, with room.
-MAX_JOINTS = 8  # derivation time grows steeply with n: see README, "Limits"
+MAX_JOINTS = 8  # derivation time grows steeply with n: see docs/dynamics.md, "The robot file"
 MASS_MAX = 1e4  # kg
 INERTIA_MAX = 1e4  # kg m^2, each principal moment
 LENGTH_MAX = 10.0  # m: a, d and each com coordinate
@@ -262,7 +262,7 @@ def _read_robot(doc: dict, source: str, sha256: str) -> RobotDescription:
         top.fail("joints", "must have at least 1 joint, got an empty array")
     if len(raw_joints) > MAX_JOINTS:
         top.fail("joints", f"{len(raw_joints)} joints: at most {MAX_JOINTS} (the symbolic derivation's time "
-                           "grows steeply with the joint count; see README, Limits)")
+                           "grows steeply with the joint count; see docs/dynamics.md)")
     joints: list[Joint] = []
     for index, raw in enumerate(raw_joints):
         joint = _read_joint(raw, index, source)

@@ -5,8 +5,8 @@ s_i = sin(q_i) and c_i = cos(q_i) with rational coefficients (the robot's number
 are read as exact decimals).  Keeping them in SymPy's sparse polynomial ring, in a
 canonical form modulo s_i^2 + c_i^2 = 1, makes products fast, makes cancellations
 exact (a zero is a zero, not 1e-17) and lets d/dq_i be the chain rule
-c_i d/ds_i - s_i d/dc_i.  This is the "simplify while composing" the prototype
-lacked: no trigsimp is ever called.
+c_i d/ds_i - s_i d/dc_i.  Simplifying while composing means no trigsimp is ever
+called (the toolchain notes measured about 40 s per entry of M for it).
 """
 from __future__ import annotations
 
