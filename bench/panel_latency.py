@@ -8,7 +8,7 @@ the time from the click to the last graph's 'plotly_afterplot' of that run (the 
 tests/panel_browser.py; the same one the browser test uses), and the CPU seconds of the run:
 the server's callback (its thread) and the browser's renderer process (Chrome's ProcessTime).
 Prints one line and writes out/panel_latency.json with every run, the medians and the load
-average.  The issue's target: <= 1 s.  On a loaded machine the wall time is the load's figure;
+average.  The target: <= 1 s.  On a loaded machine the wall time is the load's figure;
 the CPU seconds are what it is on an idle one.
 """
 from __future__ import annotations
