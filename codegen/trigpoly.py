@@ -11,7 +11,6 @@ called (the toolchain notes measured about 40 s per entry of M for it).
 from __future__ import annotations
 
 from dataclasses import dataclass
-import math
 
 import sympy as sp
 from sympy.polys.domains import QQ
@@ -21,15 +20,6 @@ from sympy.polys.rings import PolyElement, ring
 def exact(value: float) -> sp.Rational:
     """The decimal the user wrote (0.022 -> 11/500), not its binary approximation."""
     return sp.Rational(repr(float(value)))
-
-
-def exact_cos_sin(degrees: float) -> tuple[sp.Rational, sp.Rational]:
-    """cos and sin of an angle in degrees; exact for multiples of 90."""
-    quarter = degrees / 90.0
-    if quarter == int(quarter):
-        return [(1, 0), (0, 1), (-1, 0), (0, -1)][int(quarter) % 4]
-    rad = math.radians(degrees)
-    return exact(math.cos(rad)), exact(math.sin(rad))
 
 
 @dataclass
