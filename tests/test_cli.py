@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ftc_core import demo, plots
+from ftc_core import plots
 from ftc_core import report as report_mod
 from ftc_core.cli import main
 from ftc_core.scenario import builtin_names, load
@@ -169,13 +169,6 @@ def test_errors_are_one_line_with_exit_code_2(tmp_path, args, expected):
     assert expected in proc.stderr, proc.stderr
 
 
-def test_demo_is_the_report(monkeypatch):
-    seen = []
-    monkeypatch.setattr(demo, "ftc", lambda argv: seen.append(argv) or 0)
-    assert demo.main(["--out", "out"]) == 0 and demo.main([]) == 0
-    assert seen == [["report", "--out", "out"]] * 2
-
-
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
     out = tmp_path_factory.mktemp("report")
@@ -222,13 +215,13 @@ def _table(md: str) -> list[list[str]]:
 
 
 def test_readme_results_are_the_reports(report):
-    """The README's results block is what `ftc report` writes on this machine (`make results`
+    """The results block of docs/results.md is what `ftc report` writes on this machine (`make results`
     splices it), to the spread measured over noise seeds and libm code paths: the same rows,
     faults and claims, every text equal, each number within the column's tolerance from
     tests/results_spread.json (`make spread`), or half a unit of its last printed digit."""
     from ftc_core.report import README_BEGIN, README_END
 
-    readme = (ROOT / "README.md").read_text()
+    readme = (ROOT / "docs" / "results.md").read_text()
     block = readme.split(README_BEGIN, 1)[1].split(README_END, 1)[0].strip()
     ours = (report / "results.md").read_text().strip()
     ours_rows, theirs_rows = _table(ours), _table(block)
