@@ -37,7 +37,7 @@ PLOT_DOC = {
                  "thresholds (threshold, -threshold)",
     "isolation": "the signals that isolate a drift: the encoder disagreement D = y_primary - y_backup "
                  "(rad, against thr_disagree, -thr_disagree) and each observer's output injection eta "
-                 "(eta_primary, eta_backup: rad/s², against thr_injection, its scale in the isolation score)",
+                 "(eta_primary, eta_backup: each observer's d - baseline, rad/s², against thr_injection, the blame gap)",
     "active_sensor": "the encoder that feeds back (active: 0 primary, 1 backup)",
 }
 
