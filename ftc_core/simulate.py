@@ -185,6 +185,16 @@ class FtcResult(SimulationResult):
     sensor_faults: tuple = ()
     encoder_noise: np.ndarray = None   # (N, 2n) the noise the loop added to each reading, rad
 
+    @classmethod
+    def of_loop(cls, robot, params, t, ref, x, s, y, tau, diag, f_add, loe, faults=(), sensor_faults=(),
+                encoder_noise=None) -> "FtcResult":
+        """The result over the arrays run_ftc_loop filled (kept, not copied)."""
+        tick = robot.manifest["controller"]["tick"]
+        z_hat = next(e["offset"] for e in tick["state"] if e["name"] == "z_hat")
+        return cls(robot.name, robot.joint_names, t[1] - t[0], t, x, ref, s[:, z_hat:z_hat + 3 * robot.n], tau,
+                   f_add, loe, diag, tuple(faults), params.controller, y=y, s=s, state_layout=tick["state"],
+                   diag_names=tick["diag"], sensor_faults=tuple(sensor_faults), encoder_noise=encoder_noise)
+
     def diag_block(self, name: str) -> np.ndarray:
         k = self.diag_names.index(name)
         return self.diag[:, k * self.n:(k + 1) * self.n]
@@ -246,43 +256,24 @@ def simulate_ftc(robot, references: Sequence, duration: float, params, *, dt: fl
         robot.noise(seed, noise.STREAM_ENCODERS, steps, np.repeat(std, n))
     x = np.empty((steps + 1, robot.nx))
     x[0] = robot.state(ref[0, :n] if q0 is None else q0, ref[0, n:2 * n])
-    s = np.zeros((steps + 1, tick["state_size"]))
-    layout = {e["name"]: e for e in tick["state"]}
-    for name in ("q1p", "q1b"):
-        s[0, layout[name]["offset"]:layout[name]["offset"] + n] = x[0, :n]
-    for name in ("q2p", "q2b"):
-        s[0, layout[name]["offset"]:layout[name]["offset"] + n] = x[0, n:2 * n]
-    for name in ("tfailp", "tfailb"):
-        s[0, layout[name]["offset"]:layout[name]["offset"] + n] = -1.0
+    s = np.empty((steps + 1, tick["state_size"]))
+    s[0] = ftc_initial_state(robot, x[0])
     y, tau = np.empty((steps, 2 * n)), np.empty((steps, n))
     diag = np.empty((steps, tick["diag_size"]))
     p = params.vector(tick["params"])
-    f_add, loe, gain, offset, stuck, invalid = (
-        np.ascontiguousarray(a, dtype=float) for a in
-        (f_add, loe, sensors.gain, sensors.offset, sensors.stuck, sensors.invalid))
+    f_add, loe = (np.ascontiguousarray(a, dtype=float) for a in (f_add, loe))
     if head is not None:
-        _continue(head, k0, sensor_arrays(head.sensor_faults, t[:k0], n), f_add, loe, gain, offset, stuck,
-                  invalid, x, s, y, tau, diag)
-    k = k0
-    io = _fill(io_struct(robot, "ftc_loop"), steps=steps - k, dt=dt, friction=float(friction),
-               q_quantum=q_quantum, x0=x[k], s0=s[k], p=p, ref=ref[k:], f_add=f_add[k:], loe=loe[k:],
-               noise=encoder_noise[k:], gain=gain[k:], offset=offset[k:], stuck=stuck[k:], invalid=invalid[k:],
-               y0=y[k - 1] if k else None, plant_scale=_plant_scale(robot, plant_scale), x=x[k + 1:],
-               s=s[k + 1:], y=y[k:], tau=tau[k:], diag=diag[k:])
-    if robot.ftc_loop(io):
-        raise RuntimeError(f"{robot.name}_ftc_loop returned an error")
-    zoff = layout["z_hat"]["offset"]
-    return FtcResult(robot.name, robot.joint_names, dt, t, x, ref, s[:, zoff:zoff + 3 * n], tau, f_add, loe,
-                     diag, tuple(faults), params.controller, y=y, s=s, state_layout=tick["state"],
-                     diag_names=tick["diag"],
-                     sensor_faults=tuple(sensor_faults), encoder_noise=encoder_noise)
+        _continue(head, k0, sensor_arrays(head.sensor_faults, t[:k0], n), f_add, loe, sensors, x, s, y, tau, diag)
+    run_ftc_loop(robot, k0, dt=dt, friction=friction, q_quantum=q_quantum, p=p, plant_scale=plant_scale, ref=ref,
+                 f_add=f_add, loe=loe, noise=encoder_noise, sensors=sensors, x=x, s=s, y=y, tau=tau, diag=diag)
+    return FtcResult.of_loop(robot, params, t, ref, x, s, y, tau, diag, f_add, loe, faults, sensor_faults,
+                             encoder_noise)
 
 
-def _continue(head: FtcResult, k: int, head_sensors, f_add, loe, gain, offset, stuck, invalid,
-              x, s, y, tau, diag) -> None:
+def _continue(head: FtcResult, k: int, head_sensors, f_add, loe, sensors, x, s, y, tau, diag) -> None:
     """Copy ticks 0..k-1 of `head` into the output arrays, after checking that its faults
     equal these before tick k."""
-    mine = (f_add, loe, gain, offset, stuck, invalid)
+    mine = (f_add, loe, sensors.gain, sensors.offset, sensors.stuck, sensors.invalid)
     theirs = (head.fault_torque, head.loe, head_sensors.gain, head_sensors.offset, head_sensors.stuck,
               head_sensors.invalid)
     for name, a, b in zip(("f_add", "loe", "gain", "offset", "stuck", "invalid"), mine, theirs):
@@ -290,3 +281,31 @@ def _continue(head: FtcResult, k: int, head_sensors, f_add, loe, gain, offset, s
             raise ValueError(f"argument 'start': the faults differ before tick {k} ({name})")
     x[:k + 1], s[:k + 1] = head.x[:k + 1], head.s[:k + 1]
     y[:k], tau[:k], diag[:k] = head.y[:k], head.tau[:k], head.diag[:k]
+
+
+def ftc_initial_state(robot, x0: np.ndarray) -> np.ndarray:
+    """The tick's state before tick 0 for the plant state x0: both observers at the true angle
+    and velocity, no encoder failed (tfail -1), everything else zero."""
+    tick = robot.manifest["controller"]["tick"]
+    n, s0 = robot.n, np.zeros(tick["state_size"])
+    layout = {e["name"]: e for e in tick["state"]}
+    for names, value in ((("q1p", "q1b"), x0[:n]), (("q2p", "q2b"), x0[n:2 * n]), (("tfailp", "tfailb"), -1.0)):
+        for name in names:
+            s0[layout[name]["offset"]:layout[name]["offset"] + n] = value
+    return s0
+
+
+def run_ftc_loop(robot, k: int, *, dt: float, friction: bool, q_quantum: float, p: np.ndarray, plant_scale,
+                 ref, f_add, loe, noise, sensors, x, s, y, tau, diag) -> None:
+    """Ticks k.. of <robot>_ftc_loop on whole-run arrays (N ticks: ref, x, s N + 1 rows; the rest
+    N): starts from x[k], s[k] and, when k > 0, the readings y[k - 1]; writes x[k + 1:], s[k + 1:],
+    y[k:], tau[k:] and diag[k:].  Every array C-contiguous float64 (p: the tick's parameter vector,
+    TickParams.vector; sensors: a SensorArrays)."""
+    io = _fill(io_struct(robot, "ftc_loop"), steps=tau.shape[0] - k, dt=dt, friction=float(friction),
+               q_quantum=q_quantum, x0=x[k], s0=s[k], p=p, ref=ref[k:], f_add=f_add[k:], loe=loe[k:],
+               noise=noise[k:], gain=sensors.gain[k:], offset=sensors.offset[k:], stuck=sensors.stuck[k:],
+               invalid=sensors.invalid[k:], y0=y[k - 1] if k else None,
+               plant_scale=_plant_scale(robot, plant_scale), x=x[k + 1:], s=s[k + 1:], y=y[k:], tau=tau[k:],
+               diag=diag[k:])
+    if robot.ftc_loop(io):
+        raise RuntimeError(f"{robot.name}_ftc_loop returned an error")
