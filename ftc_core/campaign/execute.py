@@ -8,35 +8,44 @@ compiled C) and the gains are loaded once per process.
 from __future__ import annotations
 
 import json
+import threading
 import time
 
 import numpy as np
 
+from .. import noise
 from ..design import gains_for_bandwidth, tick_params
+from ..faults import fault_arrays
 from ..robot import load as load_robot
 from ..sensor_faults import sensor_arrays
-from ..simulate import simulate_ftc
+from ..simulate import FtcResult, ftc_initial_state, run_ftc_loop
+from ..trajectory import reference as reference_array
 from . import metrics
 from .draw import RunSpec, draw, reference_params
 from .spec import Campaign, CampaignError, Config
 
 _ROBOTS: dict = {}
 _PARAMS: dict = {}
-C_TIME = [0.0]            # CPU s spent in <robot>_ftc_loop by this process
+_C_TIME = threading.local()    # .seconds: CPU s this thread spent in <robot>_ftc_loop
+
+
+def c_seconds() -> float:
+    """CPU s this thread has spent in <robot>_ftc_loop (the robots of robot_for)."""
+    return getattr(_C_TIME, "seconds", 0.0)
 
 
 def robot_for(campaign: Campaign):
-    """The campaign's robot, loaded once per process, its ftc_loop timed (C_TIME)."""
+    """The campaign's robot, loaded once per process, its ftc_loop timed (c_seconds)."""
     if campaign.robot not in _ROBOTS:
         robot = load_robot(campaign.robot)
         loop = robot.ftc_loop
 
         def timed(io):
-            start = time.process_time()
+            start = time.thread_time()
             try:
                 return loop(io)
             finally:
-                C_TIME[0] += time.process_time() - start
+                _C_TIME.seconds = c_seconds() + time.thread_time() - start
         robot.ftc_loop = timed
         _ROBOTS[campaign.robot] = robot
     return _ROBOTS[campaign.robot]
@@ -60,14 +69,63 @@ def params_for(robot, campaign: Campaign, config: Config, **changes):
     return _PARAMS[key]
 
 
-def _simulate(robot, campaign: Campaign, run: RunSpec, params, fault, start=None):
-    actuator = [fault] if fault is not None and run.encoder is None else []
-    sensor = [fault] if fault is not None and run.encoder is not None else []
+class Workspace:
+    """A thread's reusable arrays for one robot and run length: each variant's whole-run outputs
+    (run_ftc_loop's x, s, y, tau, diag), the inputs of a fault-free variant, and the tick
+    parameter vectors.  A run's traces live here until the next run of the thread overwrites
+    them (only its rows leave run_rows)."""
+
+    VARIANTS = ("fault_free", "run", "off")
+
+    def __init__(self, robot, steps: int):
+        tick, n = robot.manifest["controller"]["tick"], robot.n
+        self.out = {v: {"x": np.empty((steps + 1, robot.nx)), "s": np.empty((steps + 1, tick["state_size"])),
+                        "y": np.empty((steps, 2 * n)), "tau": np.empty((steps, n)),
+                        "diag": np.empty((steps, tick["diag_size"]))} for v in self.VARIANTS}
+        self.clean_torque = np.zeros((steps, n))          # f_add and loe of a variant without actuator fault
+        self.clean_sensors = sensor_arrays([], np.zeros(steps), n)
+        self.vectors: dict = {}
+
+    def vector(self, robot, params) -> np.ndarray:
+        key = id(params)
+        if key not in self.vectors:
+            self.vectors[key] = (params, params.vector(robot.manifest["controller"]["tick"]["params"]))
+        return self.vectors[key][1]
+
+
+_WORKSPACES = threading.local()
+
+
+def workspace(robot, steps: int) -> Workspace:
+    """This thread's Workspace (a Dask worker may run several batches at once in threads)."""
+    spaces = _WORKSPACES.__dict__.setdefault("spaces", {})
+    if (robot.name, steps) not in spaces:
+        spaces[(robot.name, steps)] = Workspace(robot, steps)
+    return spaces[(robot.name, steps)]
+
+
+def _loop(robot, campaign: Campaign, run: RunSpec, ws: Workspace, variant: str, params, shared: dict,
+          k: int = 0, head=None, actuator=None, sensors=None, faults=(), sensor_faults=()):
+    """One variant of a run in its workspace arrays: from tick 0, or from tick k of `head` (the
+    fault-free variant, whose ticks before k it equals: the faults start at k and the loop is
+    deterministic).  Returns an FtcResult over the workspace arrays; when k > 0, its rows
+    before k are not this variant's (the metrics take them from `head`)."""
+    out = ws.out[variant]
+    f_add, loe = actuator if actuator is not None else (ws.clean_torque, ws.clean_torque)
+    sensors = sensors if sensors is not None else ws.clean_sensors
+    if k:
+        if f_add[:k].any() or loe[:k].any() or sensors.offset[:k].any() or sensors.stuck[:k].any() \
+                or sensors.invalid[:k].any() or (sensors.gain[:k] != 1).any():
+            raise RuntimeError(f"run {run.index}: a fault before its onset tick {k}")
+        out["x"][k], out["s"][k], out["y"][k - 1] = head.x[k], head.s[k], head.y[k - 1]
+    else:
+        out["x"][0], out["s"][0] = shared["x0"], shared["s0"]
     scale = run.mass_scale + run.inertia_scale + run.friction_scale
-    return simulate_ftc(robot, run.references, campaign.duration, params, dt=campaign.dt,
-                 faults=actuator, sensor_faults=sensor, friction=campaign.friction, q_quantum=campaign.q_quantum,
-                 noise_std=campaign.noise_std, seed=run.noise_seed,
-                 plant_scale=None if all(x == 1.0 for x in scale) else scale, start=start)
+    run_ftc_loop(robot, k, dt=campaign.dt, friction=campaign.friction, q_quantum=campaign.q_quantum,
+                 p=ws.vector(robot, params), plant_scale=None if all(x == 1.0 for x in scale) else scale,
+                 ref=shared["ref"], f_add=f_add, loe=loe, noise=shared["noise"], sensors=sensors, **out)
+    return FtcResult.of_loop(robot, params, shared["t"], shared["ref"], out["x"], out["s"], out["y"], out["tau"],
+                             out["diag"], f_add, loe, faults, sensor_faults, shared["noise"])
 
 
 def _quiet_before(res, k0: int) -> bool:
@@ -75,45 +133,63 @@ def _quiet_before(res, k0: int) -> bool:
     return not (res.state_block("cntp")[1:k0 + 1].any() or res.state_block("cntb")[1:k0 + 1].any())
 
 
+def _shared_inputs(robot, campaign: Campaign, run: RunSpec) -> dict:
+    """What every variant of a run reads: the reference, the encoder noise, the initial states."""
+    n, steps = robot.n, campaign.steps
+    t = campaign.dt * np.arange(steps + 1)
+    ref = np.ascontiguousarray(reference_array(run.references, t))
+    std = np.broadcast_to(np.asarray(campaign.noise_std, dtype=float), (2,))
+    x0 = robot.state(ref[0, :n], ref[0, n:2 * n])
+    return {"t": t, "ref": ref, "noise": robot.noise(run.noise_seed, noise.STREAM_ENCODERS, steps, np.repeat(std, n)),
+            "x0": x0, "s0": ftc_initial_state(robot, x0)}
+
+
 def run_rows(campaign: Campaign, run: RunSpec, robot) -> list[dict]:
     """Every configuration's row of one run.
 
     Per configuration the fault-free twin is simulated in full; the run and, for sensor
-    faults, its FTC-off twin continue the twin from the onset (simulate_ftc's `start`), which
-    is exact because the loop is deterministic and nothing differs before the onset (for the
-    FTC-off twin: as long as no encoder was suspected before it, else it runs in full).  The
-    actuator FTC-off twin (adapt_f, adapt_rho off) differs from t = 0 and runs in full."""
+    faults, its FTC-off twin continue the twin from the onset, which is exact because the
+    loop is deterministic and nothing differs before the onset (for the FTC-off twin: as long
+    as no encoder was suspected before it, else it runs in full).  The actuator FTC-off twin
+    (adapt_f, adapt_rho off) differs from t = 0 and runs in full.  The variants share the
+    reference and the noise, and write into this thread's Workspace."""
     fault = run.fault(campaign)
     steps = campaign.steps
     t = campaign.dt * np.arange(steps)
     n = len(campaign.joint_names)
-    sensors = sensor_arrays([fault] if run.encoder is not None else [], t, n)
+    ws = workspace(robot, steps)
     k0 = None if run.fault_free else int(np.searchsorted(t, run.onset - 1e-12))
+    shared = _shared_inputs(robot, campaign, run)
+    sensors = sensor_arrays([fault], t, n) if run.encoder is not None and fault is not None else ws.clean_sensors
+    actuator = fault_arrays([fault], t, n) if fault is not None and run.encoder is None else None
+    faults = {"faults": [fault]} if actuator is not None else {"sensor_faults": [fault]} if fault else {}
     rows = []
     for config in campaign.configs:
-        c_start, cpu_start, wall_start = C_TIME[0], time.process_time(), time.perf_counter()
+        c_start, cpu_start, wall_start = c_seconds(), time.thread_time(), time.perf_counter()
         params = params_for(robot, campaign, config)
-        ff_res = _simulate(robot, campaign, run, params, None)
+        ff_res = _loop(robot, campaign, run, ws, "fault_free", params, shared)
         ff = metrics.Trace.of(ff_res)
         main, off = ff, None
         if not run.fault_free:
-            main = metrics.Trace.of(_simulate(robot, campaign, run, params, fault, start=(ff_res, k0)))
+            main = metrics.Trace.of(_loop(robot, campaign, run, ws, "run", params, shared, k0, ff_res, actuator,
+                                          sensors, **faults), start=k0)
             if run.encoder is not None:
-                snapshot = (ff_res, k0) if _quiet_before(ff_res, k0) else None
+                start = k0 if _quiet_before(ff_res, k0) else 0
                 off_params = params_for(robot, campaign, config, sensor_ftc=False)
             else:
-                snapshot, off_params = None, params_for(robot, campaign, config, adapt_f=False, adapt_rho=False)
-            off = metrics.Trace.of(_simulate(robot, campaign, run, off_params, fault, start=snapshot))
+                start, off_params = 0, params_for(robot, campaign, config, adapt_f=False, adapt_rho=False)
+            off = metrics.Trace.of(_loop(robot, campaign, run, ws, "off", off_params, shared, start, ff_res,
+                                         actuator, sensors, **faults), start=start)
         row = _run_columns(campaign, run, config)
         bound = campaign.detection["diverged"]
         per_joint = metrics.joint_metrics(campaign, config, run, main, ff, off, k0, sensors, robot)
-        row.update(diverged=metrics.diverged(main, bound), diverged_no_ftc=metrics.diverged(off, bound),
-                   diverged_fault_free=metrics.diverged(ff, bound),
+        row.update(diverged=metrics.diverged(main, ff, bound), diverged_no_ftc=metrics.diverged(off, ff, bound),
+                   diverged_fault_free=metrics.diverged(ff, ff, bound),
                    healthy_latched=sum(m["healthy_latched"] for m in per_joint),
-                   false_alarms=sum(m["false_alarms"] for m in per_joint), c_time=C_TIME[0] - c_start)
+                   false_alarms=sum(m["false_alarms"] for m in per_joint), c_time=c_seconds() - c_start)
         for name, values in zip(campaign.joint_names, per_joint):
             row.update({f"{name}.{k}": v for k, v in values.items()})
-        row.update(cpu_time=time.process_time() - cpu_start, wall_time=time.perf_counter() - wall_start)
+        row.update(cpu_time=time.thread_time() - cpu_start, wall_time=time.perf_counter() - wall_start)
         rows.append(row)
     return rows
 

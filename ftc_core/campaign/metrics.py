@@ -100,7 +100,11 @@ def columns(joint_names) -> list[tuple[str, str]]:
 
 @dataclass
 class Trace:
-    """What the metrics read of one variant over the whole run (N ticks, N + 1 states)."""
+    """What the metrics read of one variant over the whole run (N ticks, N + 1 states).
+
+    A variant continued from the fault-free twin at tick `start` holds its own values only from
+    tick (and state) `start` on; before it, it equals the twin, and the metrics read the twin
+    there (whole(): a series over the whole run)."""
 
     e: np.ndarray          # (N + 1, n) true error q - q_d
     q: np.ndarray          # (N + 1, n) true angle
@@ -114,14 +118,20 @@ class Trace:
     rho_hat: np.ndarray    # (N + 1, n)
     f_true: np.ndarray     # (N, n)
     loe: np.ndarray        # (N, n)
+    start: int = 0         # first tick simulated by this variant
 
     @classmethod
-    def of(cls, res) -> "Trace":
+    def of(cls, res, start: int = 0) -> "Trace":
         names = ("Rp", "Rb", "etap", "etab", "D", "failp", "failb", "unisolated")
         return cls(res.error, res.q, res.qd, res.tau, res.saturated, res.y,
                    {k: res.diag_block(k) for k in names},
                    {t: res.state_block("cnt" + t)[1:] for t in ("p", "b")}, res.f_hat, res.rho_hat,
-                   res.fault_torque, res.loe)
+                   res.fault_torque, res.loe, start)
+
+    def whole(self, series: np.ndarray, twin: np.ndarray) -> np.ndarray:
+        """`series`, one of this variant's arrays, over the whole run: before `start`, the same
+        array of the fault-free twin (`twin`)."""
+        return series if self.start == 0 else np.concatenate([twin[:self.start], series[self.start:]])
 
 
 def _value(x):
@@ -148,10 +158,10 @@ def _first_stretch(flag: np.ndarray, length: int) -> int | None:
     return int(hits[0]) if hits.size else None
 
 
-def diverged(trace: Trace | None, bound: float) -> bool | None:
+def diverged(trace: Trace | None, ff: Trace, bound: float) -> bool | None:
     if trace is None:
         return None
-    e = trace.e
+    e = trace.whole(trace.e, ff.e)
     return bool(not np.all(np.isfinite(e)) or np.abs(e).max() > bound)
 
 
@@ -222,40 +232,54 @@ def joint_metrics(campaign, config, run, main: Trace, ff: Trace, off: Trace | No
     dt = campaign.dt
     n_ticks, n = main.tau.shape
     faulty = k0 is not None
-    split = k0 if faulty else n_ticks + 1
-    cols = {"rms_before": _rms_cols(main.e[:split]), "max_before": _max_cols(main.e[:split])}
+    split = k0 if faulty else n_ticks + 1            # before the onset every variant is the fault-free twin
+    cols = {"rms_before": _rms_cols(ff.e[:split]), "max_before": _max_cols(ff.e[:split])}
     none = [None] * n
     cols["rms_after"] = _rms_cols(main.e[k0:]) if faulty else none
     cols["max_after"] = _max_cols(main.e[k0:]) if faulty else none
     cols["rms_after_fault_free"] = _rms_cols(ff.e[k0:]) if faulty else none
     cols["rms_after_no_ftc"] = _rms_cols(off.e[k0:]) if off is not None else none
     cols["max_after_no_ftc"] = _max_cols(off.e[k0:]) if off is not None else none
-    cols["saturation_time"] = list(main.sat.sum(axis=0) * dt)
-    cols["chatter"] = list(chatter(main.tau, int(round(campaign.detection["chatter_window"] / dt))))
-    valid = np.isfinite(main.y[:, :n]) & np.isfinite(main.y[:, n:])
-    series = {"D": np.where(valid, np.abs(np.nan_to_num(main.diag["D"])), 0.0),
-              "R": np.nan_to_num(np.maximum(np.abs(main.diag["Rp"]), np.abs(main.diag["Rb"]))),
-              "eta": np.nan_to_num(np.maximum(np.abs(main.diag["etap"]), np.abs(main.diag["etab"])))}
-    for name, x in series.items():
-        cols[f"peak_{name}_before"] = list(x[:min(split, n_ticks)].max(axis=0, initial=0.0))
-        cols[f"peak_{name}_after"] = list(x[k0:].max(axis=0, initial=0.0)) if faulty else none
+    cols["saturation_time"] = list(main.whole(main.sat, ff.sat).sum(axis=0) * dt)
+    chatter_ticks = int(round(campaign.detection["chatter_window"] / dt))
+    cols["chatter"] = list(chatter(main.whole(main.tau, ff.tau), chatter_ticks))
+    before = _peaks(ff, slice(0, min(split, n_ticks)))
+    after = _peaks(main, slice(k0, None)) if faulty else None
+    for name in before:
+        cols[f"peak_{name}_before"] = before[name]
+        cols[f"peak_{name}_after"] = after[name] if faulty else none
     window = slice(k0, None) if faulty else slice(None)
     cols["f_error_rms"] = _rms_cols(main.f_hat[:-1][window] - main.f_true[window])
     cols["rho_hat_end"] = list(main.rho_hat[-1])
     cols["rho_error_end"] = list(np.abs(main.rho_hat[-1] - main.loe[-1]))
-    cols["rho_hat_max"] = list(main.rho_hat.max(axis=0))
+    cols["rho_hat_max"] = list(main.whole(main.rho_hat, ff.rho_hat).max(axis=0))
+    flags = {name: main.whole(main.diag[name], ff.diag[name]) > 0.5 for name in ("failp", "failb", "unisolated")}
     out = [{k: v[j] for k, v in cols.items()} for j in range(n)]
     for j in range(n):
-        out[j].update(_alarms(campaign, config, run, j, main, ff, k0, sensors, robot))
+        out[j].update(_alarms(campaign, config, run, j, main, ff, k0, sensors, robot, flags))
     return [{k: _value(v) for k, v in d.items()} for d in out]
 
 
-def _alarms(campaign, config, run, j: int, main: Trace, ff: Trace, k0, sensors, robot) -> dict:
-    """Detection, isolation, isolability and alarms of joint j."""
+def _peaks(trace: Trace, window: slice) -> dict:
+    """Per joint, the peaks over the ticks `window` of |y_p - y_b| (valid readings), |R| and |eta|
+    (the larger of the two encoders'), 0 for an empty window."""
+    n = trace.tau.shape[1]
+    y = trace.y[window]
+    valid = np.isfinite(y[:, :n]) & np.isfinite(y[:, n:])
+    d = trace.diag
+    series = {"D": np.where(valid, np.abs(np.nan_to_num(d["D"][window])), 0.0),
+              "R": np.nan_to_num(np.maximum(np.abs(d["Rp"][window]), np.abs(d["Rb"][window]))),
+              "eta": np.nan_to_num(np.maximum(np.abs(d["etap"][window]), np.abs(d["etab"][window])))}
+    return {name: list(x.max(axis=0, initial=0.0)) for name, x in series.items()}
+
+
+def _alarms(campaign, config, run, j: int, main: Trace, ff: Trace, k0, sensors, robot, flags: dict) -> dict:
+    """Detection, isolation, isolability and alarms of joint j (flags: the whole run's failp,
+    failb and unisolated, booleans)."""
     dt = campaign.dt
     n_ticks, n = main.tau.shape
     mine = (not run.fault_free and run.encoder is not None and run.joint == j)
-    failed = {enc: main.diag["fail" + tag][:, j] > 0.5 for enc, tag in ENCODER_TAGS.items()}
+    failed = {enc: flags["fail" + tag][:, j] for enc, tag in ENCODER_TAGS.items()}
     starts = {enc: _rising(f) for enc, f in failed.items()}
     out = dict.fromkeys(("detected", "detection_delay", "visible", "visible_delay", "detection_after_visible",
                          "reading_error_at_detection", "isolated_encoder", "isolation_correct",
@@ -293,7 +317,7 @@ def _alarms(campaign, config, run, j: int, main: Trace, ff: Trace, k0, sensors, 
         for k in ks:
             healthy += not injected
             false_alarms += not (injected and k >= k0)
-    unisolated = _rising(main.diag["unisolated"][:, j] > 0.5)
+    unisolated = _rising(flags["unisolated"][:, j])
     false_alarms += sum(1 for k in unisolated if not (mine and k >= k0))
     out.update(healthy_latched=healthy, unisolated_reports=int(unisolated.size), false_alarms=int(false_alarms))
     return out
