@@ -172,14 +172,14 @@ def run_rows(campaign: Campaign, run: RunSpec, robot) -> list[dict]:
         main, off = ff, None
         if not run.fault_free:
             main = metrics.Trace.of(_loop(robot, campaign, run, ws, "run", params, shared, k0, ff_res, actuator,
-                                          sensors, **faults), start=k0)
+                                          sensors, **faults), start=k0, twin=ff)
             if run.encoder is not None:
                 start = k0 if _quiet_before(ff_res, k0) else 0
                 off_params = params_for(robot, campaign, config, sensor_ftc=False)
             else:
                 start, off_params = 0, params_for(robot, campaign, config, adapt_f=False, adapt_rho=False)
             off = metrics.Trace.of(_loop(robot, campaign, run, ws, "off", off_params, shared, start, ff_res,
-                                         actuator, sensors, **faults), start=start)
+                                         actuator, sensors, **faults), start=start, twin=ff)
         row = _run_columns(campaign, run, config)
         bound = campaign.detection["diverged"]
         per_joint = metrics.joint_metrics(campaign, config, run, main, ff, off, k0, sensors, robot)

@@ -69,7 +69,7 @@ on a loaded shoulder is.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -92,46 +92,78 @@ JOINT_FIELDS = [
     ("peak_eta_before", "float"), ("peak_eta_after", "float"), ("f_error_rms", "float"), ("rho_hat_end", "float"),
     ("rho_error_end", "float"), ("rho_hat_max", "float")]
 ENCODER_TAGS = {"primary": "p", "backup": "b"}
+_LARGEST = np.finfo(float).max
 
 
 def columns(joint_names) -> list[tuple[str, str]]:
     return RUN_FIELDS + [(f"{name}.{m}", kind) for name in joint_names for m, kind in JOINT_FIELDS]
 
 
-@dataclass
 class Trace:
-    """What the metrics read of one variant over the whole run (N ticks, N + 1 states).
+    """What the metrics read of one variant, per joint along time: block(name) is (n, ticks)
+    (rows: joints, or encoders [primary, backup] for y), contiguous, so that reductions over time
+    run along memory.
 
-    A variant continued from the fault-free twin at tick `start` holds its own values only from
-    tick (and state) `start` on; before it, it equals the twin, and the metrics read the twin
-    there (whole(): a series over the whole run)."""
+    A variant continued from the fault-free twin at tick `start` is simulated only from there
+    on; before it, it equals the twin.  Its blocks begin at tick (state) `start`: since(name, k)
+    reads from tick k >= start, whole(name, ff) the whole run with the twin's ticks before it.
+    State blocks (q, qd, e, f_hat, rho_hat) have one column more than tick blocks (tau, sat, y,
+    the tick's diag names, cntp, cntb after each tick, f_true, loe)."""
 
-    e: np.ndarray          # (N + 1, n) true error q - q_d
-    q: np.ndarray          # (N + 1, n) true angle
-    qd: np.ndarray         # (N + 1, n) true velocity
-    tau: np.ndarray        # (N, n) commanded torque
-    sat: np.ndarray        # (N, n) torque at its limit
-    y: np.ndarray          # (N, 2n) readings [primary, backup]
-    diag: dict             # name -> (N, n): Rp, Rb, etap, etab, D, failp, failb, unisolated
-    cnt: dict              # "p", "b" -> (N, n) suspect counters after each tick
-    f_hat: np.ndarray      # (N + 1, n)
-    rho_hat: np.ndarray    # (N + 1, n)
-    f_true: np.ndarray     # (N, n)
-    loe: np.ndarray        # (N, n)
-    start: int = 0         # first tick simulated by this variant
+    STATES = ("q", "qd", "f_hat", "rho_hat")                                     # FtcResult properties
+    TICKS = {"tau": "tau", "y": "y", "f_true": "fault_torque", "loe": "loe"}      # name: FtcResult field
+
+    def __init__(self, res, start: int = 0, q_d: np.ndarray | None = None):
+        self.res, self.start = res, start
+        self._blocks: dict = {}
+        self._q_d = q_d                # the reference's (n, N + 1) positions, if already transposed
+
+    def q_d(self) -> np.ndarray:
+        """(n, N + 1) the reference positions over the whole run (shared by the variants of a run)."""
+        if self._q_d is None:
+            self._q_d = np.ascontiguousarray(self.res.q_d.T)
+        return self._q_d
 
     @classmethod
-    def of(cls, res, start: int = 0) -> "Trace":
-        names = ("Rp", "Rb", "etap", "etab", "D", "failp", "failb", "unisolated")
-        return cls(res.error, res.q, res.qd, res.tau, res.saturated, res.y,
-                   {k: res.diag_block(k) for k in names},
-                   {t: res.state_block("cnt" + t)[1:] for t in ("p", "b")}, res.f_hat, res.rho_hat,
-                   res.fault_torque, res.loe, start)
+    def of(cls, res, start: int = 0, twin: "Trace | None" = None) -> "Trace":
+        """The Trace of an FtcResult (twin: the fault-free Trace of the same run, whose
+        transposed reference it shares)."""
+        return cls(res, start, None if twin is None else twin.q_d())
 
-    def whole(self, series: np.ndarray, twin: np.ndarray) -> np.ndarray:
-        """`series`, one of this variant's arrays, over the whole run: before `start`, the same
-        array of the fault-free twin (`twin`)."""
-        return series if self.start == 0 else np.concatenate([twin[:self.start], series[self.start:]])
+    def block(self, name: str) -> np.ndarray:
+        if name not in self._blocks:
+            res, k = self.res, self.start
+            if name == "e":
+                value = self.block("q") - self.q_d()[:, k:]
+            elif name == "sat":
+                value = self.block("saturated") > 0.5
+            else:
+                if name in self.STATES:
+                    view = getattr(res, name)[k:]
+                elif name in ("cntp", "cntb"):
+                    view = res.state_block(name)[k + 1:]
+                elif name in self.TICKS:
+                    view = getattr(res, self.TICKS[name])[k:]
+                else:
+                    view = res.diag_block(name)[k:]
+                value = np.ascontiguousarray(view.T)
+            self._blocks[name] = value
+        return self._blocks[name]
+
+    def since(self, name: str, k: int) -> np.ndarray:
+        """Block `name` from tick (state) k on, k >= start."""
+        assert k >= self.start, (name, k, self.start)
+        return self.block(name)[:, k - self.start:]
+
+    def whole(self, name: str, ff: "Trace") -> np.ndarray:
+        """Block `name` over the whole run: the fault-free twin's before `start`."""
+        own = self.block(name)
+        return own if self.start == 0 else np.concatenate([ff.block(name)[:, :self.start], own], axis=1)
+
+    def parts(self, name: str, ff: "Trace") -> list:
+        """whole() as its pieces, to reduce without joining them."""
+        own = self.block(name)
+        return [own] if self.start == 0 else [ff.block(name)[:, :self.start], own]
 
 
 def _value(x):
@@ -145,8 +177,11 @@ def _value(x):
     return x
 
 
-def _rising(flag: np.ndarray) -> np.ndarray:
-    return np.flatnonzero(np.diff(np.concatenate([[0], flag.astype(int)])) == 1)
+def _rising(flags: np.ndarray) -> np.ndarray:
+    """(n, N) booleans -> True where a row turns True (at column 0 if it starts True)."""
+    edges = flags.copy()
+    edges[:, 1:] &= ~flags[:, :-1]
+    return edges
 
 
 def _first_stretch(flag: np.ndarray, length: int) -> int | None:
@@ -161,31 +196,32 @@ def _first_stretch(flag: np.ndarray, length: int) -> int | None:
 def diverged(trace: Trace | None, ff: Trace, bound: float) -> bool | None:
     if trace is None:
         return None
-    e = trace.whole(trace.e, ff.e)
-    return bool(not np.all(np.isfinite(e)) or np.abs(e).max() > bound)
+    worst = max(np.abs(e).max() for e in trace.parts("e", ff))     # NaN if a value is NaN
+    return bool(not np.isfinite(worst) or worst > bound)
 
 
-def _rms_cols(x: np.ndarray) -> list:
-    """Per-column RMS (None for no rows)."""
-    return list(np.sqrt(np.mean(np.square(x), axis=0))) if x.shape[0] else [None] * x.shape[1]
+def _rms(x: np.ndarray) -> list:
+    """Per-row RMS (None for no columns)."""
+    return list(np.sqrt(np.mean(np.square(x), axis=1))) if x.shape[1] else [None] * x.shape[0]
 
 
-def _max_cols(x: np.ndarray) -> list:
-    """Per-column max |x|, inf where a value is not finite (None for no rows)."""
-    if not x.shape[0]:
-        return [None] * x.shape[1]
-    finite = np.all(np.isfinite(x), axis=0)
-    return list(np.where(finite, np.abs(np.nan_to_num(x)).max(axis=0), math.inf))
+def _max(x: np.ndarray) -> list:
+    """Per-row max |x|, inf where a value is not finite (None for no columns)."""
+    if not x.shape[1]:
+        return [None] * x.shape[0]
+    worst = np.abs(x).max(axis=1)          # NaN where a value is NaN, inf where one is infinite
+    return list(np.where(np.isfinite(worst), worst, math.inf))
 
 
 def chatter(tau: np.ndarray, window: int) -> np.ndarray:
-    """Per joint RMS of tau minus its centred moving average over `window` ticks."""
-    if window < 2 or tau.shape[0] < window:
-        return np.zeros(tau.shape[1])
-    total = np.cumsum(np.vstack([np.zeros((1, tau.shape[1])), tau]), axis=0)
-    avg = (total[window:] - total[:-window]) / window
+    """Per joint RMS of tau (n, N) minus its centred moving average over `window` ticks."""
+    if window < 2 or tau.shape[1] < window:
+        return np.zeros(tau.shape[0])
+    total = np.zeros((tau.shape[0], tau.shape[1] + 1))
+    np.cumsum(tau, axis=1, out=total[:, 1:])
+    avg = (total[:, window:] - total[:, :-window]) / window
     lo = (window - 1) // 2
-    return np.sqrt(np.mean((tau[lo:lo + avg.shape[0]] - avg) ** 2, axis=0))
+    return np.sqrt(np.mean((tau[:, lo:lo + avg.shape[1]] - avg) ** 2, axis=1))
 
 
 def steady_friction(v: np.ndarray, f: dict) -> np.ndarray:
@@ -230,72 +266,76 @@ def joint_metrics(campaign, config, run, main: Trace, ff: Trace, off: Trace | No
                   sensors, robot) -> list[dict]:
     """The JOINT_FIELDS of every joint (see the module docstring), one dict per joint."""
     dt = campaign.dt
-    n_ticks, n = main.tau.shape
+    n, n_ticks = main.block("tau").shape[0], main.res.tau.shape[0]
     faulty = k0 is not None
     split = k0 if faulty else n_ticks + 1            # before the onset every variant is the fault-free twin
-    cols = {"rms_before": _rms_cols(ff.e[:split]), "max_before": _max_cols(ff.e[:split])}
+    e_before = ff.block("e")[:, :split]
+    cols = {"rms_before": _rms(e_before), "max_before": _max(e_before)}
     none = [None] * n
-    cols["rms_after"] = _rms_cols(main.e[k0:]) if faulty else none
-    cols["max_after"] = _max_cols(main.e[k0:]) if faulty else none
-    cols["rms_after_fault_free"] = _rms_cols(ff.e[k0:]) if faulty else none
-    cols["rms_after_no_ftc"] = _rms_cols(off.e[k0:]) if off is not None else none
-    cols["max_after_no_ftc"] = _max_cols(off.e[k0:]) if off is not None else none
-    cols["saturation_time"] = list(main.whole(main.sat, ff.sat).sum(axis=0) * dt)
-    chatter_ticks = int(round(campaign.detection["chatter_window"] / dt))
-    cols["chatter"] = list(chatter(main.whole(main.tau, ff.tau), chatter_ticks))
-    before = _peaks(ff, slice(0, min(split, n_ticks)))
-    after = _peaks(main, slice(k0, None)) if faulty else None
+    cols["rms_after"] = _rms(main.since("e", k0)) if faulty else none
+    cols["max_after"] = _max(main.since("e", k0)) if faulty else none
+    cols["rms_after_fault_free"] = _rms(ff.since("e", k0)) if faulty else none
+    cols["rms_after_no_ftc"] = _rms(off.since("e", k0)) if off is not None else none
+    cols["max_after_no_ftc"] = _max(off.since("e", k0)) if off is not None else none
+    cols["saturation_time"] = list(sum(s.sum(axis=1) for s in main.parts("sat", ff)) * dt)
+    cols["chatter"] = list(chatter(main.whole("tau", ff), int(round(campaign.detection["chatter_window"] / dt))))
+    before = _peaks(ff, 0, min(split, n_ticks))
+    after = _peaks(main, k0, n_ticks) if faulty else None
     for name in before:
         cols[f"peak_{name}_before"] = before[name]
         cols[f"peak_{name}_after"] = after[name] if faulty else none
-    window = slice(k0, None) if faulty else slice(None)
-    cols["f_error_rms"] = _rms_cols(main.f_hat[:-1][window] - main.f_true[window])
-    cols["rho_hat_end"] = list(main.rho_hat[-1])
-    cols["rho_error_end"] = list(np.abs(main.rho_hat[-1] - main.loe[-1]))
-    cols["rho_hat_max"] = list(main.whole(main.rho_hat, ff.rho_hat).max(axis=0))
-    flags = {name: main.whole(main.diag[name], ff.diag[name]) > 0.5 for name in ("failp", "failb", "unisolated")}
+    k_from = k0 if faulty else 0
+    cols["f_error_rms"] = _rms(main.since("f_hat", k_from)[:, :-1] - main.since("f_true", k_from))
+    rho_hat = main.block("rho_hat")
+    cols["rho_hat_end"] = list(rho_hat[:, -1])
+    cols["rho_error_end"] = list(np.abs(rho_hat[:, -1] - main.block("loe")[:, -1]))
+    cols["rho_hat_max"] = list(np.max([r.max(axis=1) for r in main.parts("rho_hat", ff)], axis=0))
+    edges = {name: _rising(np.concatenate([part > 0.5 for part in main.parts(name, ff)], axis=1))
+             for name in ("failp", "failb", "unisolated")}
     out = [{k: v[j] for k, v in cols.items()} for j in range(n)]
     for j in range(n):
-        out[j].update(_alarms(campaign, config, run, j, main, ff, k0, sensors, robot, flags))
+        out[j].update(_alarms(campaign, config, run, j, main, ff, k0, sensors, robot, edges))
     return [{k: _value(v) for k, v in d.items()} for d in out]
 
 
-def _peaks(trace: Trace, window: slice) -> dict:
-    """Per joint, the peaks over the ticks `window` of |y_p - y_b| (valid readings), |R| and |eta|
-    (the larger of the two encoders'), 0 for an empty window."""
-    n = trace.tau.shape[1]
-    y = trace.y[window]
-    valid = np.isfinite(y[:, :n]) & np.isfinite(y[:, n:])
-    d = trace.diag
-    series = {"D": np.where(valid, np.abs(np.nan_to_num(d["D"][window])), 0.0),
-              "R": np.nan_to_num(np.maximum(np.abs(d["Rp"][window]), np.abs(d["Rb"][window]))),
-              "eta": np.nan_to_num(np.maximum(np.abs(d["etap"][window]), np.abs(d["etab"][window])))}
-    return {name: list(x.max(axis=0, initial=0.0)) for name, x in series.items()}
+def _peaks(trace: Trace, k_from: int, k_to: int) -> dict:
+    """Per joint, the peaks over ticks k_from..k_to-1 of |y_p - y_b| (valid readings), |R| and
+    |eta| (the larger of the two encoders'), 0 for no ticks."""
+    d = {name: trace.since(name, k_from)[:, :k_to - k_from] for name in ("D", "Rp", "Rb", "etap", "etab")}
+    y = trace.since("y", k_from)[:, :k_to - k_from]
+    n = d["D"].shape[0]
+    valid = np.isfinite(y[:n]) & np.isfinite(y[n:])
+    series = {"D": (np.abs(d["D"]), valid),
+              "R": (np.maximum(np.abs(d["Rp"]), np.abs(d["Rb"])), True),       # NaN if either is NaN
+              "eta": (np.maximum(np.abs(d["etap"]), np.abs(d["etab"])), True)}
+    # fmax skips NaN (a NaN tick counts as 0); an infinite peak becomes the largest float
+    return {name: list(np.minimum(np.fmax.reduce(x, axis=1, where=where, initial=0.0), _LARGEST))
+            for name, (x, where) in series.items()}
 
 
-def _alarms(campaign, config, run, j: int, main: Trace, ff: Trace, k0, sensors, robot, flags: dict) -> dict:
-    """Detection, isolation, isolability and alarms of joint j (flags: the whole run's failp,
-    failb and unisolated, booleans)."""
+def _alarms(campaign, config, run, j: int, main: Trace, ff: Trace, k0, sensors, robot, edges: dict) -> dict:
+    """Detection, isolation, isolability and alarms of joint j (edges: where the whole run's
+    failp, failb and unisolated turn on, _rising)."""
     dt = campaign.dt
-    n_ticks, n = main.tau.shape
+    n = main.block("tau").shape[0]
     mine = (not run.fault_free and run.encoder is not None and run.joint == j)
-    failed = {enc: flags["fail" + tag][:, j] for enc, tag in ENCODER_TAGS.items()}
-    starts = {enc: _rising(f) for enc, f in failed.items()}
+    starts = {enc: np.flatnonzero(edges["fail" + tag][j]) for enc, tag in ENCODER_TAGS.items()}
     out = dict.fromkeys(("detected", "detection_delay", "visible", "visible_delay", "detection_after_visible",
                          "reading_error_at_detection", "isolated_encoder", "isolation_correct",
                          "isolation_delay", "reading_error_at_isolation", "isolable"))
-    if mine:
-        suspect = (main.cnt["p"][k0:, j] > 0) | (main.cnt["b"][k0:, j] > 0) | \
-                  (np.abs(main.diag["D"][k0:, j]) > config.threshold[j])
+    if mine:                     # main is simulated from k0 on: its blocks' column i is tick k0 + i
+        suspect = (main.since("cntp", k0)[j] > 0) | (main.since("cntb", k0)[j] > 0) | \
+                  (np.abs(main.since("D", k0)[j]) > config.threshold[j])
         k_det = k0 + int(np.argmax(suspect)) if suspect.any() else None
         out["detected"] = k_det is not None
         col = j + (0 if run.encoder == "primary" else n)
-        reading_error = np.abs(main.y[:, col] - main.q[:-1, j])
-        reading_error[~np.isfinite(main.y[:, col])] = math.inf
+        reading = main.since("y", k0)[col]
+        reading_error = np.abs(reading - main.since("q", k0)[j, :-1])      # ticks k0..N-1
+        reading_error[~np.isfinite(reading)] = math.inf
         if k_det is not None:
             out["detection_delay"] = (k_det - k0) * dt
-            out["reading_error_at_detection"] = reading_error[k_det]
-        k_vis = _first_stretch(reading_error[k0:] >= campaign.detection["visible_error"],
+            out["reading_error_at_detection"] = reading_error[k_det - k0]
+        k_vis = _first_stretch(reading_error >= campaign.detection["visible_error"],
                                int(round(campaign.detection["visible_time"] / dt)))
         out["visible"] = k_vis is not None
         if k_vis is not None:
@@ -308,16 +348,17 @@ def _alarms(campaign, config, run, j: int, main: Trace, ff: Trace, k0, sensors, 
             out["isolation_correct"] = out["isolated_encoder"] == run.encoder
         if run.encoder in latched:
             out["isolation_delay"] = (latched[run.encoder] - k0) * dt
-            out["reading_error_at_isolation"] = reading_error[latched[run.encoder]]
+            out["reading_error_at_isolation"] = reading_error[latched[run.encoder] - k0]
+        q, qd = ff.res.q[:-1], ff.res.qd[:-1]
         out["isolable"] = isolable(robot, campaign, run.fault_class.split("_", 1)[1], j,
-                                   fault_error(sensors, col, ff.q[:-1, j]), ff.q[:-1], ff.qd[:-1], k0)
+                                   fault_error(sensors, col, q[:, j]), q, qd, k0)
     healthy = false_alarms = 0
     for enc, ks in starts.items():
         injected = mine and run.encoder == enc
         for k in ks:
             healthy += not injected
             false_alarms += not (injected and k >= k0)
-    unisolated = _rising(flags["unisolated"][:, j])
+    unisolated = np.flatnonzero(edges["unisolated"][j])
     false_alarms += sum(1 for k in unisolated if not (mine and k >= k0))
     out.update(healthy_latched=healthy, unisolated_reports=int(unisolated.size), false_alarms=int(false_alarms))
     return out
