@@ -35,6 +35,7 @@ $(BENCH_STAMP): $(STAMP)
 bench: $(BENCH_STAMP) browser
 	$(PYTHON) bench/run.py
 	$(PYTHON) bench/panel_latency.py
+	$(PYTHON) bench/campaign_throughput.py
 
 # the front panel's Run-to-plots latency in headless Chromium (12 s, three variants)
 bench-panel: $(STAMP) browser
