@@ -1,8 +1,8 @@
-"""Where the runtime finds its data: the built-in scenarios and generated robot models.
+"""Where the runtime finds its data: the built-in scenarios, campaigns and generated robot models.
 
-Installed (a wheel), both ship inside the package as ftc_core/data/scenarios and
-ftc_core/data/generated (pyproject.toml maps the repository's scenarios/ and generated/
-there).  In a source checkout (an editable install, the tests) they are those folders
+Installed (a wheel), they ship inside the package as ftc_core/data/scenarios,
+ftc_core/data/campaigns and ftc_core/data/generated (pyproject.toml maps the repository's
+scenarios/, campaigns/ and generated/ there).  In a source checkout (an editable install, the tests) they are those folders
 themselves, next to ftc_core/.
 
 A robot model is a generated folder (with manifest.json).  By name it is looked up, first
@@ -27,6 +27,11 @@ def _data(name: str) -> Path:
 def scenario_dir() -> Path:
     """The built-in scenarios."""
     return _data("scenarios")
+
+
+def campaign_dir() -> Path:
+    """The built-in fault campaigns (`ftc campaign NAME`)."""
+    return _data("campaigns")
 
 
 def model_roots(generated: Sequence[os.PathLike] = ()) -> list[Path]:

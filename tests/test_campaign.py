@@ -113,6 +113,14 @@ def test_bad_options_exit_2_with_one_line(tmp_path, capsys, option, expected):
     assert capsys.readouterr().err.strip() == expected
 
 
+def test_a_builtin_campaign_by_name(capsys):
+    assert spec.resolve("ed7220c").resolve() == SHIPPED.resolve()
+    assert spec.builtin_names() == sorted(p.stem for p in (ROOT / "campaigns").glob("*.toml"))
+    assert ftc_main(["campaign", "nosuch", "--quiet"]) == 2
+    assert capsys.readouterr().err.strip() == ("unknown campaign 'nosuch' (built-in: ed7220c, ed7220c_model_error; "
+                                               "or a path to a .toml file)")
+
+
 def test_a_run_is_drawn_from_seed_and_index_alone():
     c = spec.load(SHIPPED)
     a = [draw.draw(c, 7, i) for i in (0, 5, 999)]

@@ -1,5 +1,5 @@
 """The wheel, installed (not editable) into a fresh venv, works from any folder: the built-in
-scenarios and the generated ED-7220C ship inside it, `ftc_core.load()` finds them and a
+scenarios and campaigns and the generated ED-7220C ship inside it, `ftc_core.load()` finds them and a
 user's own generated folders (by path, --generated DIR, $FTC_GENERATED), and the compiled
 library goes to the user's cache directory, never into the installation.
 
@@ -19,6 +19,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 BUILTIN = sorted(p.stem for p in (ROOT / "scenarios").glob("*.toml"))
+CAMPAIGNS = sorted(p.stem for p in (ROOT / "campaigns").glob("*.toml"))
 SMALL = """title = "a user's own arm"
 robot = "myarm"
 duration = 1.0
@@ -61,6 +62,7 @@ def test_the_package_comes_from_the_wheel_with_its_data(installed):
     assert all(Path(f).is_relative_to(venv) for f in files), files
     data = Path(files[0]).parent / "data"
     assert sorted(p.stem for p in (data / "scenarios").glob("*.toml")) == BUILTIN and "fig10" in BUILTIN
+    assert sorted(p.stem for p in (data / "campaigns").glob("*.toml")) == CAMPAIGNS and "ed7220c" in CAMPAIGNS
     assert (data / "generated" / "ed7220c" / "manifest.json").is_file()
 
 
@@ -80,6 +82,17 @@ def test_ftc_run_and_report_from_another_folder(installed):
     assert list(json.loads((work / "rep" / "metrics.json").read_text())) == BUILTIN
     assert (work / "rep" / "results.md").read_text().startswith("| Figure |")
     assert "<img" in (work / "rep" / "report.html").read_text()
+
+
+def test_ftc_campaign_by_name_and_by_path(installed):
+    """Two short campaigns (one worker, runs of 10 s): the shipped one by name, a user's copy by path."""
+    venv, py, work, env = installed
+    ftc = venv / "bin" / "ftc"
+    _run([ftc, "campaign", "ed7220c", "--runs", 2, "--workers", 1, "--out", "c1", "--quiet"], cwd=work, env=env)
+    assert json.loads((work / "c1" / "summary.json").read_text())["runs"] == 2
+    (work / "mine_campaign.toml").write_text((ROOT / "campaigns" / "ed7220c.toml").read_text())
+    _run([ftc, "campaign", "mine_campaign.toml", "--runs", 1, "--workers", 1, "--quiet"], cwd=work, env=env)
+    assert json.loads((work / "out" / "campaign-mine_campaign" / "summary.json").read_text())["runs"] == 1
 
 
 def test_load_finds_the_builtin_model_and_the_users_own(installed):

@@ -1,4 +1,6 @@
-"""`ftc campaign SPEC.toml [--runs N] [--seed S] [--out DIR] [--scheduler ADDRESS] [--resume]`.
+"""`ftc campaign SPEC.toml|NAME [--runs N] [--seed S] [--out DIR] [--scheduler ADDRESS] [--resume]`.
+
+NAME: a built-in campaign (campaigns/ in a checkout, ftc_core/data/campaigns when installed).
 
 Writes DIR/runs.parquet (parts, as batches finish), DIR/summary.json, DIR/report.html, and
 prints the per-class table; --readme FILE also puts that table between FILE's campaign
@@ -17,7 +19,8 @@ README_END = "<!-- end of campaign -->"
 
 def add_parser(sub) -> None:
     p = sub.add_parser("campaign", help="randomized fault campaign: runs.parquet, summary.json, report.html")
-    p.add_argument("spec", type=Path, help="campaign file, e.g. campaigns/ed7220c.toml")
+    p.add_argument("spec", help="a built-in campaign's name (ed7220c, ed7220c_model_error: campaigns/) or a campaign "
+                   "file, e.g. campaigns/ed7220c.toml")
     p.add_argument("--runs", type=int, help="number of runs (default: the file's `runs`)")
     p.add_argument("--seed", type=int, help="campaign seed (default: the file's `seed`)")
     p.add_argument("--out", type=Path, help="output folder (default out/campaign-<file name>)")
@@ -45,7 +48,8 @@ def main(args) -> int:
     from .store import Store
     from .summary import markdown, summarize
 
-    campaign = spec.load(args.spec)
+    path = spec.resolve(args.spec)
+    campaign = spec.load(path)
     runs = spec.check_runs(args.runs if args.runs is not None else campaign.runs)
     seed = campaign.seed if args.seed is None else args.seed
     if seed < 0:
@@ -54,8 +58,8 @@ def main(args) -> int:
         raise spec.CampaignError("--workers", None, f"must be >= 1, got {args.workers}")
     if args.batch is not None and args.batch < 1:
         raise spec.CampaignError("--batch", None, f"must be >= 1, got {args.batch}")
-    out = args.out or Path("out") / f"campaign-{args.spec.stem}"
-    store = Store(out, campaign.joint_names, Store.identity_of(args.spec, seed, runs))
+    out = args.out or Path("out") / f"campaign-{path.stem}"
+    store = Store(out, campaign.joint_names, Store.identity_of(path, seed, runs))
     store.check(args.resume)
     if not args.scheduler:          # compile and load once here: the worker processes fork with it
         from .execute import robot_for

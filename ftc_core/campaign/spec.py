@@ -17,6 +17,7 @@ import numpy as np
 from ftc_input import InputError, Table, read_toml
 from ftc_input import describe as describe_value
 
+from .. import locate
 from ..scenario.schema import CONTROLLER_KEYS, display
 from ..scenario.schema import robot as read_robot
 from ..scenario.variants import LABEL
@@ -140,6 +141,23 @@ class Campaign:
     @property
     def steps(self) -> int:
         return int(round(self.duration / self.dt))
+
+
+def builtin_names() -> list[str]:
+    return sorted(p.stem for p in locate.campaign_dir().glob("*.toml"))
+
+
+def resolve(name_or_path) -> Path:
+    """A built-in campaign's name (ed7220c) or a path to a TOML file."""
+    text = str(name_or_path)
+    path = Path(text)
+    if path.suffix == ".toml" or path.exists():
+        return path
+    builtin = locate.campaign_dir() / f"{text}.toml"
+    if not builtin.is_file():
+        raise CampaignError("", None, f"unknown campaign {text!r} (built-in: "
+                                      f"{', '.join(builtin_names()) or 'none found'}; or a path to a .toml file)")
+    return builtin
 
 
 def load(path) -> Campaign:
