@@ -63,10 +63,12 @@ panel-screenshot: $(STAMP) browser
 	FTC_PANEL_SCREENSHOT=docs/panel.png $(PYTHON) -m pytest -q tests/test_panel_browser.py -k changing_a_fault
 
 # the shipped ED-7220C fault campaign, sized to finish in about 5 minutes on 2 cores; rewrites the
-# README's campaign table from its summary
+# README's campaign table from its summary, kept as campaigns/ed7220c.summary.json (the table's
+# figures; tests/test_campaign.py checks the README against it and re-simulates its sample runs)
 CAMPAIGN_RUNS ?= 2000
 campaign: $(STAMP)
 	$(VENV)/bin/ftc campaign campaigns/ed7220c.toml --runs $(CAMPAIGN_RUNS) --out out/campaign --readme README.md
+	cp out/campaign/summary.json campaigns/ed7220c.summary.json
 
 clean:
 	rm -rf out build .pytest_cache

@@ -297,6 +297,40 @@ def test_continuing_the_fault_free_twin_from_the_onset_is_the_whole_run(robot):
                      start=(twin, k), **kw)
 
 
+def test_the_campaigns_variants_equal_whole_runs(robot, tmp_path):
+    """execute._loop: each faulty variant from the onset in the thread's reused arrays equals
+    simulate_ftc's whole run from tick 0 (a sensor fault and its FTC-off twin, an actuator fault)."""
+    from ftc_core.simulate import simulate_ftc
+
+    c = spec.load(short_spec(tmp_path))
+    runs = [draw.draw(c, 1, i) for i in range(60)]
+    picked = [next(r for r in runs if r.encoder is not None and r.fault_class != "sensor_nan"),
+              next(r for r in runs if not r.fault_free and r.encoder is None)]
+    ws = execute.workspace(robot, c.steps)
+    for run in picked:
+        fault = run.fault(c)
+        t = c.dt * np.arange(c.steps)
+        k0 = int(np.searchsorted(t, run.onset - 1e-12))
+        sensor = run.encoder is not None
+        kw = {"sensors": execute.sensor_arrays([fault], t, robot.n)} if sensor else \
+            {"actuator": execute.fault_arrays([fault], t, robot.n)}
+        faults = {"sensor_faults": [fault]} if sensor else {"faults": [fault]}
+        shared = execute._shared_inputs(robot, c, run)
+        on = execute.params_for(robot, c, c.configs[0])
+        ff = execute._loop(robot, c, run, ws, "fault_free", on, shared)
+        variants = [(on, k0)] + ([(execute.params_for(robot, c, c.configs[0], sensor_ftc=False), k0)] if sensor else [])
+        for params, k in variants:
+            part = execute._loop(robot, c, run, ws, "run", params, shared, k, ff, **kw, **faults)
+            whole = simulate_ftc(robot, run.references, c.duration, params, dt=c.dt, friction=c.friction,
+                                 q_quantum=c.q_quantum, noise_std=c.noise_std, seed=run.noise_seed, **faults)
+            for name in ("x", "s"):
+                assert np.array_equal(getattr(part, name)[k:], getattr(whole, name)[k:], equal_nan=True), name
+            for name in ("y", "tau", "diag"):
+                assert np.array_equal(getattr(part, name)[k:], getattr(whole, name)[k:], equal_nan=True), name
+            assert np.array_equal(ff.x[:k + 1], whole.x[:k + 1])
+            assert not (np.array_equal(ff.x, whole.x) and np.array_equal(ff.y, whole.y, equal_nan=True))  # a fault
+
+
 def test_model_error_runs_on_a_perturbed_plant(tmp_path):
     shipped = spec.load(ROOT / "campaigns" / "ed7220c_model_error.toml")
     assert shipped.model_error == {"mass": 0.2, "inertia": 0.2, "friction": 0.5}
@@ -314,3 +348,36 @@ def test_model_error_runs_on_a_perturbed_plant(tmp_path):
     assert a["mass_scale"] == [1.0] * 5 and b["mass_scale"] != [1.0] * 5
     # the same motion and noise on another plant: the tracking error changes
     assert a["shoulder.rms_before"] != b["shoulder.rms_before"]
+
+
+COMMITTED = ROOT / "campaigns" / "ed7220c.summary.json"      # written by `make campaign`
+
+
+def test_the_readme_campaign_table_is_the_committed_summary():
+    """The README's campaign block is exactly the formatter's output for the summary `make campaign`
+    wrote (the figures' one home), and that summary is of the shipped SPEC."""
+    from ftc_core.campaign.cli import README_MARKERS, readme_text
+    from ftc_core.report import readme_block
+
+    summary = json.loads(COMMITTED.read_text())
+    assert readme_block((ROOT / "README.md").read_text(), README_MARKERS) == readme_text(summary).strip()
+    assert summary["campaign"] == json.loads(json.dumps(spec.describe(spec.load(SHIPPED)))), \
+        "campaigns/ed7220c.toml changed since `make campaign` wrote campaigns/ed7220c.summary.json"
+
+
+def test_the_committed_summary_is_what_the_code_gives(robot):
+    """Re-simulate the committed summary's sample runs: same draws and alarms, tracking within
+    1e-3 (a closed loop with quantised encoders may move last bits on another libm)."""
+    from ftc_core.campaign.summary import SAMPLE_RUNS, sample
+
+    summary = json.loads(COMMITTED.read_text())
+    c = spec.load(SHIPPED)
+    again = sample(execute.run_batch(c, summary["seed"], range(SAMPLE_RUNS)), c)
+    assert len(again) == len(summary["sample"]) == SAMPLE_RUNS
+    for old, new in zip(summary["sample"], again):
+        floats = {k for k, v in old.items() if isinstance(v, list) and any(isinstance(x, float) for x in v)}
+        assert {k: v for k, v in old.items() if k not in floats} == {k: v for k, v in new.items() if k not in floats}, \
+            f"run {old['run']} differs from campaigns/ed7220c.summary.json: run `make campaign`"
+        for k in floats:
+            assert np.allclose(np.array(new[k], float), np.array(old[k], float), rtol=1e-3, atol=1e-9,
+                               equal_nan=True), (old["run"], k)

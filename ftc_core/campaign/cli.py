@@ -44,7 +44,7 @@ def main(args) -> int:
     from . import runner, spec
     from .report import report_html
     from .store import Store
-    from .summary import markdown, summarize
+    from .summary import markdown, sample, summarize
 
     path = spec.resolve(args.spec)
     campaign = spec.load(path)
@@ -70,7 +70,7 @@ def main(args) -> int:
     rows = [r for r in store.read().to_pylist() if r["run"] < runs]
     timing.setdefault("text", "nothing left to run")
     summary = {"campaign": spec.describe(campaign), "seed": seed, "runs": len({r["run"] for r in rows}),
-               "configs": summarize(rows, campaign), "timing": timing}
+               "configs": summarize(rows, campaign), "sample": sample(rows, campaign), "timing": timing}
     (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
     (out / "report.html").write_text(report_html(summary, rows))
     text = markdown(summary)

@@ -14,6 +14,9 @@ Per configuration:
     from the logged peaks, without re-running;
   - `acceptance`: the figures the sensor-FTC issue is judged by.
 `timing` (wall and C time, runs/s) is the only part that depends on the machine.
+`sample`: a few columns of the first SAMPLE_RUNS runs of the first configuration (sample()),
+so that a test can re-simulate those runs and check that a committed summary (the README's
+campaign table) is what the code gives.
 """
 from __future__ import annotations
 
@@ -25,6 +28,10 @@ import numpy as np
 from .spec import CLASSES
 
 ROC_THRESHOLDS = [float(x) for x in np.geomspace(1e-4, 1.0, 41)]
+SAMPLE_RUNS = 8
+SAMPLE_RUN_COLUMNS = ("run", "fault_class", "joint", "encoder", "diverged", "diverged_no_ftc", "healthy_latched",
+                      "false_alarms")
+SAMPLE_JOINT_COLUMNS = ("rms_before", "rms_after", "detected", "isolation_correct")    # per joint, in joint order
 
 
 def _pct(values, q):
@@ -120,6 +127,14 @@ def _roc(fault_free: list[dict], faulty: list[dict], joint_names, name: str) -> 
         det = float((seen > thr).mean()) if seen.size else None
         out.append([thr, fa, det])
     return out
+
+
+def sample(rows: list[dict], campaign) -> list[dict]:
+    """The summary's `sample`: runs 0 .. SAMPLE_RUNS - 1 of the first configuration, a few columns."""
+    label, names = campaign.configs[0].label, campaign.joint_names
+    mine = sorted((r for r in rows if r["config"] == label and r["run"] < SAMPLE_RUNS), key=lambda r: r["run"])
+    return [{**{k: r[k] for k in SAMPLE_RUN_COLUMNS},
+             **{k: [r[f"{name}.{k}"] for name in names] for k in SAMPLE_JOINT_COLUMNS}} for r in mine]
 
 
 def summarize(rows: list[dict], campaign) -> dict:
