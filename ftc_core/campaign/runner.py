@@ -8,6 +8,7 @@ alone, so the same --runs and --seed give the same table.
 """
 from __future__ import annotations
 
+import ctypes
 import math
 import os
 import sys
@@ -16,6 +17,22 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 
 from .execute import run_batch
 from .store import Store
+
+
+def keep_freed_memory() -> None:
+    """glibc malloc in this process: no arrays below 32 MB mapped on their own, freed memory kept.
+
+    A run allocates and frees many numpy arrays of 0.1 to 15 MB; by default glibc maps each
+    anew (and trims the heap), so every one page-faults again on first touch.  Called in the
+    local worker processes (and the one process of --workers 1), not in a Dask worker, whose
+    memory is the cluster's to manage."""
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+    except OSError:              # not glibc: nothing to tune
+        return
+    m_trim_threshold, m_mmap_threshold = -1, -3          # malloc.h
+    libc.mallopt(m_mmap_threshold, 32 << 20)
+    libc.mallopt(m_trim_threshold, 1 << 30)
 
 
 def batches(indices: list[int], workers: int, size: int | None = None) -> list[list[int]]:
@@ -86,10 +103,11 @@ def execute(campaign, seed: int, runs: int, store: Store, *, resume: bool = Fals
         workers = workers or os.cpu_count() or 1
         tasks = batches(todo, workers, batch)
         if workers == 1:
+            keep_freed_memory()
             for b in tasks:
                 take(run_batch(campaign, seed, b))
         else:
-            with ProcessPoolExecutor(max_workers=workers) as pool:
+            with ProcessPoolExecutor(max_workers=workers, initializer=keep_freed_memory) as pool:
                 for future in as_completed([pool.submit(run_batch, campaign, seed, b) for b in tasks]):
                     take(future.result())
     return timing(finished, len(todo), time.perf_counter() - start, workers, len(tasks),
