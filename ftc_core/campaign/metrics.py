@@ -69,7 +69,6 @@ on a loaded shoulder is.
 from __future__ import annotations
 
 import math
-from functools import cached_property
 
 import numpy as np
 
