@@ -180,6 +180,7 @@ def _decide(prog, i, enc, st, par):
     held = _select(active, enc["b"]["freeze"], enc["p"]["freeze"])
     spare = _select(active, enc["p"]["freeze"], enc["b"]["freeze"])
     use_b = prog.let(_select(ftc_on * held * (1 - spare), 1 - active, active), "ub")
+    out["use_b"] = use_b
     for key in ("q", "v"):
         out[key + "fb"] = prog.let(_select(use_b, enc["b"][key], enc["p"][key]), key + "fb")
     out["active"] = active
@@ -218,10 +219,11 @@ def ftc_tick(model: RigidBodyModel) -> Program:
     law = control_law(prog, model, column("qfb"), column("vfb"), ref, xc, g, dt,
                       adapt_gate=sp.Matrix([1 - d["unisolated"] for d in dec]))
 
-    # Stage 4, the observers' model acceleration: at the feedback for the active encoder's
+    # Stage 4, the observers' model acceleration: at the feedback for the feeding encoder's
     # observer (M, C, G and F_hat shared with the law); the other observer's adds the gravity
     # and friction change to its own estimate to first order, M^-1 dG/dq (q_fb - q_other), so
-    # that each observer judges its own encoder against the model.  The observers take the
+    # that each observer judges its own encoder against the model (for the feeding observer
+    # that change is zero, so it is formed once).  The observers take the
     # torque commanded, not the law's estimate of what reaches the joint ((1 - rho_hat) tau +
     # f_hat): an actuator fault then shows in both observers' d alike and cancels in their
     # comparison, while f_hat winding up behind a faulty encoder leaves the healthy
@@ -232,14 +234,16 @@ def ftc_tick(model: RigidBodyModel) -> Program:
     rhs = prog.let_matrix(applied - bias(prog, model, vfb) - g.friction_comp * law.friction_hat, "ra")
     acc_fb = ldl_substitute(prog, factor, rhs)
     pick = lambda key, t: sp.Matrix([enc[i][t][key] for i in range(n)])
-    acc = {}
-    for t in ENCODERS:
-        q_t, v_t = pick("q", t), pick("v", t)
-        friction_change = sp.Matrix([_friction_change(joint.friction, law.friction_hat[i], vfb[i], v_t[i],
-                                                      law.stribeck[i]) for i, joint in enumerate(robot.joints)])
-        shift = prog.let_matrix(model.gravity_jacobian_times(prog, qfb - q_t)
-                                + g.friction_comp * friction_change, "dg" + t)
-        acc[t] = prog.let_matrix(acc_fb + ldl_substitute(prog, factor, shift), "a" + t)
+    use_b = column("use_b")
+    other = {key: sp.Matrix([_select(use_b[i], enc[i]["p"][key], enc[i]["b"][key]) for i in range(n)])
+             for key in ("q", "v")}
+    friction_change = sp.Matrix([_friction_change(joint.friction, law.friction_hat[i], vfb[i], other["v"][i],
+                                                  law.stribeck[i]) for i, joint in enumerate(robot.joints)])
+    shift = prog.let_matrix(model.gravity_jacobian_times(prog, qfb - other["q"])
+                            + g.friction_comp * friction_change, "dg")
+    acc_other = prog.let_matrix(acc_fb + ldl_substitute(prog, factor, shift), "ao")
+    acc = {"p": sp.Matrix([_select(use_b[i], acc_other[i], acc_fb[i]) for i in range(n)]),
+           "b": sp.Matrix([_select(use_b[i], acc_fb[i], acc_other[i]) for i in range(n)])}
 
     nxt = {k: [] for k, _ in STATE}
     base_k = dt / par["baseline_tau"]
