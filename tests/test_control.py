@@ -128,23 +128,22 @@ def test_combined_estimator_splits_a_loss_of_effectiveness_between_rho_and_f(rob
     assert not ftc.saturated.any()
 
 
-def test_rho_adaptation_in_the_firmware_tick_is_unstable(robot, gains):
-    """Known gap (issue 12, item 5), asserted as measured: in the firmware tick, whose velocity
-    is the observers', adapt_rho drives rho_hat to its 0.9 bound on every joint but the wrist
-    roll even without a fault, the torque saturates most of the run, and without friction in
-    the plant the arm runs away.  The campaign and the scenarios therefore run adapt_rho off."""
+@pytest.mark.parametrize("friction", [True, False])
+def test_rho_adaptation_in_the_firmware_tick_is_stable_but_drifts_without_a_fault(robot, gains, friction):
+    """With adapt_rho on in the tick (observer velocity), with or without friction: no
+    saturation and tracking within 0.1 mrad RMS (measured 0.049-0.056 mrad).  Known gap
+    (issue 12, item 5), asserted as measured: without a fault rho_hat still drifts, to
+    0.003-0.20 per joint (the target is <= 0.05), because f_hat and rho_hat can trade one
+    another along the motion; the campaign and the scenarios run adapt_rho off."""
     from ftc_core.design import tick_params
     from ftc_core.simulate import simulate_ftc
 
-    params = tick_params(robot, gains.with_(adapt_rho=True, gamma_rho=10.0))
+    params = tick_params(robot, gains.with_(adapt_rho=True, gamma_rho=10.0, friction_comp=friction))
     sensing = dict(q_quantum=np.radians(1 / 48), noise_std=1e-4, seed=3)
-    free = simulate_ftc(robot, MOTION, 10.0, params, **sensing)
-    assert np.sum(free.rho_hat[-1] >= 0.85) >= 3                              # measured 4 of 5 at 0.9
-    assert free.saturated[:, :4].mean() >= 0.5                                # measured 0.58-0.91
-    frictionless = tick_params(robot, gains.with_(adapt_rho=True, gamma_rho=10.0, friction_comp=False))
-    no_friction = simulate_ftc(robot, MOTION, 10.0, frictionless, friction=False, **sensing)
-    runaway = no_friction.rms_error(6.0, 10.0).max()       # measured ~2600 rad; with glibc's FMA/AVX2
-    assert not np.isfinite(runaway) or runaway > 1.0       # paths off the state goes non-finite
+    free = simulate_ftc(robot, MOTION, 10.0, params, friction=friction, **sensing)
+    assert not free.saturated.any()
+    assert np.all(free.rms_error(6.0, 10.0) <= 1e-4)
+    assert 0.1 <= free.rho_hat[-1].max() <= 0.25                               # measured 0.17 / 0.20
 
 
 def test_fault_beyond_the_torque_margin_is_flagged_and_stays_finite(robot, gains):
