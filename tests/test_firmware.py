@@ -330,7 +330,9 @@ def test_arm_size_and_stack_within_budget(arm, law):
     report = json.loads(out.read_text())
     law = report["functions"][fn]
     assert 0 < law["call_graph_bytes"] <= 32 * 1024
-    assert 0 < law["stack_bytes"] <= 4096 and law["stack_kind"] == "static"
+    # the exported symbol may be a tail call into its body (a 0-byte frame): the deepest static
+    # frame sum along its call graph is what it needs
+    assert 0 < law["worst_stack_static"] <= 4096 and law["stack_kind"] == "static"
     assert 0 < report["qemu"]["stack_used"] <= 4096
-    assert law["static_instructions"] > 1000 and report["law_instructions_mean"] > 1000
+    assert law["call_graph_static_instructions"] > 1000 and report["law_instructions_mean"] > 1000
     assert report["data"] + report["bss"] <= 128 * 1024 and report["text"] <= 1024 * 1024

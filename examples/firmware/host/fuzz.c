@@ -112,7 +112,10 @@ static real nominal(const fuzz_fn* f, const char* name, casadi_int i) {
   if (!strcmp(name, "y")) return (real)uniform(q_min[j], q_max[j]);   /* encoders [primary, backup] */
 #ifdef FTC_FUZZ_TICK
   if (!strcmp(name, "s")) {     /* tick state: observers near the joint range, nothing failed */
-    if (i < FTC_UC(_S_ETAP)) return block % 2 ? (real)uniform(-qd_max[j], qd_max[j]) : (real)uniform(q_min[j], q_max[j]);
+    if ((i >= FTC_UC(_S_Q1P) && i < FTC_UC(_S_Q1P) + NQ) || (i >= FTC_UC(_S_Q1B) && i < FTC_UC(_S_Q1B) + NQ))
+      return (real)uniform(q_min[j], q_max[j]);
+    if ((i >= FTC_UC(_S_Q2P) && i < FTC_UC(_S_Q2P) + NQ) || (i >= FTC_UC(_S_Q2B) && i < FTC_UC(_S_Q2B) + NQ))
+      return (real)uniform(-qd_max[j], qd_max[j]);
     if (i >= FTC_UC(_S_TFAILP) && i < FTC_UC(_S_TFAILB) + NQ) return -1;
     return 0;
   }

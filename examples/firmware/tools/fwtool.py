@@ -232,7 +232,8 @@ def _worst_stack(funcs: dict, stack: dict, root: str, memo=None) -> tuple[int, l
     if root in memo:
         return memo[root]
     memo[root] = (0, [root])   # recursion guard
-    own = stack.get(root, (0, ""))[0]
+    # gcc's .su names a clone "f.constprop" where the ELF has "f.constprop.0"
+    own = stack.get(root, stack.get(re.sub(r"\.\d+$", "", root), (0, "")))[0]
     best = (0, [])
     for callee in sorted(_callees(funcs.get(root, [])) - {root}):
         depth = _worst_stack(funcs, stack, callee, memo)
