@@ -120,6 +120,55 @@ def test_host_build_equals_python_simulation(build, law, tmp_path):
     assert abs(result.f_hat[-1, 2] - 5.0) <= 0.05    # the +5 N m fault is estimated (measured 4.9996, 5.0046)
 
 
+def _host_with_encoder_fault(build, tmp_path, add):
+    """The host tick build on the fault-free default scenario with `add` (steps, 2n) added to
+    the readings: (CSV blocks, status line, exit code)."""
+    robot, params, result = fwtool.simulate(3.0, fault=False, law="ftc_tick")
+    scenario = tmp_path / "scenario.txt"
+    fwtool.write_scenario(scenario, robot, params, result, law="ftc_tick", encoder_add=add(robot, result))
+    csv = tmp_path / "host.csv"
+    proc = subprocess.run([str(build / HOST["ftc_tick"][0]), str(scenario), str(csv)], capture_output=True,
+                          text=True, timeout=120)
+    return robot, result, fwtool.read_csv(csv), proc.stdout, proc.returncode
+
+
+def test_firmware_takes_torque_off_when_both_encoders_of_a_joint_fail(build, tmp_path):
+    """Both elbow encoders NaN from 1 s: the tick latches both after its 5-tick persistence and
+    the application takes safe torque off on every joint, to the end (FTC_APP_ERR_SENSORS)."""
+    def add(robot, result):
+        out = np.zeros((result.tau.shape[0], 2 * robot.n))
+        out[1000:, [2, robot.n + 2]] = np.nan
+        return out
+    robot, result, host, out, code = _host_with_encoder_fault(build, tmp_path, add)
+    assert code == 1
+    off = np.flatnonzero(np.all(host["tau"] == 0, axis=1))
+    assert off.size and 1000 <= off[0] <= 1006 and np.array_equal(off, np.arange(off[0], 3000))
+    assert "faults %d " % (3000 - off[0]) in out
+    np.testing.assert_allclose(host["tau"][:1000], result.tau[:1000], rtol=0, atol=1e-12)
+
+
+def test_firmware_stops_on_a_lasting_unisolated_disagreement_then_takes_torque_off(build, tmp_path):
+    """The elbow's backup drifts at 0.1 rad/s from 1 s: no evidence names it, so the tick reports
+    it unisolated (about 20 ms later, at 1.7 mrad) and keeps the primary; 100 ticks later the
+    application freezes the set-point (the arm comes to rest while the reference moves on), and
+    once |D| passes 0.1 rad (about 2 s) it takes torque off."""
+    def add(robot, result):
+        out = np.zeros((result.tau.shape[0], 2 * robot.n))
+        out[1000:, robot.n + 2] = 0.1 * (result.t[1000:-1] - 1.0)
+        return out
+    robot, result, host, out, code = _host_with_encoder_fault(build, tmp_path, add)
+    n = robot.n
+    unisolated = host["diag"][:, robot.manifest["controller"]["tick"]["diag"].index("unisolated") * n + 2] > 0.5
+    first = int(np.argmax(unisolated))
+    assert unisolated.any() and 1005 <= first <= 1030                       # 1.7 mrad at 0.1 rad/s: 17 ms
+    assert code == 1
+    off = int(np.flatnonzero(np.all(host["tau"] == 0, axis=1))[0])
+    assert 1950 <= off <= 2050
+    held = slice(first + 300, off)                                       # set-point frozen: at rest
+    assert np.abs(host["x"][held, n:2 * n]).max() <= 0.01
+    assert np.abs(result.x[first + 300:off, n:2 * n]).max() >= 0.1      # while the reference moves
+
+
 # ---- float build -----------------------------------------------------------------------------
 def test_prelude_maps_maths_and_literals_by_casadi_real():
     code = "a=-4.0899999999999999e-03;\nb=(2.*a);\nc=casadi_fabs(sin(b));\n/* 3.5 sin( */ d=fmax(1e-05,.5);\n"

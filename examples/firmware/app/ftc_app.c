@@ -80,9 +80,14 @@ static int need_reset = 1;
      (zero torque on every joint, FTC_APP_ERR_SENSORS; the brake is the board's business);
    - an unisolated disagreement (the tick keeps the encoder it had) lasting
      FTC_APP_UNISOLATED_TICKS: a controlled stop, the set-point frozen at the feedback
-     estimate with zero velocity and acceleration, until ftc_app_init. */
+     estimate with zero velocity and acceleration, until ftc_app_init;
+   - an unisolated disagreement beyond FTC_APP_UNISOLATED_LIMIT rad: the encoder in the loop may
+     be the wrong one and the stop may not hold (a stuck reading), so safe torque off. */
 #ifndef FTC_APP_UNISOLATED_TICKS
 #define FTC_APP_UNISOLATED_TICKS 100
+#endif
+#ifndef FTC_APP_UNISOLATED_LIMIT
+#define FTC_APP_UNISOLATED_LIMIT 0.1
 #endif
 static int stopping;                       /* controlled stop engaged */
 static int torque_off;                     /* safe torque off, until ftc_app_init */
@@ -102,6 +107,11 @@ static int reaction_update(void) {
       return FTC_APP_ERR_SENSORS;
     }
     unisolated_ticks[i] = law_diag[FTC_UC(_DT_UNISOLATED) + i] > FTC_REAL(0.5) ? unisolated_ticks[i] + 1 : 0;
+    if (unisolated_ticks[i] > 0 && FTC_MATHR(fabs)(law_diag[FTC_UC(_DT_D) + i]) > FTC_REAL(FTC_APP_UNISOLATED_LIMIT)) {
+      torque_off = 1;
+      status.stopped_joint = i;
+      return FTC_APP_ERR_SENSORS;
+    }
     if (!stopping && unisolated_ticks[i] >= FTC_APP_UNISOLATED_TICKS) {
       stopping = 1;
       status.stopped_joint = i;

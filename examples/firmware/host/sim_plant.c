@@ -19,7 +19,7 @@ static struct {
   long steps, k;
   double dt, friction, q_quantum;
   double x[NX], x_next[NX];
-  double *p, *ref, *f_add, *loe, *q_noise, *v_noise;
+  double *p, *ref, *f_add, *loe, *q_noise, *v_noise, *encoder_add;
   int np;
   FILE* csv;
   int header_done;
@@ -76,6 +76,7 @@ int sim_open(const char* path, const char* csv_path) {
     else if (!strcmp(key, "loe")) S.loe = v;
     else if (!strcmp(key, "q_noise")) S.q_noise = v;
     else if (!strcmp(key, "v_noise")) S.v_noise = v;
+    else if (!strcmp(key, "encoder_add")) S.encoder_add = v;   /* steps x 2 NQ: a sensor fault */
     else { free(v); return fail(path, "unknown key", key); }
   }
   fclose(f);
@@ -90,6 +91,7 @@ int sim_open(const char* path, const char* csv_path) {
   if (!S.loe) S.loe = zeros(S.steps * NQ);
   if (!S.q_noise) S.q_noise = zeros(S.steps * NQ);
   if (!S.v_noise) S.v_noise = zeros(S.steps * NQ);
+  if (!S.encoder_add) S.encoder_add = zeros(S.steps * 2 * NQ);
   S.csv = fopen(csv_path, "w");
   if (!S.csv) return fail(csv_path, "cannot write", NULL);
   return 0;
@@ -97,7 +99,7 @@ int sim_open(const char* path, const char* csv_path) {
 
 int sim_close(void) {
   int bad = S.csv ? fclose(S.csv) != 0 : 1;
-  free(S.p); free(S.ref); free(S.f_add); free(S.loe); free(S.q_noise); free(S.v_noise);
+  free(S.p); free(S.ref); free(S.f_add); free(S.loe); free(S.q_noise); free(S.v_noise); free(S.encoder_add);
   memset(&S, 0, sizeof S);
   return bad;
 }
@@ -114,7 +116,8 @@ void sim_measure(double* y, double* qd) {
   for (i = 0; i < NQ; ++i) {
     double reading = S.x[i] + S.q_noise[S.k * NQ + i];
     double q = S.q_quantum > 0 ? S.q_quantum * floor(reading / S.q_quantum + 0.5) : reading;
-    y[i] = y[NQ + i] = q;
+    y[i] = q + S.encoder_add[S.k * 2 * NQ + i];             /* NaN: a failed reading */
+    y[NQ + i] = q + S.encoder_add[S.k * 2 * NQ + NQ + i];
     qd[i] = S.x[NQ + i] + S.v_noise[S.k * NQ + i];
   }
 }

@@ -77,8 +77,9 @@ def _record(key: str, values) -> str:
 
 
 def write_scenario(path: Path, robot, params, result, friction: bool = True, q_noise=None,
-                   v_noise=None, law: str = "controller_step") -> None:
-    """The scenario file of a finished ftc_core.simulate run (same inputs, tick by tick)."""
+                   v_noise=None, law: str = "controller_step", encoder_add=None) -> None:
+    """The scenario file of a finished ftc_core.simulate run (same inputs, tick by tick).
+    encoder_add: (steps, 2n) added to the [primary, backup] readings (NaN fails a reading)."""
     steps = result.tau.shape[0]
     p = params.vector(layout(robot, law))
     text = ["ftc-scenario 1\n", _record("nq", [robot.n]), _record("steps", [steps]),
@@ -90,6 +91,8 @@ def write_scenario(path: Path, robot, params, result, friction: bool = True, q_n
         text.append(_record("q_noise", q_noise.ravel()))
     if v_noise is not None:
         text.append(_record("v_noise", v_noise.ravel()))
+    if encoder_add is not None:
+        text.append(_record("encoder_add", encoder_add.ravel()))
     Path(path).write_text("".join(text))
 
 
