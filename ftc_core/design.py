@@ -70,10 +70,31 @@ def _k1_for_triple_pole(omega: float, ratio: float) -> float:
 
 def gains_for_bandwidth(robot, omega, dt: float | None = None, lam=1.0, inertia=None,
                         f_max_fraction: float = 0.8, **flags) -> ControllerParams:
-    """Gains placing each joint's adaptive error poles at -omega (rad/s, scalar or per joint).
+    """Gains placing each joint's adaptive error poles at -omega.
 
-    With dt, the design is checked against the servo period: every pole of the ZOH
-    discretisation of the decoupled loop must lie inside |z| < 1 (else ValueError)."""
+    Parameters
+    ----------
+    robot : Robot
+        The loaded robot (its mass matrix gives J when `inertia` is None).
+    omega : float or array_like
+        The bandwidth, rad/s, for every joint or per joint.
+    dt : float, optional
+        The servo period, s: the design is then checked against it (every pole of the ZOH
+        discretisation of the decoupled loop inside |z| < 1, else ValueError).
+    lam : float or array_like
+        Lambda, the weight of e1 in V, N m/rad.
+    inertia : array_like, optional
+        J per joint, kg m^2 (default: the mean diagonal of M over the joint ranges).
+    f_max_fraction : float
+        The projection bound of f_hat as a fraction of tau_max.
+    **flags
+        friction_comp, adapt_f, adapt_rho.
+
+    Returns
+    -------
+    ControllerParams
+        The gains, with gamma_rho = 0 and rho_max = 0.9.
+    """
     n = robot.n
     omega = np.broadcast_to(np.asarray(omega, dtype=float), (n,))
     lam = np.broadcast_to(np.asarray(lam, dtype=float), (n,))
@@ -202,12 +223,31 @@ def residual_threshold(q_quantum: float, noise_std: float) -> float:
 
 def tick_params(robot, controller: ControllerParams, threshold=None, observer: str = "linear",
                 q_quantum: float = ENCODER_QUANTUM, noise_std: float = ENCODER_NOISE, **changes):
-    """Firmware-tick parameters around `controller`.
+    """Firmware-tick parameters around `controller` (docs/sensor_ftc.md explains each).
 
-    observer "linear": extended-state observers at -OBSERVER_BANDWIDTH; "super_twisting": the
-    paper's observer, gains from f+ (observer_gains).  threshold None: detection and residual
-    thresholds from the encoder resolution q_quantum and noise_std; a number (the paper's
-    0.22 rad) sets both."""
+    Parameters
+    ----------
+    robot : Robot
+        The loaded robot.
+    controller : ControllerParams
+        The law's gains (gains_for_bandwidth).
+    threshold : float or array_like, optional
+        None: the detection and residual thresholds derived from `q_quantum` and `noise_std`
+        (detection_threshold, residual_threshold); a number (the paper's 0.22 rad) sets both.
+    observer : {"linear", "super_twisting"}
+        Linear extended-state observers at -OBSERVER_BANDWIDTH, or the paper's super-twisting
+        observer with gains from f+ (observer_gains).
+    q_quantum : float
+        The encoder's count, rad.
+    noise_std : float
+        The encoder noise, rad.
+    **changes
+        Any TickParams field, e.g. sensor_ftc=False.
+
+    Returns
+    -------
+    TickParams
+    """
     from .controller import TickParams
 
     if observer not in OBSERVERS:

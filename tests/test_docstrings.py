@@ -91,16 +91,7 @@ def api_problems(dotted: str) -> list[str]:
     return out
 
 
-# Files other people own today: the lead's design.py, the campaign helper's ftc_core/campaign/.
-# strict: once their docstrings are written these cases pass and the mark must go.
-OWNED_ELSEWHERE = {"ftc_core.design.gains_for_bandwidth", "ftc_core.design.tick_params",
-                   "ftc_core.campaign.spec.load", "ftc_core.campaign.runner.execute",
-                   "ftc_core.campaign.summary.summarize"}
-
-
-@pytest.mark.parametrize("dotted", [
-    pytest.param(d, marks=pytest.mark.xfail(strict=True, reason="docstring not in numpydoc form yet"))
-    if d in OWNED_ELSEWHERE else d for d in PUBLIC])
+@pytest.mark.parametrize("dotted", PUBLIC)
 def test_public_api_is_documented(dotted):
     assert api_problems(dotted) == []
 

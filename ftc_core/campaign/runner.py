@@ -76,7 +76,34 @@ class Progress:
 
 def execute(campaign, seed: int, runs: int, store: Store, *, resume: bool = False, scheduler: str | None = None,
             workers: int | None = None, batch: int | None = None, progress: bool = True) -> dict:
-    """Run what is not done yet; returns the timing of this invocation (see timing())."""
+    """Run the campaign's runs that `store` does not hold yet.
+
+    Parameters
+    ----------
+    campaign : Campaign
+        The SPEC (spec.load).
+    seed : int
+        Run i is drawn from (seed, i) alone.
+    runs : int
+        Runs 0 .. runs - 1.
+    store : Store
+        Where the rows go (DIR/runs.parquet).
+    resume : bool
+        Keep the rows already stored and run only the others.
+    scheduler : str, optional
+        A Dask scheduler address; None: local processes.
+    workers : int, optional
+        Local worker processes (default: the cores).
+    batch : int, optional
+        Runs per task.
+    progress : bool
+        Show the progress bar on stderr.
+
+    Returns
+    -------
+    dict
+        The timing of this invocation (see timing()).
+    """
     done = store.start(resume)
     todo = [i for i in range(runs) if i not in done]
     bar = Progress(runs, runs - len(todo), progress)

@@ -162,6 +162,18 @@ def resolve(name_or_path) -> Path:
 
 
 def load(path) -> Campaign:
+    """Read and validate a campaign SPEC.
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file.
+
+    Returns
+    -------
+    Campaign
+        Raises CampaignError (file, field, message) on a bad SPEC.
+    """
     path = Path(path)
     where = display(path)
     if not path.is_file():

@@ -138,6 +138,20 @@ def sample(rows: list[dict], campaign) -> list[dict]:
 
 
 def summarize(rows: list[dict], campaign) -> dict:
+    """The campaign's summary (summary.json) from its rows.
+
+    Parameters
+    ----------
+    rows : list of dict
+        The rows of runs.parquet.
+    campaign : Campaign
+        The SPEC they were run from.
+
+    Returns
+    -------
+    dict
+        Per configuration: the class tables, the fault-free figures and the ROC curves.
+    """
     names = campaign.joint_names
     out = {}
     for config in campaign.configs:
