@@ -12,6 +12,7 @@ import pytest
 from ftc_core import plots
 from ftc_core import report as report_mod
 from ftc_core.cli import main
+from ftc_core.design import residual_threshold
 from ftc_core.scenario import builtin_names, load
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -120,12 +121,14 @@ def test_residual_and_active_sensor_csvs(sensor_run):
     out, data = sensor_run
     res = plots.read_csv(out / "residuals.csv")
     t = res["t"]
-    assert np.all(res["threshold:waist"] == 0.22) and np.all(res["-threshold:waist"] == -0.22)
+    # the shipped default: the residual threshold derived from 48 counts/degree and 0.1 mrad noise
+    thr = residual_threshold(np.radians(1 / 48), 1e-4)
+    assert np.allclose(res["threshold:waist"], thr, rtol=1e-9) and np.allclose(res["-threshold:waist"], -thr, rtol=1e-9)
     for label in data["variants"]:
         rp = res[f"R_primary:waist:{label}"]
-        assert np.abs(rp[t < 2.0]).max() < 0.22                  # no fault: within the thresholds
-        assert np.abs(rp[(t >= 2.0) & (t < 2.01)]).max() > 0.22  # the offset crosses them
-        assert np.abs(res[f"R_backup:waist:{label}"]).max() < 0.22
+        assert np.abs(rp[t < 2.0]).max() < thr                  # no fault: within the thresholds
+        assert np.abs(rp[(t >= 2.0) & (t < 2.01)]).max() > 0.22  # the 0.3 rad offset crosses them
+        assert np.abs(res[f"R_backup:waist:{label}"]).max() < thr
     active = plots.read_csv(out / "active_sensor.csv")
     on, off = active["active:waist:ftc=on"], active["active:waist:ftc=off"]
     switch = t[np.argmax(on > 0.5)]

@@ -29,7 +29,7 @@ def summary(sc) -> dict:
     """What a run depends on, comparable across two loads."""
     return {"title": sc.title, "robot": sc.robot, "duration": sc.duration, "dt": sc.dt, "focus": sc.focus,
             "references": repr(sc.references), "bandwidth": sc.bandwidth.tolist(),
-            "threshold": sc.threshold.tolist(), "gamma_rho": sc.gamma_rho, "sensing": sc.sensing,
+            "threshold": None if sc.threshold is None else sc.threshold.tolist(), "gamma_rho": sc.gamma_rho, "sensing": sc.sensing,
             "faults": [(f.id, f.model) for f in sc.faults], "claims": sc.claims, "paper": sc.paper,
             "variants": [(v.label, v.loop, v.friction, v.flags, [f.id for f in v.faults]) for v in sc.variants]}
 
@@ -83,7 +83,7 @@ def test_claims_are_kept_while_their_variants_are_in_the_set_up():
     fields = fields_of("fig16")
     fields["variants"] = [dict(v) for v in app.PRESET_VARIANTS]
     kept = form.scenario_table(fields)["claims"]
-    assert len(kept) == 5 and len(fields["extras"]["claims"]) == 8
+    assert len(kept) == 5 and len(fields["extras"]["claims"]) == 9    # fig16 has 9 claims, 5 on these variants
     assert all({c["variant"], c.get("versus", "ftc")} <= {"ftc", "no ftc", "fault-free"} for c in kept)
 
 

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from ftc_core import plots
+from ftc_core.design import detection_threshold
 from ftc_core.cli import main
 from ftc_core.scenario import load
 
@@ -63,7 +64,9 @@ def test_every_fault_edge_is_found_with_its_direction():
 
 def test_the_plots_carry_d_eta_thresholds_and_means(report):
     iso = plots.read_csv(report / "fig15" / "isolation.csv")
-    assert np.all(iso["thr_disagree:waist"] == 0.22) and "eta_primary:shoulder:shoulder incipient" in iso
+    # fig15 runs the shipped default: thresholds derived from its 48 counts/degree and 0.1 mrad noise
+    thr = detection_threshold(np.radians(1 / 48), 1e-4)
+    assert np.allclose(iso["thr_disagree:waist"], thr, rtol=1e-9) and "eta_primary:shoulder:shoulder incipient" in iso
     assert iso["thr_injection:shoulder"][0] > 0 and np.all(iso["-thr_injection:shoulder"] == -iso["thr_injection:shoulder"])
     assert "D:shoulder:waist abrupt" not in iso                  # only the runs that concern the joint
     tau = plots.read_csv(report / "fig11" / "torque.csv")

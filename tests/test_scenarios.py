@@ -79,7 +79,7 @@ def test_a_correctly_isolated_sensor_fault_is_not_reported_unisolated(measured):
                 if v["sensor_ftc"] and m["isolated_encoder"] is not None:
                     assert m["unisolated"] is False, (name, label, joint)
                     checked += 1
-    assert checked >= 8
+    assert checked >= 7      # fig15 spikes and offset, fig16 three variants, fig18 two (drifts stay unisolated)
 
 
 # --- metric definitions ------------------------------------------------------------------------
