@@ -229,9 +229,8 @@ def ftc_tick(model: RigidBodyModel) -> Program:
     # comparison, while f_hat winding up behind a faulty encoder leaves the healthy
     # encoder's observer untouched.
     factor = ldl_factor(prog, law.mass)
-    applied = law.tau
     qfb, vfb = column("qfb"), column("vfb")
-    rhs = prog.let_matrix(applied - bias(prog, model, vfb) - g.friction_comp * law.friction_hat, "ra")
+    rhs = prog.let_matrix(law.tau - bias(prog, model, vfb) - g.friction_comp * law.friction_hat, "ra")
     acc_fb = ldl_substitute(prog, factor, rhs)
     pick = lambda key, t: sp.Matrix([enc[i][t][key] for i in range(n)])
     use_b = column("use_b")

@@ -195,7 +195,8 @@ MODEL_FRACTION = 0.3         # |d| gap
 LINEAR_RANGE = 0.25          # rad: |D| up to which the model test may blame
 OBSERVERS = ("linear", "super_twisting")
 OBSERVER_BANDWIDTH = 80.0     # rad/s, the linear observers' triple pole
-ENCODER_QUANTUM = float(np.radians(1.0 / 48))   # rad, the ED-7220C's 48 counts per degree
+ENCODER_COUNTS_PER_DEGREE = 48.0   # the ED-7220C's encoders: the scenarios' and campaigns' default
+ENCODER_QUANTUM = float(np.radians(1.0 / ENCODER_COUNTS_PER_DEGREE))   # rad
 ENCODER_NOISE = 1e-4          # rad, per encoder
 
 
@@ -217,7 +218,7 @@ def detection_threshold(q_quantum: float, noise_std: float) -> float:
 def residual_threshold(q_quantum: float, noise_std: float) -> float:
     """The largest gap |R| - |R_other| between two healthy encoders' residuals, with margin:
     each residual is the reading's rounding and noise plus the observer's own ripple
-    (about one count at 50 rad/s), so four counts and 10 sigma."""
+    (about one count at OBSERVER_BANDWIDTH), so four counts and 10 sigma."""
     return 4 * q_quantum + 10 * noise_std
 
 

@@ -18,6 +18,7 @@ from ftc_input import InputError, Table, read_toml
 from ftc_input import describe as describe_value
 
 from .. import locate
+from ..design import ENCODER_COUNTS_PER_DEGREE, ENCODER_NOISE
 from ..scenario.schema import CONTROLLER_KEYS, display
 from ..scenario.schema import robot as read_robot
 from ..scenario.variants import LABEL
@@ -293,9 +294,9 @@ def _motions(top: _Table) -> dict:
 
 def _sensing(top: _Table) -> dict:
     table = top.table("sensing", SENSING_KEYS, {})
-    counts = table.number("counts_per_degree", 48.0, low=0)
+    counts = table.number("counts_per_degree", ENCODER_COUNTS_PER_DEGREE, low=0)
     return {"q_quantum": float(np.radians(1.0 / counts)) if counts > 0 else 0.0,
-            "noise_std": table.number("noise_std", 1e-4, low=0)}
+            "noise_std": table.number("noise_std", ENCODER_NOISE, low=0)}
 
 
 def _model_error(top: _Table, manifest: dict) -> dict:

@@ -16,6 +16,7 @@ import numpy as np
 from ftc_input import REQUIRED, InputError, Table, read_toml
 
 from .. import locate
+from ..design import ENCODER_COUNTS_PER_DEGREE, ENCODER_NOISE
 from ..trajectory import Hold, Sinusoid, SmoothMove, Waypoints
 
 LOOPS = ("tick", "controller")
@@ -154,11 +155,11 @@ def controller(top: Table, n: int) -> tuple[Table, np.ndarray, np.ndarray, float
 
 def sensing(top: Table) -> dict:
     sens = top.table("sensing", SENSING_KEYS, {})
-    counts = sens.number("counts_per_degree", 48.0, low=0, high=COUNTS_RANGE[1])
+    counts = sens.number("counts_per_degree", ENCODER_COUNTS_PER_DEGREE, low=0, high=COUNTS_RANGE[1])
     if 0 < counts < COUNTS_RANGE[0]:
         sens.fail("counts_per_degree", f"must be 0 (no quantisation) or >= {COUNTS_RANGE[0]:g}, got {counts:g}")
     return {"q_quantum": float(np.radians(1.0 / counts)) if counts > 0 else 0.0,
-            "noise_std": sens.number("noise_std", 1e-4, low=0, high=NOISE_MAX),
+            "noise_std": sens.number("noise_std", ENCODER_NOISE, low=0, high=NOISE_MAX),
             "velocity_noise_std": sens.number("velocity_noise_std", 2e-3, low=0, high=VELOCITY_NOISE_MAX),
             "seed": sens.integer("seed", 1, low=0, high=SEED_MAX)}
 
