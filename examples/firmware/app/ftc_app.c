@@ -97,7 +97,8 @@ static unsigned unisolated_ticks[FTC_NQ];
 /* The set-point the law gets: the operator's, or the hold of a controlled stop. */
 static const casadi_real* reaction_setpoint(void) { return stopping ? hold : setpoint; }
 
-/* After a tick: FTC_APP_ERR_SENSORS if some joint lost both encoders, else FTC_APP_OK
+/* After a tick: FTC_APP_ERR_SENSORS (safe torque off from now on) if some joint lost both
+   encoders or its unisolated disagreement passed FTC_APP_UNISOLATED_LIMIT, else FTC_APP_OK
    (and a controlled stop engaged once a disagreement stays unisolated too long). */
 static int reaction_update(void) {
   int i, j;
