@@ -1,6 +1,7 @@
 """The `ftc` command: list, run (plots with the CSV behind each), --compare, --fault, report,
 and one-line errors with exit code 2."""
 import json
+import math
 import re
 import subprocess
 import sys
@@ -221,7 +222,9 @@ def test_readme_results_are_the_reports(report):
     """The results block of docs/results.md is what `ftc report` writes on this machine (`make results`
     splices it), to the spread measured over noise seeds and libm code paths: the same rows,
     faults and claims, every text equal, each number within the column's tolerance from
-    tests/results_spread.json (`make spread`), or half a unit of its last printed digit."""
+    tests/results_spread.json (`make spread`), plus one unit of its last printed significant
+    digit: both sides are rounded to report.TABLE_DIGITS, so values within the tolerance that
+    straddle a rounding boundary print one unit apart (134.9 and 135.1 ms as 130 and 140)."""
     from ftc_core.report import README_BEGIN, README_END
 
     readme = (ROOT / "docs" / "results.md").read_text()
@@ -239,6 +242,7 @@ def test_readme_results_are_the_reports(report):
             a, b = NUMBER.findall(mine[k]), NUMBER.findall(readme_row[k])
             assert NUMBER.sub("#", mine[k]) == NUMBER.sub("#", readme_row[k]) and len(a) == len(b), (mine, k)
             for x, y in zip(a, b):
-                last_digit = 10.0 ** -len(y.split(".")[1]) if "." in y else 1.0
-                allowed = tolerance[f"{key} :: {column}"] * max(abs(float(x)), abs(float(y))) + last_digit / 2
+                size = max(abs(float(x)), abs(float(y)))
+                unit = 10.0 ** (math.floor(math.log10(size)) - (report_mod.TABLE_DIGITS - 1)) if size else 0.0
+                allowed = tolerance[f"{key} :: {column}"] * size + unit
                 assert abs(float(x) - float(y)) <= allowed, (mine[:4], column, x, y, allowed)
