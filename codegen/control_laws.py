@@ -136,7 +136,6 @@ class ControlTick:
     diag: sp.Matrix           # [e1, e2, tau_demand, saturated]
     mass: sp.Matrix           # M(q), named: reusable by an observer at the same q
     friction_hat: sp.Matrix   # LuGre model torque at (v, z_hat), before the on/off flag
-    stribeck: sp.Matrix       # g(v) per joint, named
 
 
 def control_law(prog: Program, model: RigidBodyModel, q, v, ref, xc, g: Gains, dt, adapt_gate=None) -> ControlTick:
@@ -152,11 +151,10 @@ def control_law(prog: Program, model: RigidBodyModel, q, v, ref, xc, g: Gains, d
     e1, e2, alpha1, alpha1_dot = tracking_errors(q, v, q_d, qd_d, qdd_d, g)
     e1, e2 = prog.let_matrix(e1, "e1"), prog.let_matrix(e2, "e2")
     alpha1, alpha1_dot = prog.let_matrix(alpha1, "al"), prog.let_matrix(alpha1_dot, "ald")
-    f_model, z_next, stribeck = [], [], []
+    f_model, z_next = [], []
     for i, joint in enumerate(model.robot.joints):
         fp = joint.friction
         gi = prog.let(lugre.stribeck(fp, v[i]), "g")
-        stribeck.append(gi)
         a = prog.let(lugre.bristle_rate_coefficient(fp, v[i], gi), "a")
         zd = prog.let(v[i] - a * z_hat[i], "zd")
         f_model.append(prog.let(lugre.friction_force(fp, v[i], z_hat[i], zd), "fh"))
@@ -179,8 +177,7 @@ def control_law(prog: Program, model: RigidBodyModel, q, v, ref, xc, g: Gains, d
     rho_next = [_clamp(rho_hat[i] - dt * g.adapt_rho * free[i] * g.gamma_rho[i] * tau[i] * e2[i],
                        0, g.rho_max[i]) for i in range(n)]
     return ControlTick(tau, sp.Matrix(z_next + f_next + rho_next),
-                       sp.Matrix.vstack(e1, e2, tau_demand, saturated), m, friction_model,
-                       sp.Matrix(stribeck))
+                       sp.Matrix.vstack(e1, e2, tau_demand, saturated), m, friction_model)
 
 
 def controller_step(model: RigidBodyModel) -> Program:

@@ -21,8 +21,9 @@ The tick runs four stages (docs/sensor_ftc.md draws the decision as a state diag
      of what model error can make a healthy observer inject, while |D| < linear_range (the
      observers' model is shifted to first order from the feedback).  Blamed for `persistence` consecutive ticks (or invalid) -> latched
      failed, and the other encoder feeds back.  A detection that blames neither is `unisolated`:
-     the feedback is the midpoint of the two estimates, whose error is at most |D|/2 whichever
-     encoder is wrong; no encoder is latched on it.
+     the active encoder keeps feeding back (what the loop does without sensor FTC), no encoder
+     is latched on it and the adaptive estimates hold; the application reacts (a controlled
+     stop, then torque off: docs/sensor_ftc.md).
   4. control and observers: the law of control_laws.py at the feedback; both observers advance
      with one M and one LDL^T shared with the law.
 """
@@ -30,6 +31,7 @@ from __future__ import annotations
 
 import sympy as sp
 
+from . import friction as lugre
 from .control_laws import Gains, append_layout, control_law, param_layout as controller_layout
 from .dynamics import RigidBodyModel, bias, ldl_factor, ldl_substitute
 from .program import Program
@@ -45,6 +47,7 @@ TICK_JOINT_PARAMS = [
     ("thr_model", "rad/s^2", "blame: |d| of an observer beyond the other's by this much (the model's bound)"),
     ("linear_range", "rad", "the model test blames only while |D| is below this (first-order model shift)"),
     ("range_margin", "rad", "readings outside [q_min - margin, q_max + margin] are invalid"),
+    ("adapt_deadzone", "rad", "f_hat and rho_hat adapt only while |q_fb - q_d| exceeds this"),
 ]
 TICK_FLAG_PARAMS = [
     ("persistence", "ticks", "consecutive blamed ticks before an encoder is latched failed"),
@@ -55,7 +58,7 @@ TICK_FLAG_PARAMS = [
 ]
 STATE = [  # (name, unit): n values each, then the clock
     ("q1p", "rad"), ("q2p", "rad/s"), ("dp", "rad/s^2"), ("q1b", "rad"), ("q2b", "rad/s"), ("db", "rad/s^2"),
-    ("base", "rad/s^2"), ("ndet", "ticks"), ("z_hat", "rad"), ("f_hat", "N m"), ("rho_hat", "1"),
+    ("z_other", "rad"), ("base", "rad/s^2"), ("ndet", "ticks"), ("z_hat", "rad"), ("f_hat", "N m"), ("rho_hat", "1"),
     ("cntp", "ticks"), ("cntb", "ticks"), ("failp", "0/1"), ("failb", "0/1"), ("active", "0/1"),
     ("tfailp", "s"), ("tfailb", "s"),
 ]
@@ -96,18 +99,17 @@ def _or(*flags) -> sp.Expr:
     return 1 - out
 
 
-def _friction_change(fp, friction_fb, v_fb, v_own, g_fb) -> sp.Expr:
-    """F_model(v_fb) - F(v_own) for an observer at another velocity than the feedback's.
-    The law's LuGre state belongs to v_fb (at rest it holds the stiction), so the other
-    velocity gets the steady curve sgn(v) g + sigma2 v (the sign smoothed over the Stribeck
-    velocity vs, g from g(v_fb) toward Fc), blended in as |v_own - v_fb| grows to vs: equal
-    velocities get the same model, a joint sliding under a stuck reading its sliding friction."""
-    vs, fc = exact(fp.vs), exact(fp.fc)
-    unit = lambda x: sp.Min(sp.Max(x, -1), 1)
-    weight = sp.Min(sp.Abs(v_own - v_fb) / vs, 1)
-    g_own = fc + (g_fb - fc) * (1 - weight)     # toward Coulomb friction once sliding apart
-    steady = g_own * unit(v_own / vs) + exact(fp.sigma2) * v_own
-    return weight * (friction_fb - steady)
+def _other_friction(prog, fp, v_other, z_other, dt):
+    """The LuGre friction at the non-feeding observer's own velocity, with its own bristle
+    state (the feeding observer shares the law's), so that each observer's model holds its
+    joint by stiction at rest and slides it in motion as the plant does.  Returns (F, z after
+    dt); z advances by implicit Euler, (z + dt v) / (1 + dt a), stable with the exact steady
+    state and one exp cheaper than the law's exact update."""
+    g = prog.let(lugre.stribeck(fp, v_other), "go")
+    a = prog.let(lugre.bristle_rate_coefficient(fp, v_other, g), "ao")
+    zd = prog.let(v_other - a * z_other, "zdo")
+    return (prog.let(lugre.friction_force(fp, v_other, z_other, zd), "fo"),
+            (z_other + dt * v_other) / (1 + dt * a))
 
 
 def _readings(prog, joint, i, y, n, st, par):
@@ -214,16 +216,22 @@ def ftc_tick(model: RigidBodyModel) -> Program:
     active = column("active")
 
     xc = sp.Matrix.vstack(st["z_hat"], st["f_hat"], st["rho_hat"])
-    # while a disagreement is unexplained the feedback may be wrong: the adaptive estimates hold
-    # (a stuck reading would otherwise wind f_hat up and drive the joint away)
-    law = control_law(prog, model, column("qfb"), column("vfb"), ref, xc, g, dt,
-                      adapt_gate=sp.Matrix([1 - d["unisolated"] for d in dec]))
+    # The adaptive estimates hold (a) while a disagreement is unexplained, since the feedback
+    # may be wrong, and (b) inside the dead zone |q_fb - q_d| <= adapt_deadzone, an error the
+    # encoder cannot resolve (Peterson and Narendra's bounded-error adaptation): a constant
+    # sub-count error, such as a reading stuck at rest, would otherwise wind f_hat up until the
+    # joint breaks away, and encoder noise would drift rho_hat.
+    qfb = column("qfb")
+    outside = [_flag(sp.Abs(qfb[i] - ref[i]) > par["adapt_deadzone"][i]) for i in range(n)]
+    law = control_law(prog, model, qfb, column("vfb"), ref, xc, g, dt,
+                      adapt_gate=sp.Matrix([(1 - d["unisolated"]) * outside[i] for i, d in enumerate(dec)]))
 
     # Stage 4, the observers' model acceleration: at the feedback for the feeding encoder's
     # observer (M, C, G and F_hat shared with the law); the other observer's adds the gravity
-    # and friction change to its own estimate to first order, M^-1 dG/dq (q_fb - q_other), so
-    # that each observer judges its own encoder against the model (for the feeding observer
-    # that change is zero, so it is formed once).  The observers take the
+    # change to its own estimate to first order, M^-1 dG/dq (q_fb - q_other), and the change
+    # to the LuGre friction at its own velocity with its own bristle state, so that each
+    # observer judges its own encoder against the model (for the feeding observer that change
+    # is zero, so it is formed once).  The observers take the
     # torque commanded, not the law's estimate of what reaches the joint ((1 - rho_hat) tau +
     # f_hat): an actuator fault then shows in both observers' d alike and cancels in their
     # comparison, while f_hat winding up behind a faulty encoder leaves the healthy
@@ -236,8 +244,9 @@ def ftc_tick(model: RigidBodyModel) -> Program:
     use_b = column("use_b")
     other = {key: sp.Matrix([_select(use_b[i], enc[i]["p"][key], enc[i]["b"][key]) for i in range(n)])
              for key in ("q", "v")}
-    friction_change = sp.Matrix([_friction_change(joint.friction, law.friction_hat[i], vfb[i], other["v"][i],
-                                                  law.stribeck[i]) for i, joint in enumerate(robot.joints)])
+    other_friction = [_other_friction(prog, joint.friction, other["v"][i], st["z_other"][i], dt)
+                      for i, joint in enumerate(robot.joints)]
+    friction_change = sp.Matrix([law.friction_hat[i] - other_friction[i][0] for i in range(n)])
     shift = prog.let_matrix(model.gravity_jacobian_times(prog, qfb - other["q"])
                             + g.friction_comp * friction_change, "dg")
     acc_other = prog.let_matrix(acc_fb + ldl_substitute(prog, factor, shift), "ao")
@@ -260,6 +269,7 @@ def ftc_tick(model: RigidBodyModel) -> Program:
         mean_d = (st["dp"][i] + st["db"][i]) / 2
         nxt["base"].append(st["base"][i] + (1 - d["detect"]) * base_k * (mean_d - st["base"][i]))
         nxt["ndet"].append(d["ndet"])
+        nxt["z_other"].append(other_friction[i][1])
         nxt["active"].append(d["active"])
     # a failed encoder's observer is re-seeded from the active one: finite, and ready
     for i in range(n):

@@ -69,7 +69,7 @@ class ControllerParams:
 
 
 TICK_JOINT_FIELDS = ("obs_l1", "obs_l2", "obs_l3", "thr_residual", "thr_disagree", "thr_injection",
-                     "thr_model", "linear_range", "range_margin")
+                     "thr_model", "linear_range", "range_margin", "adapt_deadzone")
 
 
 @dataclass(frozen=True)
@@ -77,9 +77,9 @@ class TickParams:
     """Parameters of the firmware tick: the controller's, then observer and isolation ones.
 
     Defaults (design.tick_params): a linear extended-state observer per encoder with its
-    poles at -50 rad/s, thresholds derived from the encoder resolution and noise (detection)
-    and from the model's uncertainty (blame), 5 consecutive blamed ticks (5 ms) to latch an
-    encoder.  design.tick_params(..., threshold=0.22, observer="super_twisting") is the paper's
+    poles at -80 rad/s, thresholds derived from the encoder resolution and noise (detection,
+    the adaptation dead zone) and from the model's uncertainty (blame), 5 consecutive blamed
+    ticks (5 ms) to latch an encoder.  design.tick_params(..., threshold=0.22, observer="super_twisting") is the paper's
     configuration."""
 
     controller: ControllerParams
@@ -92,6 +92,7 @@ class TickParams:
     thr_model: np.ndarray
     linear_range: np.ndarray
     range_margin: np.ndarray
+    adapt_deadzone: np.ndarray
     persistence: int = 5
     evidence_window: int = 100
     baseline_tau: float = 0.02

@@ -179,6 +179,16 @@ def unknown_input_bound(robot, disturbance=None, samples: int = 256) -> np.ndarr
     return np.max(np.abs(inv) @ d, axis=0)
 
 
+def own_friction_error(robot, samples: int = 256) -> np.ndarray:
+    """Per joint, rad/s^2: the largest acceleration FRICTION_UNCERTAINTY x Fs of the joint's own
+    friction causes on it, max over configurations of M^-1_jj.  The other joints' friction
+    errors reach both of its observers alike and cancel in their comparison; its own differs
+    between two observers at different velocities."""
+    fs = np.array([j["friction"]["fs"] for j in robot.manifest["joints"]])
+    inv = np.linalg.inv(robot.mass_matrix(configurations(robot, samples)))
+    return FRICTION_UNCERTAINTY * fs * np.max(np.diagonal(inv, axis1=1, axis2=2), axis=0)
+
+
 def observer_gains(robot, f_plus=None) -> tuple[np.ndarray, np.ndarray]:
     """Super-twisting gains lambda = 1.5 sqrt(f+), alpha = 1.1 f+ (Levant's rule, proven to
     converge by Seeber & Horn 2017)."""
@@ -192,6 +202,11 @@ def observer_gains(robot, f_plus=None) -> tuple[np.ndarray, np.ndarray]:
 # |d - baseline| at 0.04-0.07 f+ (docs/sensor_ftc.md says how it was measured).
 INJECTION_FRACTION = 0.08    # |d - baseline| gap
 MODEL_FRACTION = 0.3         # |d| gap
+# ... and never below the acceleration a friction error of FRICTION_UNCERTAINTY x Fs causes: two
+# observers at different velocities see different friction errors, which do not cancel (on a
+# light joint, the ED-7220C's wrists, friction error is most of the model error: 0.5 Fs / M is
+# 21 rad/s^2 on the wrist roll, above 8 % of f+).
+FRICTION_UNCERTAINTY = 0.5
 LINEAR_RANGE = 0.25          # rad: |D| up to which the model test may blame
 OBSERVERS = ("linear", "super_twisting")
 OBSERVER_BANDWIDTH = 80.0     # rad/s, the linear observers' triple pole
@@ -220,6 +235,14 @@ def residual_threshold(q_quantum: float, noise_std: float) -> float:
     each residual is the reading's rounding and noise plus the observer's own ripple
     (about one count at OBSERVER_BANDWIDTH), so four counts and 10 sigma."""
     return 4 * q_quantum + 10 * noise_std
+
+
+def adaptation_deadzone(q_quantum: float, noise_std: float) -> float:
+    """|q_fb - q_d| up to which f_hat and rho_hat hold: half a count of rounding and three
+    noise sigmas, what a reading frozen at the true angle can be off by (the tick's
+    adapt_deadzone).  Below it the error is the encoder's, not the loop's, so adapting on it
+    only winds the estimates up."""
+    return q_quantum / 2 + 3 * noise_std
 
 
 def tick_params(robot, controller: ControllerParams, threshold=None, observer: str = "linear",
@@ -265,8 +288,12 @@ def tick_params(robot, controller: ControllerParams, threshold=None, observer: s
     else:
         disagree = residual = full(threshold)
     f_plus = unknown_input_bound(robot)
-    params = TickParams(controller, l1, l2, l3, residual, disagree, INJECTION_FRACTION * f_plus, MODEL_FRACTION * f_plus,
-                        full(LINEAR_RANGE), full(0.2), super_twisting=observer == "super_twisting")
+    friction_error = own_friction_error(robot)
+    injection = np.maximum(INJECTION_FRACTION * f_plus, friction_error)
+    model = np.maximum(MODEL_FRACTION * f_plus, 2 * friction_error)
+    params = TickParams(controller, l1, l2, l3, residual, disagree, injection, model,
+                        full(LINEAR_RANGE), full(0.2), full(adaptation_deadzone(q_quantum, noise_std)),
+                        super_twisting=observer == "super_twisting")
     return params.with_(**changes) if changes else params
 
 

@@ -185,3 +185,25 @@ def test_tick_torque_is_finite_for_any_reading(robot, params):
         assert np.all(np.isfinite(tau)) and np.all(np.abs(tau) <= robot.limits.tau_max + 1e-12)
         assert np.all(np.isfinite(s_next)) and np.all(np.isfinite(diag))
         s = s_next
+
+
+def test_a_reading_stuck_at_rest_cannot_wind_the_loop_up(robot, params):
+    """A primary stuck while the arm holds still: the frozen reading is off the true angle by
+    up to half a count plus its noise, a constant error the loop cannot remove.  Adapting on it
+    winds f_hat up until the joint breaks away, with the stuck reading still in the loop; the
+    adaptation dead zone (design.adaptation_deadzone, 0.48 mrad) holds f_hat instead.  Measured
+    on every joint, seeds 3-7: max error 0.03-1.13 mrad with the dead zone; without it the
+    wrist roll (seed 3) and the elbow (seed 6) run away, f_hat at 1.0 and 16 N m."""
+    from ftc_core.trajectory import Hold
+
+    hold = [Hold(0.0), Hold(-0.5), Hold(0.8), Hold(0.3), Hold(0.0)]
+    sensing = dict(SENSING, seed=3)
+    for joint in range(robot.n):
+        res = simulate_ftc(robot, hold, 10.0, params, sensor_faults=[SensorFault(joint, "primary", "stuck", 2.0)],
+                           **sensing)
+        assert np.abs(res.error[:, joint]).max() <= 3e-3, joint                 # measured <= 1.13 mrad
+    no_deadzone = params.with_(adapt_deadzone=0.0)
+    for joint, seed in ((4, 3), (2, 6)):
+        res = simulate_ftc(robot, hold, 10.0, no_deadzone, sensor_faults=[SensorFault(joint, "primary", "stuck", 2.0)],
+                           **dict(SENSING, seed=seed))
+        assert np.abs(res.error[:, joint]).max() > 0.5, (joint, seed)          # measured 70 and 106 rad
