@@ -30,13 +30,14 @@ ROW_HEIGHT = 190     # px per panel
 GAP = 70             # px between panels (their titles)
 
 
-def _binned(y: np.ndarray, fill: float) -> np.ndarray:
-    """y as (bins, size) rows, the last row padded with `fill`."""
-    bins = min(len(y), BINS)
-    size = -(-len(y) // bins)
-    padded = np.full(bins * size, fill)
+def _blocks(y: np.ndarray, size: int) -> np.ndarray:
+    """y as rows of `size` samples, the last row padded with its own last value (which
+    changes neither its minimum nor where argmin/argmax first find it)."""
+    rows = -(-len(y) // size)
+    padded = np.empty(rows * size)
     padded[:len(y)] = y
-    return padded.reshape(-1, size)
+    padded[len(y):] = y[-1]
+    return padded.reshape(rows, size)
 
 
 def envelope(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -45,19 +46,26 @@ def envelope(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     y = np.asarray(y, dtype=float)
     if len(y) <= 2 * BINS:
         return t, y
+    size = -(-len(y) // BINS)
     invalid = np.isnan(y)
-    size = _binned(y, np.nan).shape[1]
-    low = np.argmin(_binned(np.where(invalid, np.inf, y), np.inf), axis=1)
-    high = np.argmax(_binned(np.where(invalid, -np.inf, y), -np.inf), axis=1)
+    gaps = bool(invalid.any())
+    if gaps:
+        low = _blocks(np.where(invalid, np.inf, y), size).argmin(axis=1)
+        high = _blocks(np.where(invalid, -np.inf, y), size).argmax(axis=1)
+    else:
+        rows = _blocks(y, size)
+        low, high = rows.argmin(axis=1), rows.argmax(axis=1)
     start = size * np.arange(len(low))
-    last = len(y) - 1
-    points = np.column_stack([start + np.minimum(low, high), start + np.maximum(low, high),
-                              np.minimum(start + size - 1, last)])
-    values = y[np.minimum(points, last)]
-    gap = _binned(invalid.astype(float), 0.0).any(axis=1)
+    points = np.column_stack([start + np.minimum(low, high), start + np.maximum(low, high)])
+    if not gaps:
+        return t[points.ravel()], y[points.ravel()]
+    end = np.minimum(start + size - 1, len(y) - 1)
+    gap = _blocks(invalid.astype(float), size).any(axis=1)
+    points = np.column_stack([points, end])
+    values = y[points]
     values[:, 2] = np.nan
     keep = np.column_stack([np.ones((len(low), 2), bool), gap]).ravel()
-    return t[np.minimum(points, last).ravel()[keep]], values.ravel()[keep]
+    return t[points.ravel()[keep]], values.ravel()[keep]
 
 
 def band(t: np.ndarray, y: np.ndarray):
@@ -98,8 +106,10 @@ class _Figure:
             bottom = top - unit + gap
             axis = "" if row == 1 else str(row)
             self.layout[f"yaxis{axis}"] = {"domain": [bottom, top], "title": {"text": label}, "anchor": f"x{axis}"}
+            # one shared time axis: its numbers and title under the bottom panel only
             self.layout[f"xaxis{axis}"] = {"anchor": f"y{axis}", **({"matches": "x"} if row > 1 else {}),
-                                           **({"title": {"text": "t [s]"}} if row == self.rows else {})}
+                                           **({"title": {"text": "t [s]"}} if row == self.rows
+                                              else {"showticklabels": False})}
             self.layout["annotations"].append({"text": title, "x": 0, "xref": "paper", "xanchor": "left",
                                                "y": top, "yref": "paper", "yanchor": "bottom", "showarrow": False,
                                                "font": {"size": 12}})
@@ -146,7 +156,8 @@ class _Figure:
                            legend={"x": 1.01, "y": 1, "font": {"size": 11}}, uirevision=title)
         for key, axis in self.layout.items():
             if key.startswith(("xaxis", "yaxis")):
-                axis.update(gridcolor="#e5e5e5", zerolinecolor="#bbb", linecolor="#888")
+                # "allow": Plotly would otherwise measure every tick label to hide those past the div
+                axis.update(gridcolor="#e5e5e5", zerolinecolor="#bbb", linecolor="#888", ticklabeloverflow="allow")
         return {"data": self.data, "layout": self.layout}
 
 
