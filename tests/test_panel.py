@@ -3,6 +3,7 @@ figures' reduction of 12 000 ticks, and a run equal to `ftc run` on the saved fi
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import tomllib
@@ -126,6 +127,20 @@ def test_the_saved_file_gives_the_same_metrics_with_ftc_run(fig16_three, tmp_pat
                 number = isinstance(value, float)
                 assert other == (pytest.approx(value, rel=1e-9, abs=1e-12) if number else value), (label, joint, key)
     assert [c["passed"] for c in by_cli["claims"]] == [c["passed"] for c in mine["claims"]] == [True] * 5
+
+
+def test_the_variants_run_on_two_threads_as_one_after_the_other():
+    fields = fields_of("fig16")
+    fields["variants"] = [dict(v) for v in app.PRESET_VARIANTS]
+    sc, _ = runner.validate(form.scenario_table(fields), "fig16")
+    assert runner.WORKERS == min(2, os.cpu_count())
+    one_by_one, (shared, cpu) = scenario.run(sc), runner.run_variants(sc)
+    assert cpu > 0
+    assert [r.variant.label for r in shared] == ["ftc", "no ftc", "fault-free"]
+    for a, b in zip(one_by_one, shared):
+        for name in ("t", "x", "xc", "s", "tau", "diag"):
+            assert np.array_equal(getattr(a.result, name), getattr(b.result, name), equal_nan=True), (a.variant.label, name)
+    assert len({id(r) for r in runner._robots[sc.model]}) == runner.WORKERS     # a robot (C buffers) per thread
 
 
 def test_the_figures_show_every_variant_and_mark_the_fault_and_the_isolation(fig16_three):

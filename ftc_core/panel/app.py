@@ -144,7 +144,8 @@ def create_app(start: str | None = "fig16", robot: str | None = None) -> dash.Da
                   Input("run", "n_clicks"), *FORM_STATE, prevent_initial_call=True)
     def run(clicks, *values):
         """Run the set-up: the figures, the tables, and the run's token and CPU seconds (this
-        thread's: a figure that does not grow with the machine's load, unlike wall time)."""
+        thread's and the simulating threads': a figure that does not grow with the machine's
+        load, unlike wall time)."""
         cpu = time.thread_time()
         fields = _form(values)
         try:
@@ -158,7 +159,7 @@ def create_app(start: str | None = "fig16", robot: str | None = None) -> dash.Da
                   f"simulated in {s['simulate']:.2f} s, measured in {s['metrics']:.2f} s")
         focus = [sc.joints[j] for j in sc.focus]
         rows, claims = metric_rows(outcome.metrics, focus), claim_rows(outcome.metrics)
-        cpu = time.thread_time() - cpu
+        cpu = time.thread_time() - cpu + outcome.workers_cpu
         return (*(figs[n] for n in figures.FIGURES), rows, claims, f"{status}; {cpu:.2f} s CPU", token,
                 f"{cpu:.4f}", "")
 

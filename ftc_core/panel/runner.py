@@ -7,19 +7,25 @@ file as <name>.toml (not its temporary folder).
 """
 from __future__ import annotations
 
+import os
 import tempfile
 import threading
 import time
 import tomllib
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
 from .. import metrics, scenario
+from ..robot import load as load_robot
 from .form import toml_text
 
-# One simulation at a time: the loaded robots, their gains and the C work buffers are
-# shared by every browser tab of the server.
+# One set-up at a time: the loaded robots, their gains and the C work buffers are shared by
+# every browser tab of the server.  Within a set-up, the variants run on WORKERS threads, each
+# with its own loaded robot (its own C work buffers); the C loop runs without the GIL.
 _SIMULATION = threading.Lock()
+WORKERS = max(1, min(2, os.cpu_count() or 1))
+_robots: dict = {}      # model -> [Robot], one per worker
 
 
 class SetupError(ValueError):
@@ -33,6 +39,7 @@ class Outcome:
     metrics: dict        # metrics.compute
     toml: str            # the file this run is the run of
     seconds: dict        # wall time: validate, simulate, metrics
+    workers_cpu: float   # CPU seconds of the threads that simulated (run_variants)
 
 
 def file_name(name: str | None) -> str:
@@ -64,7 +71,7 @@ def evaluate(table: dict, name: str | None = None) -> Outcome:
     validated = time.perf_counter()
     with _SIMULATION:
         try:
-            runs = scenario.run(sc)
+            runs, workers_cpu = run_variants(sc)
         except scenario.ScenarioError as error:
             raise SetupError(str(error).splitlines()[0].replace(str(sc.path), sc.path.name)) from None
     simulated = time.perf_counter()
@@ -72,7 +79,32 @@ def evaluate(table: dict, name: str | None = None) -> Outcome:
     result["file"] = sc.path.name
     done = time.perf_counter()
     return Outcome(sc, runs, result, text, {"validate": validated - start, "simulate": simulated - validated,
-                                            "metrics": done - simulated})
+                                            "metrics": done - simulated}, workers_cpu)
+
+
+def run_variants(sc) -> tuple[list, float]:
+    """scenario.run(sc), its variants shared round-robin among WORKERS threads (the same runs:
+    each variant is one scenario.run_variant, whichever robot instance runs it); and the CPU
+    seconds of the worker threads."""
+    workers = min(WORKERS, len(sc.variants))
+    if workers == 1:
+        return scenario.run(sc), 0.0
+    robots = _robots.setdefault(sc.model, [scenario.robot_for(sc)])
+    while len(robots) < workers:
+        robots.append(load_robot(sc.model))
+    if tuple(robots[0].joint_names) != sc.joints:
+        return scenario.run(sc, robot=robots[0]), 0.0      # scenario.run's error
+    scenario.controller_gains(robots[0], sc)                # designed once, before the threads
+
+    def share(w: int) -> tuple[list, float]:
+        cpu = time.thread_time()
+        runs = [(k, scenario.run_variant(robots[w], sc, v)) for k, v in enumerate(sc.variants) if k % workers == w]
+        return runs, time.thread_time() - cpu
+
+    with ThreadPoolExecutor(workers) as pool:
+        parts = list(pool.map(share, range(workers)))
+    done = sorted((kr for runs, _ in parts for kr in runs), key=lambda kr: kr[0])
+    return [run for _, run in done], sum(cpu for _, cpu in parts)
 
 
 def read_file(text: str, filename: str) -> dict:
@@ -84,8 +116,10 @@ def read_file(text: str, filename: str) -> dict:
 
 
 def warm_up(robot: str) -> None:
-    """Compile and load the robot and design its default gains before the first Run."""
-    table = {"title": "warm-up", "robot": robot, "duration": 0.01}
+    """Compile and load the robot (once per worker) and design its default gains before the
+    first Run."""
+    table = {"title": "warm-up", "robot": robot, "duration": 0.01,
+             "variants": [{"label": f"worker {w}"} for w in range(WORKERS)]}
     sc, _ = validate(table)
     with _SIMULATION:
-        scenario.run(sc)
+        run_variants(sc)
