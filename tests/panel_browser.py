@@ -168,6 +168,9 @@ def run_and_time(driver) -> dict:
     driver.execute_script(CLICK, "run")
     done = wait_for(lambda: driver.execute_script(DRAWN, list(GRAPHS), before), "the run's plots")
     done["browser_cpu_s"] = renderer_cpu(driver) - start
+    done["traces"] = driver.execute_script(
+        "return arguments[0].reduce((n, id) => n + document.querySelector('#' + id + ' .js-plotly-plot').data.length, 0);",
+        list(GRAPHS))
     done["server_cpu_s"] = float(driver.execute_script("return document.getElementById('run-cpu').textContent;"))
     return done
 
@@ -230,7 +233,9 @@ def summarise(runs: list[dict]) -> dict:
     server = statistics.median(r["server_cpu_s"] for r in runs)
     browser = statistics.median(r["browser_cpu_s"] for r in runs)
     return {"runs_ms": times, "median_ms": statistics.median(times), "max_ms": max(times),
-            "server_cpu_s": server, "browser_cpu_s": browser, "cpu_s": server + browser}
+            "runs_cpu_s": [round(r["server_cpu_s"] + r["browser_cpu_s"], 3) for r in runs],
+            "server_cpu_s": server, "browser_cpu_s": browser, "cpu_s": server + browser,
+            "traces": runs[-1]["traces"]}
 
 
 if __name__ == "__main__":
