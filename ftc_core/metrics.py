@@ -191,9 +191,10 @@ def _sensor_metrics(scenario, run, j: int) -> dict:
     return out
 
 
-def variant_metrics(scenario, run) -> dict:
-    """A variant's settings and per-joint metrics; a diverged run (see scenario.running) has
-    `diverged` true, `divergence` {time, joint, reason} and no joint metrics."""
+def variant_metrics(scenario, run, joints=None) -> dict:
+    """A variant's settings and per-joint metrics (of the joint indices `joints`; default
+    all); a diverged run (see scenario.running) has `diverged` true, `divergence` {time,
+    joint, reason} and no joint metrics."""
     v = run.variant
     diverged = getattr(run, "diverged", None)
     return {"loop": v.loop, "friction": v.friction, **v.flags, "faults": [f.describe() for f in v.faults],
@@ -202,15 +203,18 @@ def variant_metrics(scenario, run) -> dict:
             "split_time": _num(split_time(scenario, v)), "wall_time_s": round(run.wall_time, 4),
             "diverged": bool(diverged), "divergence": diverged,
             "joints": {} if diverged else {name: joint_metrics(scenario, run, j)
-                                           for j, name in enumerate(scenario.joints)}}
+                                           for j, name in enumerate(scenario.joints)
+                                           if joints is None or j in joints}}
 
 
-def compute(scenario, runs) -> dict:
-    """metrics.json of a scenario: every variant and joint, and the claims checked."""
+def compute(scenario, runs, joints=None) -> dict:
+    """metrics.json of a scenario: every variant and joint (or only the joint indices
+    `joints`: the front panel measures those it shows and those the claims name), and the
+    claims checked."""
     out = {"scenario": scenario.name, "title": scenario.title, "file": str(scenario.path),
            "robot": scenario.robot, "duration": scenario.duration, "dt": scenario.dt,
            "focus": [scenario.joints[j] for j in scenario.focus], "paper": scenario.paper,
-           "variants": {r.variant.label: variant_metrics(scenario, r) for r in runs}}
+           "variants": {r.variant.label: variant_metrics(scenario, r, joints) for r in runs}}
     out["claims"] = evaluate_claims(scenario.claims, out, checked=not scenario.modified)
     return out
 

@@ -129,6 +129,17 @@ def test_the_saved_file_gives_the_same_metrics_with_ftc_run(fig16_three, tmp_pat
     assert [c["passed"] for c in by_cli["claims"]] == [c["passed"] for c in mine["claims"]] == [True] * 5
 
 
+def test_the_page_measures_the_joints_it_shows_as_ftc_run_does(fig16_three):
+    fields = fields_of("fig16")
+    fields["variants"] = [dict(v) for v in app.PRESET_VARIANTS]
+    shown = runner.evaluate(form.scenario_table(fields), "fig16", every_joint=False)
+    joints = {shown.scenario.joints[j] for j in runner.shown_joints(shown.scenario)}
+    assert joints == {"waist"}                     # fig16's focus, and its claims' joint
+    for label, v in shown.metrics["variants"].items():
+        assert v["joints"] == {j: fig16_three.metrics["variants"][label]["joints"][j] for j in joints}
+    assert shown.metrics["claims"] == fig16_three.metrics["claims"]
+
+
 def test_the_variants_run_on_two_threads_as_one_after_the_other():
     fields = fields_of("fig16")
     fields["variants"] = [dict(v) for v in app.PRESET_VARIANTS]

@@ -149,7 +149,7 @@ def create_app(start: str | None = "fig16", robot: str | None = None) -> dash.Da
         cpu = time.thread_time()
         fields = _form(values)
         try:
-            outcome = runner.evaluate(form.scenario_table(fields), fields["extras"].get("name"))
+            outcome = runner.evaluate(form.scenario_table(fields), fields["extras"].get("name"), every_joint=False)
         except runner.SetupError as error:
             return *([no_update] * (len(figures.FIGURES) + 5)), str(error)
         token = f"run{clicks}-{uuid.uuid4().hex[:8]}"

@@ -36,7 +36,7 @@ class SetupError(ValueError):
 class Outcome:
     scenario: object     # scenario.Scenario
     runs: list           # scenario.Run, one per variant
-    metrics: dict        # metrics.compute
+    metrics: dict        # metrics.compute (every joint, or the shown ones: evaluate)
     toml: str            # the file this run is the run of
     seconds: dict        # wall time: validate, simulate, metrics
     workers_cpu: float   # CPU seconds of the threads that simulated (run_variants)
@@ -64,8 +64,14 @@ def _load_text(text: str, filename: str):
             raise SetupError(str(error).splitlines()[0].replace(str(path), filename)) from None
 
 
-def evaluate(table: dict, name: str | None = None) -> Outcome:
-    """Validate and run a set-up; SetupError if the loader (or the gain design) rejects it."""
+def shown_joints(sc) -> set[int]:
+    """The joints the page shows metrics of: the focus joints and those the claims name."""
+    return set(sc.focus) | {sc.joints.index(c["joint"]) for c in sc.claims if c.get("joint") in sc.joints}
+
+
+def evaluate(table: dict, name: str | None = None, *, every_joint: bool = True) -> Outcome:
+    """Validate and run a set-up, and measure every joint (or only the `shown_joints`);
+    SetupError if the loader (or the gain design) rejects it."""
     start = time.perf_counter()
     sc, text = validate(table, name)
     validated = time.perf_counter()
@@ -75,7 +81,7 @@ def evaluate(table: dict, name: str | None = None) -> Outcome:
         except scenario.ScenarioError as error:
             raise SetupError(str(error).splitlines()[0].replace(str(sc.path), sc.path.name)) from None
     simulated = time.perf_counter()
-    result = metrics.compute(sc, runs)
+    result = metrics.compute(sc, runs, None if every_joint else shown_joints(sc))
     result["file"] = sc.path.name
     done = time.perf_counter()
     return Outcome(sc, runs, result, text, {"validate": validated - start, "simulate": simulated - validated,
