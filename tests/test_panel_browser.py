@@ -175,9 +175,10 @@ def test_two_tabs_do_not_interfere(page):
         page.switch_to.window(first_tab)
 
 
-# CPU seconds per Run measured here under a load average of 4-5 per core: 1.39-1.45 s (server
-# 0.35-0.47 s, browser 0.93-1.27 s).  The bound guards against a regression; it is not the
-# issue's 1 s target, which bench/panel_latency.py reports against.
+# CPU seconds per Run measured here (bench/panel_latency.py, medians of 7) under load
+# averages of 3.5-7 on the 2 cores: 0.95-1.2 s (server 0.32-0.43 s, browser 0.63-0.83 s).  The
+# bound guards against a regression; it is not the 1 s target, which
+# bench/panel_latency.py reports against.
 CPU_BOUND_S = 2.5
 
 
