@@ -19,6 +19,7 @@ import json
 import os
 import re
 import sys
+import textwrap
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -41,18 +42,18 @@ def docs_block(r: dict) -> str:
                if r["median_ms"] <= TARGET_MS else
                f"**The 1 s target is not met by the median at this load** ({met} of {len(r['runs_ms'])} runs "
                f"within it)")
-    return "\n".join([
-        BEGIN,
-        f"  - Measured with a load average of {load[0]:.1f} to {load[1]:.1f} on this {r['cores']}-core VM "
+    items = [
+        f"Measured with a load average of {load[0]:.1f} to {load[1]:.1f} on this {r['cores']}-core VM "
         f"(other agents' jobs): median **{r['median_ms'] / 1e3:.2f} s** from the click to the last plot "
         f"drawn (runs: {runs} s).",
-        f"  - CPU per run (median): {r['cpu_s']:.2f} s, of which the server {r['server_cpu_s']:.2f} s "
+        f"CPU per run (median): {r['cpu_s']:.2f} s, of which the server {r['server_cpu_s']:.2f} s "
         f"(three 12 s simulations on {r['workers']} threads, the metrics, the figures) and the browser "
         f"{r['browser_cpu_s']:.2f} s (Plotly drawing four figures, nine panels, {r['traces']} traces, and "
         f"the tables). The server answers before the browser draws, so on an idle machine the wall "
         f"time is at most about that CPU time (less: the simulations share the cores).",
-        f"  - {verdict}.",
-        "  " + END])
+        f"{verdict}."]
+    lines = [textwrap.fill(item, 95, initial_indent="  - ", subsequent_indent="    ") for item in items]
+    return "\n".join([BEGIN, *lines, "  " + END])
 
 
 def write_docs(result: dict) -> None:
