@@ -10,6 +10,13 @@
                      noise on every host, whatever its numpy or libm.
 - <f>_batch:         any function at k points, one call.
 
+Both servo loops can draw their own inputs, so that a simulation is one C call with nothing
+prepared per tick in Python: with io->ref_spec set they evaluate the joint references
+(REFERENCE_KINDS, the classes of ftc_core.trajectory, with numpy's operations in numpy's
+order) into io->ref, and with a noise standard deviation set they draw the noise from
+io->noise_seed into the noise array, tick by tick, the same numbers as <r>_normal_fill.
+Left NULL, they read those arrays as given (a campaign's variants share them).
+
 The noise generator (NOISE_DOC) is xoshiro256** seeded through splitmix64; each deviate is
 an Irwin-Hall sum of twelve 16-bit uniforms, centred and scaled to unit variance.  It uses
 integer operations, exact additions and one multiplication: the same bits on every IEEE-754
@@ -27,11 +34,17 @@ CLOSED_LOOP_FIELDS = [  # (C type, name, meaning): the io struct, in order
     ("const casadi_real*", "x0", "plant state [q, qd, z] at t = 0"),
     ("const casadi_real*", "xc0", "controller state at t = 0"),
     ("const casadi_real*", "p", "controller parameters"),
-    ("const casadi_real*", "ref", "steps x [q_d, qd_d, qdd_d]"),
+    ("casadi_real*", "ref", "steps x [q_d, qd_d, qdd_d]: read; written (steps + 1 rows) from ref_spec"),
+    ("const casadi_real*", "ref_spec", "the joint references, one record per joint (REFERENCE_DOC); "
+     "NULL: ref is read"),
     ("const casadi_real*", "f_add", "steps x NQ additive actuator-fault torque, N m"),
     ("const casadi_real*", "loe", "steps x NQ loss of effectiveness rho"),
-    ("const casadi_real*", "q_noise", "steps x NQ position-sensor noise, rad"),
-    ("const casadi_real*", "v_noise", "steps x NQ velocity-measurement noise, rad/s"),
+    ("casadi_real*", "q_noise", "steps x NQ position-sensor noise, rad: read; drawn when q_noise_std is set"),
+    ("casadi_real*", "v_noise", "steps x NQ velocity-measurement noise, rad/s: read; drawn when v_noise_std "
+     "is set"),
+    ("unsigned long long", "noise_seed", "the seed of drawn noise (q_noise stream 0, v_noise stream 1)"),
+    ("const casadi_real*", "q_noise_std", "NQ position-noise standard deviations, rad; NULL: q_noise is read"),
+    ("const casadi_real*", "v_noise_std", "NQ velocity-noise standard deviations, rad/s; NULL: v_noise is read"),
     ("const casadi_real*", "plant_scale", "3NQ the plant's [mass, inertia, friction] factors over the "
      "model's (uncertain_plant_step); NULL: plant_step, the model itself"),
     ("casadi_real*", "x", "out: steps x NX plant state after each tick"),
@@ -49,10 +62,15 @@ FTC_LOOP_FIELDS = [
     ("const casadi_real*", "x0", "plant state [q, qd, z] at t = 0"),
     ("const casadi_real*", "s0", "tick state at t = 0"),
     ("const casadi_real*", "p", "tick parameters"),
-    ("const casadi_real*", "ref", "steps x [q_d, qd_d, qdd_d]"),
+    ("casadi_real*", "ref", "steps x [q_d, qd_d, qdd_d]: read; written (steps + 1 rows) from ref_spec"),
+    ("const casadi_real*", "ref_spec", "the joint references, one record per joint (REFERENCE_DOC); "
+     "NULL: ref is read"),
     ("const casadi_real*", "f_add", "steps x NQ additive actuator-fault torque, N m"),
     ("const casadi_real*", "loe", "steps x NQ loss of effectiveness rho"),
-    ("const casadi_real*", "noise", "steps x 2NQ encoder noise [primary, backup], rad"),
+    ("casadi_real*", "noise", "steps x 2NQ encoder noise [primary, backup], rad: read; drawn when noise_std "
+     "is set"),
+    ("unsigned long long", "noise_seed", "the seed of drawn noise (stream 2)"),
+    ("const casadi_real*", "noise_std", "2NQ encoder-noise standard deviations, rad; NULL: noise is read"),
     ("const casadi_real*", "gain", "steps x 2NQ encoder gain (1: healthy)"),
     ("const casadi_real*", "offset", "steps x 2NQ encoder offset, rad"),
     ("const casadi_real*", "stuck", "steps x 2NQ 1: the encoder repeats its last reading"),
@@ -69,6 +87,18 @@ FTC_LOOP_FIELDS = [
 ]
 
 
+# The references the loops evaluate (ftc_core.trajectory's classes): a record per joint,
+# [code, fields...], joints one after the other; Waypoints' fields are its point count m, then
+# m times, then m positions.  omega = 2 pi frequency, as ftc_core.trajectory.Sinusoid forms it.
+REFERENCE_KINDS = [("Hold", ["value"]), ("SmoothMove", ["start", "target", "t0", "duration"]),
+                   ("Sinusoid", ["offset", "amplitude", "omega", "phase", "ramp"]),
+                   ("Waypoints", ["count", "times", "positions"])]
+REFERENCE_DOC = ("a record per joint, [code, fields...]: " + "; ".join(
+    f"{code} {name} [{', '.join(fields)}]" for code, (name, fields) in enumerate(REFERENCE_KINDS)) +
+    " (Waypoints: count m, then m times, then m positions)")
+# The loops' noise streams (ftc_core.noise names them; a test checks they agree).
+NOISE_STREAMS = {"position": 0, "velocity": 1, "encoders": 2}
+
 NOISE_DOC = (
     "Gaussian noise: out[r * cols + c] = std[c] * z, z drawn row by row from xoshiro256** "
     "(Blackman & Vigna 2018), whose state is four splitmix64 outputs starting from "
@@ -84,6 +114,13 @@ def loop_layouts() -> dict:
     """The io structs for the manifest, so the runtime builds its ctypes structs from them."""
     return {name: [{"ctype": ctype, "name": field, "doc": doc} for ctype, field, doc in fields]
             for name, fields in LOOP_LAYOUTS.items()}
+
+
+def reference_layout() -> dict:
+    """The loops' reference records for the manifest (ftc_core.simulate writes them)."""
+    return {"doc": REFERENCE_DOC,
+            "kinds": [{"name": name, "code": code, "fields": fields}
+                      for code, (name, fields) in enumerate(REFERENCE_KINDS)]}
 
 
 def _noise(prefix: str) -> list[str]:
@@ -103,19 +140,115 @@ def _noise(prefix: str) -> list[str]:
         "  s[2] ^= t; s[3] = ftc_rotl(s[3], 45);",
         "  return result;",
         "}",
-        f"int {prefix}_normal_fill(unsigned long long seed, unsigned long long stream, casadi_int rows,",
-        "    casadi_int cols, const casadi_real* std, casadi_real* out) {",
-        "  unsigned long long s[4], x = seed, sum, u;",
-        "  casadi_int r, c, k, lane;",
+        "static void ftc_noise_start(unsigned long long seed, unsigned long long stream, unsigned long long* s) {",
+        "  unsigned long long x = seed;",
+        "  int k;",
         "  x = ftc_splitmix64(&x) ^ stream;",
         "  for (k = 0; k < 4; ++k) s[k] = ftc_splitmix64(&x);",
-        "  for (r = 0; r < rows; ++r)",
-        "    for (c = 0; c < cols; ++c) {",
-        "      sum = 0;",
-        "      for (k = 0; k < 3; ++k)",
-        "        for (u = ftc_xoshiro256ss(s), lane = 0; lane < 4; ++lane, u >>= 16) sum += u & 0xFFFFULL;",
-        f"      out[r * cols + c] = std[c] * (((casadi_real)sum - 393210.0) * {NOISE_SCALE});",
+        "}",
+        "static casadi_real ftc_normal(unsigned long long* s) {",
+        "  unsigned long long sum = 0, u;",
+        "  int k, lane;",
+        "  for (k = 0; k < 3; ++k)",
+        "    for (u = ftc_xoshiro256ss(s), lane = 0; lane < 4; ++lane, u >>= 16) sum += u & 0xFFFFULL;",
+        f"  return ((casadi_real)sum - 393210.0) * {NOISE_SCALE};",
+        "}",
+        "/* one row of noise: out[c] = std[c] * z */",
+        "static void ftc_noise_row(unsigned long long* s, casadi_int cols, const casadi_real* std, casadi_real* out) {",
+        "  casadi_int c;",
+        "  for (c = 0; c < cols; ++c) out[c] = std[c] * ftc_normal(s);",
+        "}",
+        f"int {prefix}_normal_fill(unsigned long long seed, unsigned long long stream, casadi_int rows,",
+        "    casadi_int cols, const casadi_real* std, casadi_real* out) {",
+        "  unsigned long long s[4];",
+        "  casadi_int r;",
+        "  ftc_noise_start(seed, stream, s);",
+        "  for (r = 0; r < rows; ++r) ftc_noise_row(s, cols, std, out + r * cols);",
+        "  return 0;",
+        "}", ""]
+
+
+WAYPOINTS = next(code for code, (name, _) in enumerate(REFERENCE_KINDS) if name == "Waypoints")
+
+
+def _record_sizes() -> str:
+    """The C expression of a record's length in doubles, for `code` at `records`."""
+    text = "0"
+    for code, (name, fields) in reversed(list(enumerate(REFERENCE_KINDS))):
+        size = "2 + 2 * (casadi_int)records[1]" if code == WAYPOINTS else str(1 + len(fields))
+        text = f"code == {code} ? {size} : {text}"
+    return text
+
+
+def _references(prefix: str) -> list[str]:
+    """The reference records' evaluation: ftc_core.trajectory's formulas, each operation in the
+    order numpy does it (powers are products, sin and cos libm's), so that the loop's reference
+    equals trajectory.reference's."""
+    up = prefix.upper()
+    return [
+        f"/* References: {REFERENCE_DOC}. */",
+        "static void ftc_blend(casadi_real u, casadi_real* s, casadi_real* ds, casadi_real* dds) {",
+        "  u = u < 0.0 ? 0.0 : u > 1.0 ? 1.0 : u;",
+        "  *s = u * u * u * (10.0 + u * (-15.0 + 6.0 * u));",
+        "  *ds = 30.0 * (u * u) * ((1.0 - u) * (1.0 - u));",
+        "  *dds = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u);",
+        "}",
+        "static void ftc_quintic(casadi_real t, casadi_real t0, casadi_real duration, casadi_real start,",
+        "    casadi_real end, casadi_real* q, casadi_real* qd, casadi_real* qdd) {",
+        "  casadi_real s, ds, dds, delta = end - start;",
+        "  ftc_blend((t - t0) / duration, &s, &ds, &dds);",
+        "  *q = (1.0 - s) * start + s * end;",
+        "  *qd = delta * ds / duration;",
+        "  *qdd = delta * dds / (duration * duration);",
+        "}",
+        "/* spec[j]: joint j's record; seg[j]: its current waypoint segment (t only grows). */",
+        "static int ftc_reference(const casadi_real* const* spec, casadi_int* seg, casadi_real t, casadi_real* ref) {",
+        "  casadi_int j;",
+        f"  for (j = 0; j < {up}_NQ; ++j) {{",
+        f"    const casadi_real* r = spec[j] + 1;",
+        f"    casadi_real* q = ref + j, * qd = ref + {up}_NQ + j, * qdd = ref + 2 * {up}_NQ + j;",
+        "    switch ((int)spec[j][0]) {",
+        "      case 0: *q = r[0]; *qd = 0.0; *qdd = 0.0; break;                /* Hold */",
+        "      case 1: ftc_quintic(t, r[2], r[3], r[0], r[1], q, qd, qdd); break;  /* SmoothMove */",
+        "      case 2: {                                                          /* Sinusoid */",
+        "        casadi_real a = r[1], w = r[2], ramp = r[4], angle = w * t + r[3], sn = sin(angle), cs = cos(angle);",
+        "        casadi_real b = 1.0, db = 0.0, ddb = 0.0;",
+        "        if (ramp > 0 && t >= ramp) {",
+        "          *q = r[0] + a * sn; *qd = a * (w * cs); *qdd = a * -(w * w * sn);",
+        "          break;",
+        "        }",
+        "        if (ramp > 0) {",
+        "          ftc_blend(t / ramp, &b, &db, &ddb);",
+        "          db = db / ramp; ddb = ddb / (ramp * ramp);",
+        "        }",
+        "        *q = r[0] + a * b * sn;",
+        "        *qd = a * (db * sn + b * w * cs);",
+        "        *qdd = a * (ddb * sn + 2.0 * db * w * cs - b * (w * w) * sn);",
+        "        break;",
+        "      }",
+        "      case 3: {                                                          /* Waypoints */",
+        "        casadi_int m = (casadi_int)r[0];",
+        "        const casadi_real* times = r + 1, * positions = r + 1 + m;",
+        "        while (seg[j] + 1 < m - 1 && times[seg[j] + 1] <= t) ++seg[j];",
+        "        ftc_quintic(t, times[seg[j]], times[seg[j] + 1] - times[seg[j]], positions[seg[j]],",
+        "                    positions[seg[j] + 1], q, qd, qdd);",
+        "        break;",
+        "      }",
+        "      default: return 1;",
         "    }",
+        "  }",
+        "  return 0;",
+        "}",
+        "/* spec[j] for the records at `records`; 1 if one is malformed. */",
+        "static int ftc_reference_records(const casadi_real* records, const casadi_real** spec, casadi_int* seg) {",
+        "  casadi_int j;",
+        f"  for (j = 0; j < {up}_NQ; ++j) {{",
+        "    int code = (int)records[0];",
+        "    spec[j] = records;",
+        "    seg[j] = 0;",
+        f"    if (code < 0 || code > {len(REFERENCE_KINDS) - 1} || (code == {WAYPOINTS} && records[1] < 2)) return 1;",
+        f"    records += {_record_sizes()};",
+        "  }",
         "  return 0;",
         "}", ""]
 
@@ -172,7 +305,8 @@ def _plant_buffers(prefix: str, uncertain: bool) -> list[str]:
 
 def _fault_and_plant(prefix: str, law_res: str, uncertain: bool) -> list[str]:
     """End of a loop tick: actuator faults on the commanded torque, then the plant period
-    (without an uncertain_plant_step, as for recursive dynamics, plant_scale is refused: 2)."""
+    (without an uncertain_plant_step, as for recursive dynamics, plant_scale is refused: 2);
+    after the last tick, the reference's last row (t = steps dt) when the loop evaluates it."""
     up, plant = prefix.upper(), f"{prefix}_plant_step"
     call = (f"io->plant_scale ? {prefix}_uncertain_plant_step(parg, pres, iw, w, 0) : {plant}(parg, pres, iw, w, 0)"
             if uncertain else f"{plant}(parg, pres, iw, w, 0)")
@@ -183,12 +317,32 @@ def _fault_and_plant(prefix: str, law_res: str, uncertain: bool) -> list[str]:
         f"    pres[0] = io->x + k * {up}_NX;",
         f"    if ({call}) return 1;",
         "  }",
+        f"  if (io->ref_spec) ftc_reference(spec, seg, (casadi_real)io->steps * io->dt, io->ref + io->steps * 3 * {up}_NQ);",
         "  return 0;",
         "}", ""]
 
 
+def _drawn_inputs(prefix: str, noises: list[tuple[str, str, str, str]]) -> tuple[list[str], list[str]]:
+    """(declarations and set-up, start of each tick) for the inputs a loop draws itself: the
+    reference from io->ref_spec (error 3: a malformed record) and each (noise field, its std
+    field, its stream's name, its columns) from io->noise_seed."""
+    up = prefix.upper()
+    setup = [f"  const casadi_real* spec[{up}_NQ];",
+             f"  casadi_int seg[{up}_NQ];",
+             "  unsigned long long " + ", ".join(f"{name}_state[4]" for name, _, _, _ in noises) + ";",
+             "  if (io->ref_spec && ftc_reference_records(io->ref_spec, spec, seg)) return 3;"]
+    setup += [f"  if (io->{std}) ftc_noise_start(io->noise_seed, {NOISE_STREAMS[stream]}, {name}_state);"
+              for name, std, stream, _ in noises]
+    tick = [f"    if (io->ref_spec) ftc_reference(spec, seg, (casadi_real)k * io->dt, io->ref + k * 3 * {up}_NQ);"]
+    tick += [f"    if (io->{std}) ftc_noise_row({name}_state, {cols}, io->{std}, io->{name} + k * {cols});"
+             for name, std, _, cols in noises]
+    return setup, tick
+
+
 def _closed_loop(prefix: str, uncertain: bool) -> list[str]:
     up, ctrl = prefix.upper(), f"{prefix}_controller_step"
+    setup, tick = _drawn_inputs(prefix, [("q_noise", "q_noise_std", "position", f"{up}_NQ"),
+                                         ("v_noise", "v_noise_std", "velocity", f"{up}_NQ")])
     return [
         "/* io->steps servo ticks: measure (noise, quantisation), control, fault, plant. */",
         f"int {prefix}_closed_loop(const {prefix}_closed_loop_io* io, casadi_int* iw, casadi_real* w) {{",
@@ -197,7 +351,9 @@ def _closed_loop(prefix: str, uncertain: bool) -> list[str]:
     ] + _plant_buffers(prefix, uncertain) + [
         f"  casadi_real q_meas[{up}_NQ], v_meas[{up}_NQ], applied[{up}_NQ];",
         "  casadi_int k, i;",
+    ] + setup + [
         "  for (k = 0; k < io->steps; ++k) {",
+    ] + tick + [
         f"    const casadi_real* x = k ? io->x + (k - 1) * {up}_NX : io->x0;",
         f"    const casadi_real* xc = k ? io->xc + (k - 1) * {up}_NC : io->xc0;",
         f"    for (i = 0; i < {up}_NQ; ++i) {{",
@@ -214,17 +370,20 @@ def _closed_loop(prefix: str, uncertain: bool) -> list[str]:
 
 
 def _ftc_loop(prefix: str, uncertain: bool) -> list[str]:
-    up, tick = prefix.upper(), f"{prefix}_ftc_tick"
+    up, tick_fn = prefix.upper(), f"{prefix}_ftc_tick"
+    setup, tick = _drawn_inputs(prefix, [("noise", "noise_std", "encoders", f"2 * {up}_NQ")])
     return [
         "/* io->steps servo ticks with two encoders per joint: sensor model (noise, gain, offset,",
         "   stuck, NaN, quantisation), ftc_tick, actuator faults, plant. */",
         f"int {prefix}_ftc_loop(const {prefix}_ftc_loop_io* io, casadi_int* iw, casadi_real* w) {{",
-        f"  const casadi_real* targ[{tick}_SZ_ARG];",
-        f"  casadi_real* tres[{tick}_SZ_RES];",
+        f"  const casadi_real* targ[{tick_fn}_SZ_ARG];",
+        f"  casadi_real* tres[{tick_fn}_SZ_RES];",
     ] + _plant_buffers(prefix, uncertain) + [
         f"  casadi_real applied[{up}_NQ];",
         "  casadi_int k, i;",
+    ] + setup + [
         "  for (k = 0; k < io->steps; ++k) {",
+    ] + tick + [
         f"    const casadi_real* x = k ? io->x + (k - 1) * {up}_NX : io->x0;",
         f"    const casadi_real* s = k ? io->s + (k - 1) * {up}_NS : io->s0;",
         f"    casadi_real* y = io->y + k * 2 * {up}_NQ;",
@@ -239,7 +398,7 @@ def _ftc_loop(prefix: str, uncertain: bool) -> list[str]:
         "    targ[4] = &io->dt;",
         f"    tres[0] = io->tau + k * {up}_NQ; tres[1] = io->s + k * {up}_NS;",
         f"    tres[2] = io->diag + k * {up}_NDT;",
-        f"    if ({tick}(targ, tres, iw, w, 0)) return 1;",
+        f"    if ({tick_fn}(targ, tres, iw, w, 0)) return 1;",
     ] + _fault_and_plant(prefix, "tres", uncertain)
 
 
@@ -264,6 +423,8 @@ def source(prefix: str, functions: list[ca.Function]) -> str:
     lines = ["#include <math.h>", f'#include "{prefix}.h"', ""] + _noise(prefix) + _rollout(prefix)
     names = {f.name() for f in functions}
     uncertain = f"{prefix}_uncertain_plant_step" in names
+    if {f"{prefix}_controller_step", f"{prefix}_ftc_tick"} & names:
+        lines += _references(prefix)
     if f"{prefix}_controller_step" in names:
         lines += _closed_loop(prefix, uncertain)
     if f"{prefix}_ftc_tick" in names:

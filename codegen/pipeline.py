@@ -71,7 +71,7 @@ def is_fresh(robot: RobotDescription, out_dir: Path) -> bool:
 
 
 def metadata(robot: RobotDescription) -> dict:
-    from .c_sim import NOISE_DOC, loop_layouts
+    from .c_sim import NOISE_DOC, NOISE_STREAMS, loop_layouts, reference_layout
 
     return {
         "robot": robot.name,
@@ -92,7 +92,8 @@ def metadata(robot: RobotDescription) -> dict:
                                  ("sigma0", "sigma1", "sigma2", "fc", "fs", "vs", "stribeck_exponent")}}
                    for j in robot.joints],
         "controller": controller_metadata(robot.n),
-        "sim": {"loops": loop_layouts(), "noise": NOISE_DOC},
+        "sim": {"loops": loop_layouts(), "noise": NOISE_DOC, "noise_streams": NOISE_STREAMS,
+                "references": reference_layout()},
     }
 
 
