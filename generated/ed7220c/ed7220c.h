@@ -353,11 +353,15 @@ typedef struct {
   const casadi_real* x0;  /* plant state [q, qd, z] at t = 0 */
   const casadi_real* xc0;  /* controller state at t = 0 */
   const casadi_real* p;  /* controller parameters */
-  const casadi_real* ref;  /* steps x [q_d, qd_d, qdd_d] */
+  casadi_real* ref;  /* steps x [q_d, qd_d, qdd_d]: read; written (steps + 1 rows) from ref_spec */
+  const casadi_real* ref_spec;  /* the joint references, one record per joint (REFERENCE_DOC); NULL: ref is read */
   const casadi_real* f_add;  /* steps x NQ additive actuator-fault torque, N m */
   const casadi_real* loe;  /* steps x NQ loss of effectiveness rho */
-  const casadi_real* q_noise;  /* steps x NQ position-sensor noise, rad */
-  const casadi_real* v_noise;  /* steps x NQ velocity-measurement noise, rad/s */
+  casadi_real* q_noise;  /* steps x NQ position-sensor noise, rad: read; drawn when q_noise_std is set */
+  casadi_real* v_noise;  /* steps x NQ velocity-measurement noise, rad/s: read; drawn when v_noise_std is set */
+  unsigned long long noise_seed;  /* the seed of drawn noise (q_noise stream 0, v_noise stream 1) */
+  const casadi_real* q_noise_std;  /* NQ position-noise standard deviations, rad; NULL: q_noise is read */
+  const casadi_real* v_noise_std;  /* NQ velocity-noise standard deviations, rad/s; NULL: v_noise is read */
   const casadi_real* plant_scale;  /* 3NQ the plant's [mass, inertia, friction] factors over the model's (uncertain_plant_step); NULL: plant_step, the model itself */
   casadi_real* x;  /* out: steps x NX plant state after each tick */
   casadi_real* xc;  /* out: steps x NC controller state after each tick */
@@ -373,10 +377,13 @@ typedef struct {
   const casadi_real* x0;  /* plant state [q, qd, z] at t = 0 */
   const casadi_real* s0;  /* tick state at t = 0 */
   const casadi_real* p;  /* tick parameters */
-  const casadi_real* ref;  /* steps x [q_d, qd_d, qdd_d] */
+  casadi_real* ref;  /* steps x [q_d, qd_d, qdd_d]: read; written (steps + 1 rows) from ref_spec */
+  const casadi_real* ref_spec;  /* the joint references, one record per joint (REFERENCE_DOC); NULL: ref is read */
   const casadi_real* f_add;  /* steps x NQ additive actuator-fault torque, N m */
   const casadi_real* loe;  /* steps x NQ loss of effectiveness rho */
-  const casadi_real* noise;  /* steps x 2NQ encoder noise [primary, backup], rad */
+  casadi_real* noise;  /* steps x 2NQ encoder noise [primary, backup], rad: read; drawn when noise_std is set */
+  unsigned long long noise_seed;  /* the seed of drawn noise (stream 2) */
+  const casadi_real* noise_std;  /* 2NQ encoder-noise standard deviations, rad; NULL: noise is read */
   const casadi_real* gain;  /* steps x 2NQ encoder gain (1: healthy) */
   const casadi_real* offset;  /* steps x 2NQ encoder offset, rad */
   const casadi_real* stuck;  /* steps x 2NQ 1: the encoder repeats its last reading */
