@@ -116,7 +116,7 @@ int main(int argc, char** argv) {
   CAT(FN, _io) io = {0};   /* optional inputs (plant_scale, y0) NULL */
   long ticks = argc > 1 ? atol(argv[1]) : 0, count, steps, nq, nx, nc, nd, np;
   casadi_real* d;
-  const casadi_real* p;
+  casadi_real* p;   /* the loops write ref and noise only when told to (ref_spec, *_std: NULL here) */
   int status;
   require(argc > 2, "usage: driver TICKS CASE");
   d = read_doubles(argv[2], &count);
@@ -156,7 +156,7 @@ int main(int argc, char** argv) {
   CAT(FN, _io) io = {0};   /* optional inputs (plant_scale, y0) NULL */
   long ticks = argc > 1 ? atol(argv[1]) : 0, count, steps, nq, nx, ns, nd, np;
   casadi_real* d;
-  const casadi_real* p;
+  casadi_real* p;   /* the loops write ref and noise only when told to (ref_spec, *_std: NULL here) */
   int status;
   require(argc > 2, "usage: driver TICKS CASE");
   d = read_doubles(argv[2], &count);

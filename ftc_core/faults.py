@@ -109,15 +109,18 @@ def fault_arrays(faults: Sequence[ActuatorFault], t: np.ndarray,
     if t.ndim != 1:
         raise ValueError(f"t must be 1-D, got shape {t.shape}")
     additive = np.zeros((t.size, n_joints))
-    effectiveness = np.ones((t.size, n_joints))
+    rho = np.zeros((t.size, n_joints))
+    effectiveness = {}                         # per joint with a loss of effectiveness
     for fault in faults:
         if not 0 <= fault.joint < n_joints:
             raise ValueError(f"fault joint {fault.joint}: robot has {n_joints} joints")
         if fault.kind == "loe":
-            effectiveness[:, fault.joint] *= 1.0 - fault.profile(t)
+            effectiveness[fault.joint] = effectiveness.get(fault.joint, 1.0) * (1.0 - fault.profile(t))
         else:
             additive[:, fault.joint] += fault.profile(t)
-    return additive, np.minimum(1.0 - effectiveness, RHO_MAX)
+    for joint, kept in effectiveness.items():
+        rho[:, joint] = np.minimum(1.0 - kept, RHO_MAX)
+    return additive, rho
 
 
 def first_fault_time(faults: Sequence[ActuatorFault]) -> float:

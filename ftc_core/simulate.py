@@ -3,9 +3,11 @@
 Per servo tick k (t_k = k dt): the encoder reads q_k (+ noise, quantised), the velocity
 input is qd_k (+ noise), controller_step computes tau_k, actuator faults turn it into
 (1 - rho_k) tau_k + f_k, and plant_step advances the arm by dt.  Everything in the loop
-is the generated C; Python prepares the input arrays and reads the results.  The noise is
-drawn by the generated C from the seed (ftc_core.noise), and the loops' io structs are built
-from their layout in the manifest (`sim.loops`), declared once in codegen/c_sim.py.
+is the generated C; Python prepares the fault arrays and reads the results.  The C loop
+also evaluates the references (ftc_core.trajectory's classes, passed as records: the
+manifest's `sim.references`) and draws the noise from the seed (ftc_core.noise), tick by
+tick, into arrays the result keeps.  The loops' io structs are built from their layout in
+the manifest (`sim.loops`), declared once in codegen/c_sim.py.
 """
 from __future__ import annotations
 
@@ -18,9 +20,11 @@ import numpy as np
 from . import noise
 from .controller import ControllerParams
 from .faults import ActuatorFault, fault_arrays, first_fault_time
+from .trajectory import Hold, Sinusoid, SmoothMove, Waypoints
 from .trajectory import reference as reference_array
 
-_CTYPES = {"casadi_int": ctypes.c_int, "casadi_real": ctypes.c_double}
+_CTYPES = {"casadi_int": ctypes.c_int, "casadi_real": ctypes.c_double, "unsigned long long": ctypes.c_ulonglong}
+_C_REFERENCES = {cls: cls.__name__ for cls in (Hold, SmoothMove, Sinusoid, Waypoints)}
 
 
 def io_struct(robot, loop: str) -> type:
@@ -31,6 +35,43 @@ def io_struct(robot, loop: str) -> type:
                   for f in robot.manifest["sim"]["loops"][loop]]
         cache[loop] = type(f"{robot.name}_{loop}_io", (ctypes.Structure,), {"_fields_": fields})
     return cache[loop]
+
+
+def reference_records(robot, references) -> np.ndarray | None:
+    """The references as the C loops' records (manifest `sim.references`), or None when one of
+    them is not one of ftc_core.trajectory's classes (then Python evaluates them)."""
+    kinds = {k["name"]: k for k in robot.manifest["sim"]["references"]["kinds"]}
+    records = []
+    for joint in references:
+        kind = kinds.get(_C_REFERENCES.get(type(joint)))
+        if kind is None:
+            return None
+        records.append(kind["code"])
+        for field in kind["fields"]:
+            value = len(joint.times) if field == "count" else getattr(joint, field)
+            records.extend(value if isinstance(value, tuple) else (value,))
+    return np.array(records, dtype=float)
+
+
+def _reference_input(robot, references, t: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """(ref, records): an array the loop writes the references into (row 0 filled here, for the
+    initial state) and their records; or ref evaluated here and None."""
+    records = reference_records(robot, references)
+    if records is None:
+        return np.ascontiguousarray(reference_array(references, t)), None
+    ref = np.empty((t.size, 3 * robot.n))
+    ref[0] = reference_array(references, t[:1])[0]
+    return ref, records
+
+
+def _noise_input(seed, rows: int, std: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """(noise, std): an array the loop draws the noise into and its per-column std, or zeros
+    and None when every std is 0 (nothing is drawn, as ftc_core.noise.normals)."""
+    noise.check_seed(seed)
+    std = np.ascontiguousarray(std, dtype=float)
+    if not std.any():
+        return np.zeros((rows, std.size)), None
+    return np.empty((rows, std.size)), std
 
 
 def _plant_scale(robot, scale):
@@ -188,20 +229,21 @@ def simulate(robot, references: Sequence, duration: float, params: ControllerPar
     _check_run(robot, references, duration, dt)
     n, steps = robot.n, int(round(duration / dt))
     t = dt * np.arange(steps + 1)
-    ref = np.ascontiguousarray(reference_array(references, t))
+    ref, records = _reference_input(robot, references, t)
     f_add, loe = fault_arrays(faults, t[:-1], n)
-    q_noise = robot.noise(seed, noise.STREAM_POSITION, steps, np.full(n, float(q_noise_std)))
-    v_noise = robot.noise(seed, noise.STREAM_VELOCITY, steps, np.full(n, float(v_noise_std)))
+    q_noise, q_std = _noise_input(seed, steps, np.full(n, float(q_noise_std)))
+    v_noise, v_std = _noise_input(seed, steps, np.full(n, float(v_noise_std)))
     x = np.empty((steps + 1, robot.nx))
     x[0] = robot.state(ref[0, :n] if q0 is None else q0, ref[0, n:2 * n])
-    xc = np.zeros((steps + 1, 3 * n))
+    xc = np.empty((steps + 1, 3 * n))
+    xc[0] = 0.0
     tau, diag = np.empty((steps, n)), np.empty((steps, 4 * n))
     p = params.vector(robot.manifest["controller"]["params"])
     f_add, loe = (np.ascontiguousarray(a, dtype=float) for a in (f_add, loe))
     io = _fill(io_struct(robot, "closed_loop"), steps=steps, dt=dt, friction=float(friction),
-               q_quantum=q_quantum, x0=x, xc0=xc, p=p, ref=ref, f_add=f_add, loe=loe, q_noise=q_noise,
-               v_noise=v_noise, plant_scale=_plant_scale(robot, plant_scale), x=x[1:], xc=xc[1:], tau=tau,
-               diag=diag)
+               q_quantum=q_quantum, x0=x, xc0=xc, p=p, ref=ref, ref_spec=records, f_add=f_add, loe=loe,
+               q_noise=q_noise, v_noise=v_noise, noise_seed=seed, q_noise_std=q_std, v_noise_std=v_std,
+               plant_scale=_plant_scale(robot, plant_scale), x=x[1:], xc=xc[1:], tau=tau, diag=diag)
     if robot.closed_loop(io):
         raise RuntimeError(f"{robot.name}_closed_loop returned an error")
     return SimulationResult(robot.name, robot.joint_names, dt, t, x, ref, xc, tau, f_add, loe, diag,
@@ -318,12 +360,12 @@ def simulate_ftc(robot, references: Sequence, duration: float, params, *, dt: fl
                                  and head.tau.shape[0] == steps):
         raise ValueError(f"argument 'start': tick {k0!r} of a run of {head.tau.shape[0]} ticks, "
                          f"need 0 <= k < {steps}")
-    ref = head.ref if head is not None else np.ascontiguousarray(reference_array(references, t))
+    ref, records = (head.ref, None) if head is not None else _reference_input(robot, references, t)
     f_add, loe = fault_arrays(faults, t[:-1], n)
     sensors = sensor_arrays(sensor_faults, t[:-1], n)
     std = np.broadcast_to(np.asarray(noise_std, dtype=float), (2,))
-    encoder_noise = head.encoder_noise if head is not None else \
-        robot.noise(seed, noise.STREAM_ENCODERS, steps, np.repeat(std, n))
+    encoder_noise, drawn_std = (head.encoder_noise, None) if head is not None else \
+        _noise_input(seed, steps, np.repeat(std, n))
     x = np.empty((steps + 1, robot.nx))
     x[0] = robot.state(ref[0, :n] if q0 is None else q0, ref[0, n:2 * n])
     s = np.empty((steps + 1, tick["state_size"]))
@@ -335,7 +377,8 @@ def simulate_ftc(robot, references: Sequence, duration: float, params, *, dt: fl
     if head is not None:
         _continue(head, k0, sensor_arrays(head.sensor_faults, t[:k0], n), f_add, loe, sensors, x, s, y, tau, diag)
     run_ftc_loop(robot, k0, dt=dt, friction=friction, q_quantum=q_quantum, p=p, plant_scale=plant_scale, ref=ref,
-                 f_add=f_add, loe=loe, noise=encoder_noise, sensors=sensors, x=x, s=s, y=y, tau=tau, diag=diag)
+                 f_add=f_add, loe=loe, noise=encoder_noise, sensors=sensors, x=x, s=s, y=y, tau=tau, diag=diag,
+                 ref_spec=records, noise_seed=seed, noise_std=drawn_std)
     return FtcResult.of_loop(robot, params, t, ref, x, s, y, tau, diag, f_add, loe, faults, sensor_faults,
                              encoder_noise)
 
@@ -366,14 +409,20 @@ def ftc_initial_state(robot, x0: np.ndarray) -> np.ndarray:
 
 
 def run_ftc_loop(robot, k: int, *, dt: float, friction: bool, q_quantum: float, p: np.ndarray, plant_scale,
-                 ref, f_add, loe, noise, sensors, x, s, y, tau, diag) -> None:
+                 ref, f_add, loe, noise, sensors, x, s, y, tau, diag, ref_spec=None, noise_seed: int = 0,
+                 noise_std=None) -> None:
     """Ticks k.. of <robot>_ftc_loop on whole-run arrays (N ticks: ref, x, s N + 1 rows; the rest
     N): starts from x[k], s[k] and, when k > 0, the readings y[k - 1]; writes x[k + 1:], s[k + 1:],
     y[k:], tau[k:] and diag[k:].  Every array C-contiguous float64 (p: the tick's parameter vector,
-    TickParams.vector; sensors: a SensorArrays)."""
+    TickParams.vector; sensors: a SensorArrays).  From tick 0 the loop can fill two of its inputs
+    itself: with ref_spec (reference_records) it writes the references into ref, and with
+    noise_std (2n, not all 0) it draws the noise of noise_seed into noise."""
+    if k and (ref_spec is not None or noise_std is not None):
+        raise ValueError("run_ftc_loop: the loop draws the reference and noise only from tick 0")
     io = _fill(io_struct(robot, "ftc_loop"), steps=tau.shape[0] - k, dt=dt, friction=float(friction),
-               q_quantum=q_quantum, x0=x[k], s0=s[k], p=p, ref=ref[k:], f_add=f_add[k:], loe=loe[k:],
-               noise=noise[k:], gain=sensors.gain[k:], offset=sensors.offset[k:], stuck=sensors.stuck[k:],
+               q_quantum=q_quantum, x0=x[k], s0=s[k], p=p, ref=ref[k:], ref_spec=ref_spec, f_add=f_add[k:],
+               loe=loe[k:], noise=noise[k:], noise_seed=noise_seed, noise_std=noise_std, gain=sensors.gain[k:],
+               offset=sensors.offset[k:], stuck=sensors.stuck[k:],
                invalid=sensors.invalid[k:], y0=y[k - 1] if k else None,
                plant_scale=_plant_scale(robot, plant_scale), x=x[k + 1:], s=s[k + 1:], y=y[k:], tau=tau[k:],
                diag=diag[k:])

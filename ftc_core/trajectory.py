@@ -27,9 +27,10 @@ def _finite(obj, *fields: str) -> None:
 
 def blend(u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Quintic (minimum-jerk) blend s(u) = 10u^3 - 15u^4 + 6u^5 and its first two
-    derivatives in u; u is clipped to [0, 1], where s' = s'' = 0 at both ends."""
+    derivatives in u; u is clipped to [0, 1], where s' = s'' = 0 at both ends.  Products only
+    (u * u * u, not u**3: pow differs between libms, and from the C loops' copy of this blend)."""
     u = np.clip(u, 0.0, 1.0)
-    s = u**3 * (10.0 + u * (-15.0 + 6.0 * u))
+    s = u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
     ds = 30.0 * u**2 * (1.0 - u) ** 2
     dds = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u)
     return s, ds, dds
@@ -92,9 +93,14 @@ class Sinusoid:
         _require("Sinusoid", "frequency", self.frequency >= 0, "must be >= 0", self.frequency)
         _require("Sinusoid", "ramp", self.ramp >= 0, "must be >= 0", self.ramp)
 
+    @property
+    def omega(self) -> float:
+        """The angular frequency 2 pi f, rad/s."""
+        return 2.0 * math.pi * self.frequency
+
     def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         t = np.asarray(t, dtype=float)
-        w = 2.0 * math.pi * self.frequency
+        w = self.omega
         angle = w * t + self.phase
         sin, cos = np.sin(angle), np.cos(angle)
         a = self.amplitude
