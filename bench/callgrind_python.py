@@ -46,7 +46,8 @@ def measure_whole_runs_callgrind(robot, case: ClosedLoopCase, ftc_case: FtcCase)
             ratio = total / c_call
             rows.append(Row("2 whole runs", quantity.format(names[loop], f"{robot.name}_{loop}"), f"{ratio:.3f}x",
                             "≤ 1.1x", f"{total:,} instructions in all, {c_call:,} in the C call; before it "
-                            f"{before:,} (references, faults, noise, arrays), after it {after:,}; "
+                            f"{before:,} (fault arrays, initial states, parameters, arrays; the references and noise are "
+                            f"drawn in the C call), after it {after:,}; "
                             f"{'ok' if ratio <= 1.1 else 'MISSED'}; independent of the machine's load",
                             ratio, "ratio"))
     return rows

@@ -63,7 +63,8 @@ def measure_closed_loop(robot, case: ClosedLoopCase, repeats: int) -> tuple[list
     settled = res.rms_error(1.0).max()
     c_notes = f"best of {repeats}; {c_s / steps * 1e6:.2f} µs/tick; {against(c_s, 0.015)}"
     whole_notes = (f"best of {repeats}, same calls; {against(whole_s, 0.015)}; Python set-up "
-                   f"(references, noise, arrays) ≈ {(whole_s - c_s) * 1e3:.2f} ms; the case: gains "
+                   f"(fault arrays, initial state, parameters, arrays; the C call evaluates the references "
+                   f"and draws the noise) ≈ {(whole_s - c_s) * 1e3:.2f} ms; the case: gains "
                    f"{BANDWIDTH:g} rad/s, MOTION of tests/test_control.py (Sinusoid, ramp 1 s), "
                    f"q_quantum 1/48°, v_noise 2 mrad/s; max RMS error after 1 s {settled:.1e} rad"
                    f"{'' if not res.saturated.any() else ', SATURATED'}")
@@ -106,7 +107,8 @@ def measure_ftc_loop(robot, case: FtcCase, repeats: int, closed_c_s: float,
     c_notes = (f"best of {repeats}; {c_s / steps * 1e6:.2f} µs/tick; {c_s / closed_c_s:.2f}x the "
                f"`{robot.name}_closed_loop` C call above")
     whole_notes = (f"best of {repeats}, same calls; {whole_s / closed_whole_s:.2f}x the whole `simulate(...)` above; "
-                   f"Python set-up (references, sensor-fault arrays, noise, state, arrays) ≈ "
+                   f"Python set-up (fault and sensor-fault arrays, initial states, parameters, arrays; the C "
+                   f"call evaluates the references and draws the noise) ≈ "
                    f"{(whole_s - c_s) * 1e3:.2f} ms; the case: `tick_params` around gains {BANDWIDTH:g} rad/s, "
                    f"MOTION and SENSING of tests/test_sensor_ftc.py (two encoders per joint, q_quantum 1/48°, "
                    f"noise 1e-4 rad each, seed {FTC_SENSING['seed']}); {ftc_outcome(robot, case)}")

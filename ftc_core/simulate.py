@@ -198,7 +198,8 @@ def simulate(robot, references: Sequence, duration: float, params: ControllerPar
     robot : Robot
         From ftc_core.load.
     references : sequence
-        One trajectory per joint (ftc_core.trajectory: Hold, SmoothMove, Sinusoid, Waypoints).
+        One trajectory per joint (ftc_core.trajectory: Hold, SmoothMove, Sinusoid, Waypoints,
+        evaluated in the C loop; any other object with evaluate(t) is evaluated in numpy).
     duration : float
         Simulated time, s (at least dt).
     params : ControllerParams
@@ -313,7 +314,7 @@ def simulate_ftc(robot, references: Sequence, duration: float, params, *, dt: fl
     robot : Robot
         From ftc_core.load.
     references : sequence
-        One trajectory per joint (ftc_core.trajectory: Hold, SmoothMove, Sinusoid, Waypoints).
+        One trajectory per joint, as in `simulate`.
     duration : float
         Simulated time, s (at least dt).
     params : TickParams

@@ -1,7 +1,10 @@
 """The inputs the C loops draw themselves, so that a simulation is one C call: the references
 (ftc_core.trajectory's classes as records, evaluated in <robot>_closed_loop / _ftc_loop) and the
-noise (drawn tick by tick from the seed).  Each must equal, bit for bit, what Python computes
-the other way: trajectory.reference, and <robot>_normal_fill (ftc_core.noise)."""
+noise (drawn tick by tick from the seed).  The noise must equal <robot>_normal_fill
+(ftc_core.noise) bit for bit: it is integer arithmetic.  The references must equal
+trajectory.reference to the last bit or so: both do the same operations in the same order and
+call libm's sin and cos (bit for bit with glibc, measured), but a numpy with its own sin (SIMD
+builds) may round differently."""
 import ctypes
 from dataclasses import dataclass
 
@@ -55,13 +58,14 @@ def gains(robot):
     return gains_for_bandwidth(robot, 60.0, dt=DT)
 
 
-def test_the_loops_reference_equals_trajectory_reference_bit_for_bit(robot, gains):
+def test_the_loops_reference_equals_trajectory_reference(robot, gains):
     t = DT * np.arange(4501)
     expected = reference_array(EVERY_KIND, t)
     res = simulate(robot, EVERY_KIND, 4.5, gains)
     ftc = simulate_ftc(robot, EVERY_KIND, 4.5, tick_params(robot, gains))
     assert reference_records(robot, EVERY_KIND) is not None      # the loop evaluated them
-    assert np.array_equal(res.ref, expected) and np.array_equal(ftc.ref, expected)
+    for got in (res.ref, ftc.ref):                               # a few units of the last bit
+        np.testing.assert_allclose(got, expected, rtol=4 * np.finfo(float).eps, atol=1e-15)
 
 
 def test_other_references_are_evaluated_in_python(robot, gains):
