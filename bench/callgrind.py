@@ -247,7 +247,9 @@ def pinocchio_driver(flags: list[str]) -> Path:
     source = REPO / "bench" / "pinocchio_driver.cpp"
     cmd = ["g++", "-O2", "-std=c++17", *flags, str(source)]
     version = subprocess.run(["g++", "--version"], capture_output=True, text=True).stdout
-    digest = hashlib.sha256("\0".join([*cmd, version]).encode() + source.read_bytes()).hexdigest()[:20]
+    # the source by name and bytes, not by path: a copy of the tree run with the same headers reuses the build
+    key = [*cmd[:-1], source.name, version]
+    digest = hashlib.sha256("\0".join(key).encode() + source.read_bytes()).hexdigest()[:20]
     exe = cache_dir() / f"bench-pinocchio-driver-{digest}"
     exe.parent.mkdir(parents=True, exist_ok=True)
     with open(exe.with_name(exe.name + ".lock"), "w") as lock:
