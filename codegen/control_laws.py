@@ -138,11 +138,12 @@ class ControlTick:
     friction_hat: sp.Matrix   # LuGre model torque at (v, z_hat), before the on/off flag
 
 
-def control_law(prog: Program, model: RigidBodyModel, q, v, ref, xc, g: Gains, dt, adapt_gate=None) -> ControlTick:
+def control_law(prog: Program, model: RigidBodyModel, q, v, ref, xc, g: Gains, dt, adapt_gate=None,
+                rho_gate=None) -> ControlTick:
     """The discrete law at (q, v) into `prog`: backstepping torque, saturation, anti-windup,
     adaptation with projection, exact LuGre observer update.  The trig symbols of q are
-    assigned here.  adapt_gate: per joint 0/1, 0 holds that joint's f_hat and rho_hat (the
-    firmware tick holds them while its encoders disagree unexplained); None: adapt everywhere."""
+    assigned here.  adapt_gate, rho_gate: per joint 0/1, 0 holds that joint's f_hat, rho_hat
+    (the firmware tick's conditions); None: adapt everywhere."""
     n = model.robot.n
     q_d, qd_d, qdd_d = ref[:n, 0], ref[n:2 * n, 0], ref[2 * n:, 0]
     z_hat, f_hat, rho_hat = xc[:n, 0], xc[n:2 * n, 0], xc[2 * n:, 0]
@@ -169,12 +170,13 @@ def control_law(prog: Program, model: RigidBodyModel, q, v, ref, xc, g: Gains, d
     saturated = sp.Matrix([prog.let(sp.Piecewise((1, sp.Abs(tau_demand[i]) > g.tau_max[i]), (0, True)), "sat")
                            for i in range(n)])
     gate = [1] * n if adapt_gate is None else list(adapt_gate)
+    gate_rho = [1] * n if rho_gate is None else list(rho_gate)
     free = [(1 - saturated[i]) * gate[i] for i in range(n)]   # anti-windup: adapt only when unsaturated
     f_next = [_clamp(f_hat[i] + dt * g.adapt_f * free[i] * (g.gamma_f[i] * e2[i] - g.leak_f[i] * f_hat[i]),
                      -g.f_max[i], g.f_max[i]) for i in range(n)]
     # the saturated tau equals the demand wherever adaptation runs (free = 1), and stays finite
     # where the demand overflows (0 * inf would be NaN)
-    rho_next = [_clamp(rho_hat[i] - dt * g.adapt_rho * free[i] * g.gamma_rho[i] * tau[i] * e2[i],
+    rho_next = [_clamp(rho_hat[i] - dt * g.adapt_rho * free[i] * gate_rho[i] * g.gamma_rho[i] * tau[i] * e2[i],
                        0, g.rho_max[i]) for i in range(n)]
     return ControlTick(tau, sp.Matrix(z_next + f_next + rho_next),
                        sp.Matrix.vstack(e1, e2, tau_demand, saturated), m, friction_model)

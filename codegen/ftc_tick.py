@@ -47,18 +47,19 @@ TICK_JOINT_PARAMS = [
     ("thr_model", "rad/s^2", "blame: |d| of an observer beyond the other's by this much (the model's bound)"),
     ("linear_range", "rad", "the model test blames only while |D| is below this (first-order model shift)"),
     ("range_margin", "rad", "readings outside [q_min - margin, q_max + margin] are invalid"),
-    ("adapt_deadzone", "rad", "f_hat and rho_hat adapt only while |q_fb - q_d| exceeds this"),
+    ("adapt_deadzone", "rad", "rho_hat adapts only while |q_fb - q_d| exceeds this; f_hat too at rest or on a frozen reading"),
 ]
 TICK_FLAG_PARAMS = [
     ("persistence", "ticks", "consecutive blamed ticks before an encoder is latched failed"),
     ("evidence_window", "ticks", "the injection test blames only this long after a detection begins"),
+    ("frozen_ticks", "ticks", "a feeding reading unchanged this long is frozen: f_hat then keeps the dead zone, as at rest"),
     ("baseline_tau", "s", "time constant of the observers' common injection baseline"),
     ("super_twisting", "0/1", "observer: 1 the paper's super-twisting, 0 the linear extended-state"),
     ("sensor_ftc", "0/1", "isolation and switching on (off: the primary always feeds back)"),
 ]
 STATE = [  # (name, unit): n values each, then the clock
     ("q1p", "rad"), ("q2p", "rad/s"), ("dp", "rad/s^2"), ("q1b", "rad"), ("q2b", "rad/s"), ("db", "rad/s^2"),
-    ("z_other", "rad"), ("base", "rad/s^2"), ("ndet", "ticks"), ("z_hat", "rad"), ("f_hat", "N m"), ("rho_hat", "1"),
+    ("z_other", "rad"), ("y_fed", "rad"), ("nfrozen", "ticks"), ("base", "rad/s^2"), ("ndet", "ticks"), ("z_hat", "rad"), ("f_hat", "N m"), ("rho_hat", "1"),
     ("cntp", "ticks"), ("cntb", "ticks"), ("failp", "0/1"), ("failb", "0/1"), ("active", "0/1"),
     ("tfailp", "s"), ("tfailb", "s"),
 ]
@@ -216,15 +217,25 @@ def ftc_tick(model: RigidBodyModel) -> Program:
     active = column("active")
 
     xc = sp.Matrix.vstack(st["z_hat"], st["f_hat"], st["rho_hat"])
-    # The adaptive estimates hold (a) while a disagreement is unexplained, since the feedback
-    # may be wrong, and (b) inside the dead zone |q_fb - q_d| <= adapt_deadzone, an error the
-    # encoder cannot resolve (Peterson and Narendra's bounded-error adaptation): a constant
-    # sub-count error, such as a reading stuck at rest, would otherwise wind f_hat up until the
-    # joint breaks away, and encoder noise would drift rho_hat.
+    # The adaptive estimates hold while a disagreement is unexplained, since the feedback may be
+    # wrong.  Inside the dead zone |q_fb - q_d| <= adapt_deadzone, an error the encoder cannot
+    # resolve, rho_hat holds always (encoder noise would drift it) and f_hat holds while the
+    # reference is at rest or the feeding reading has not changed for frozen_ticks (Peterson and
+    # Narendra's bounded-error adaptation, kept to where it matters): a reading stuck at rest is off the truth by up to
+    # half a count, a constant error that would wind f_hat up until the joint breaks away with
+    # the stuck reading still in the loop.  A reading that moves keeps f_hat adapting, so an
+    # actuator fault is compensated down to the fault-free error.
     qfb = column("qfb")
-    outside = [_flag(sp.Abs(qfb[i] - ref[i]) > par["adapt_deadzone"][i]) for i in range(n)]
+    use_b = column("use_b")
+    y_fed = [_select(use_b[i], enc[i]["b"]["y"], enc[i]["p"]["y"]) for i in range(n)]
+    nfrozen = [prog.let(sp.Piecewise((st["nfrozen"][i] + 1, sp.Abs(y_fed[i] - st["y_fed"][i]) <= 0), (0, True)), "nfz")
+               for i in range(n)]
+    inside = [_flag(sp.Abs(qfb[i] - ref[i]) <= par["adapt_deadzone"][i]) for i in range(n)]
+    frozen = [_or(_flag(nfrozen[i] >= par["frozen_ticks"]), _flag(sp.Abs(ref[n + i]) <= 0)) for i in range(n)]
     law = control_law(prog, model, qfb, column("vfb"), ref, xc, g, dt,
-                      adapt_gate=sp.Matrix([(1 - d["unisolated"]) * outside[i] for i, d in enumerate(dec)]))
+                      adapt_gate=sp.Matrix([(1 - d["unisolated"]) * (1 - frozen[i] * inside[i])
+                                            for i, d in enumerate(dec)]),
+                      rho_gate=sp.Matrix([1 - inside[i] for i in range(n)]))
 
     # Stage 4, the observers' model acceleration: at the feedback for the feeding encoder's
     # observer (M, C, G and F_hat shared with the law); the other observer's adds the gravity
@@ -241,7 +252,6 @@ def ftc_tick(model: RigidBodyModel) -> Program:
     rhs = prog.let_matrix(law.tau - bias(prog, model, vfb) - g.friction_comp * law.friction_hat, "ra")
     acc_fb = ldl_substitute(prog, factor, rhs)
     pick = lambda key, t: sp.Matrix([enc[i][t][key] for i in range(n)])
-    use_b = column("use_b")
     other = {key: sp.Matrix([_select(use_b[i], enc[i]["p"][key], enc[i]["b"][key]) for i in range(n)])
              for key in ("q", "v")}
     other_friction = [_other_friction(prog, joint.friction, other["v"][i], st["z_other"][i], dt)
@@ -270,6 +280,8 @@ def ftc_tick(model: RigidBodyModel) -> Program:
         nxt["base"].append(st["base"][i] + (1 - d["detect"]) * base_k * (mean_d - st["base"][i]))
         nxt["ndet"].append(d["ndet"])
         nxt["z_other"].append(other_friction[i][1])
+        nxt["y_fed"].append(y_fed[i])
+        nxt["nfrozen"].append(nfrozen[i])
         nxt["active"].append(d["active"])
     # a failed encoder's observer is re-seeded from the active one: finite, and ready
     for i in range(n):

@@ -95,6 +95,7 @@ class TickParams:
     adapt_deadzone: np.ndarray
     persistence: int = 5
     evidence_window: int = 100
+    frozen_ticks: int = 50
     baseline_tau: float = 0.02
     super_twisting: bool = False
     sensor_ftc: bool = True
@@ -120,6 +121,6 @@ class TickParams:
                 raise ValueError(f"tick parameter '{name}': must be > 0, got {getattr(self, name)}")
         if np.any(self.obs_l3 < 0):
             raise ValueError(f"tick parameter 'obs_l3': must be >= 0, got {self.obs_l3}")
-        if self.persistence < 1 or self.baseline_tau <= 0:
-            raise ValueError("tick parameters 'persistence' >= 1 and 'baseline_tau' > 0 required")
+        if self.persistence < 1 or self.frozen_ticks < 1 or self.baseline_tau <= 0:
+            raise ValueError("tick parameters 'persistence' >= 1, 'frozen_ticks' >= 1 and 'baseline_tau' > 0 required")
         return p

@@ -131,12 +131,12 @@ def test_combined_estimator_splits_a_loss_of_effectiveness_between_rho_and_f(rob
 @pytest.mark.parametrize("friction", [True, False])
 def test_rho_adaptation_in_the_firmware_tick_is_stable_and_holds_without_a_fault(robot, gains, friction):
     """With adapt_rho on in the tick (observer velocity), with or without friction: no
-    saturation, tracking within 0.1 mrad RMS (measured 0.051-0.054 mrad), and without a fault
-    rho_hat stays at 0 (measured 0 on seeds 3-5; it drifted to 0.20 before the adaptation dead
-    zone, design.adaptation_deadzone).  With a 0.4 loss on the shoulder rho_hat stops where the
-    error enters the dead zone, f_hat holding the rest.  Known gap (issue 12, item 5:
-    |rho_hat - rho| <= 0.05), asserted as measured: rho_hat 0.336-0.343 with friction,
-    0.100-0.106 without."""
+    saturation, tracking within 0.1 mrad RMS (measured 0.053-0.061 mrad), and without a fault
+    rho_hat stays at 0 (measured 0 on seeds 3-5; it drifted to 0.20 before rho_hat held inside
+    the adaptation dead zone, design.adaptation_deadzone).  With a 0.4 loss on the shoulder,
+    friction on, rho_hat ends within 0.05 of it (measured 0.396-0.409).  Known gap (issue 12,
+    item 5), asserted as measured: without friction f_hat takes most of the loss on this motion
+    and rho_hat ends at 0.068."""
     from ftc_core.design import tick_params
     from ftc_core.simulate import simulate_ftc
 
@@ -149,9 +149,9 @@ def test_rho_adaptation_in_the_firmware_tick_is_stable_and_holds_without_a_fault
     loss = simulate_ftc(robot, MOTION, 10.0, params, friction=friction,
                         faults=[ActuatorFault(SHOULDER, "loe", 3.0, 0.4)], **sensing)
     assert not loss.saturated.any()
-    assert np.all(loss.rms_error(6.0, 10.0) <= 6e-4)                           # measured 0.29 / 0.46 mrad
-    lo, hi = (0.30, 0.38) if friction else (0.07, 0.14)
-    assert lo <= loss.rho_hat[-1, SHOULDER] <= hi                              # measured 0.339 / 0.100
+    assert np.all(loss.rms_error(6.0, 10.0) <= 5e-4)                           # measured 0.37 / 0.11 mrad
+    lo, hi = (0.35, 0.45) if friction else (0.04, 0.10)
+    assert lo <= loss.rho_hat[-1, SHOULDER] <= hi                              # measured 0.396 / 0.068
 
 
 def test_fault_beyond_the_torque_margin_is_flagged_and_stays_finite(robot, gains):

@@ -190,10 +190,11 @@ def test_tick_torque_is_finite_for_any_reading(robot, params):
 def test_a_reading_stuck_at_rest_cannot_wind_the_loop_up(robot, params):
     """A primary stuck while the arm holds still: the frozen reading is off the true angle by
     up to half a count plus its noise, a constant error the loop cannot remove.  Adapting on it
-    winds f_hat up until the joint breaks away, with the stuck reading still in the loop; the
-    adaptation dead zone (design.adaptation_deadzone, 0.48 mrad) holds f_hat instead.  Measured
-    on every joint, seeds 3-7: max error 0.03-1.13 mrad with the dead zone; without it the
-    wrist roll (seed 3) and the elbow (seed 6) run away, f_hat at 1.0 and 16 N m."""
+    winds f_hat up until the joint breaks away, with the stuck reading still in the loop; at
+    rest (and on a frozen reading) f_hat holds inside the adaptation dead zone
+    (design.adaptation_deadzone, 0.48 mrad) instead.  Measured on every joint, seeds 3-7: max
+    error 0.03-1.13 mrad with the dead zone; without it the wrist roll (seed 3) and the elbow
+    (seed 6) run away, f_hat at 1.0 and 16 N m."""
     from ftc_core.trajectory import Hold
 
     hold = [Hold(0.0), Hold(-0.5), Hold(0.8), Hold(0.3), Hold(0.0)]
