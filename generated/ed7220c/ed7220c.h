@@ -28,7 +28,7 @@
 #define ED7220C_P_FRICTION_COMP 50  /* 1 x 0/1: LuGre friction compensation on */
 #define ED7220C_P_ADAPT_F 51  /* 1 x 0/1: additive-fault adaptation on */
 #define ED7220C_P_ADAPT_RHO 52  /* 1 x 0/1: loss-of-effectiveness adaptation on */
-#define ED7220C_NS 96  /* ftc_tick state; offsets: */
+#define ED7220C_NS 106  /* ftc_tick state; offsets: */
 #define ED7220C_S_Q1P 0  /* 5 x rad */
 #define ED7220C_S_Q2P 5  /* 5 x rad/s */
 #define ED7220C_S_DP 10  /* 5 x rad/s^2 */
@@ -36,19 +36,21 @@
 #define ED7220C_S_Q2B 20  /* 5 x rad/s */
 #define ED7220C_S_DB 25  /* 5 x rad/s^2 */
 #define ED7220C_S_Z_OTHER 30  /* 5 x rad */
-#define ED7220C_S_BASE 35  /* 5 x rad/s^2 */
-#define ED7220C_S_NDET 40  /* 5 x ticks */
-#define ED7220C_S_Z_HAT 45  /* 5 x rad */
-#define ED7220C_S_F_HAT 50  /* 5 x N m */
-#define ED7220C_S_RHO_HAT 55  /* 5 x 1 */
-#define ED7220C_S_CNTP 60  /* 5 x ticks */
-#define ED7220C_S_CNTB 65  /* 5 x ticks */
-#define ED7220C_S_FAILP 70  /* 5 x 0/1 */
-#define ED7220C_S_FAILB 75  /* 5 x 0/1 */
-#define ED7220C_S_ACTIVE 80  /* 5 x 0/1 */
-#define ED7220C_S_TFAILP 85  /* 5 x s */
-#define ED7220C_S_TFAILB 90  /* 5 x s */
-#define ED7220C_S_TIME 95  /* 1 x s */
+#define ED7220C_S_Y_FED 35  /* 5 x rad */
+#define ED7220C_S_NFROZEN 40  /* 5 x ticks */
+#define ED7220C_S_BASE 45  /* 5 x rad/s^2 */
+#define ED7220C_S_NDET 50  /* 5 x ticks */
+#define ED7220C_S_Z_HAT 55  /* 5 x rad */
+#define ED7220C_S_F_HAT 60  /* 5 x N m */
+#define ED7220C_S_RHO_HAT 65  /* 5 x 1 */
+#define ED7220C_S_CNTP 70  /* 5 x ticks */
+#define ED7220C_S_CNTB 75  /* 5 x ticks */
+#define ED7220C_S_FAILP 80  /* 5 x 0/1 */
+#define ED7220C_S_FAILB 85  /* 5 x 0/1 */
+#define ED7220C_S_ACTIVE 90  /* 5 x 0/1 */
+#define ED7220C_S_TFAILP 95  /* 5 x s */
+#define ED7220C_S_TFAILB 100  /* 5 x s */
+#define ED7220C_S_TIME 105  /* 1 x s */
 #define ED7220C_NDT 70  /* ftc_tick diagnostics, ED7220C_NQ each: Rp, Rb, etap, etab, D, detected, active, failp, failb, unisolated, e1, e2, tau_demand, saturated */
 #define ED7220C_DT_RP (0 * ED7220C_NQ)  /* diagnostics offset of Rp */
 #define ED7220C_DT_RB (1 * ED7220C_NQ)  /* diagnostics offset of Rb */
@@ -64,7 +66,7 @@
 #define ED7220C_DT_E2 (11 * ED7220C_NQ)  /* diagnostics offset of e2 */
 #define ED7220C_DT_TAU_DEMAND (12 * ED7220C_NQ)  /* diagnostics offset of tau_demand */
 #define ED7220C_DT_SATURATED (13 * ED7220C_NQ)  /* diagnostics offset of saturated */
-#define ED7220C_NPT 108  /* ftc_tick parameters: the controller's, then: */
+#define ED7220C_NPT 109  /* ftc_tick parameters: the controller's, then: */
 #define ED7220C_PT_OBS_L1 53  /* 5 x 1/s: observer position gain l1 (super-twisting: lambda, rad^0.5/s) */
 #define ED7220C_PT_OBS_L2 58  /* 5 x 1/s^2: observer velocity gain l2 (super-twisting: alpha, rad/s^2) */
 #define ED7220C_PT_OBS_L3 63  /* 5 x 1/s^3: observer disturbance gain l3 (0 for the super-twisting observer) */
@@ -74,12 +76,13 @@
 #define ED7220C_PT_THR_MODEL 83  /* 5 x rad/s^2: blame: |d| of an observer beyond the other's by this much (the model's bound) */
 #define ED7220C_PT_LINEAR_RANGE 88  /* 5 x rad: the model test blames only while |D| is below this (first-order model shift) */
 #define ED7220C_PT_RANGE_MARGIN 93  /* 5 x rad: readings outside [q_min - margin, q_max + margin] are invalid */
-#define ED7220C_PT_ADAPT_DEADZONE 98  /* 5 x rad: f_hat and rho_hat adapt only while |q_fb - q_d| exceeds this */
+#define ED7220C_PT_ADAPT_DEADZONE 98  /* 5 x rad: rho_hat adapts only while |q_fb - q_d| exceeds this; f_hat too at rest or on a frozen reading */
 #define ED7220C_PT_PERSISTENCE 103  /* 1 x ticks: consecutive blamed ticks before an encoder is latched failed */
 #define ED7220C_PT_EVIDENCE_WINDOW 104  /* 1 x ticks: the injection test blames only this long after a detection begins */
-#define ED7220C_PT_BASELINE_TAU 105  /* 1 x s: time constant of the observers' common injection baseline */
-#define ED7220C_PT_SUPER_TWISTING 106  /* 1 x 0/1: observer: 1 the paper's super-twisting, 0 the linear extended-state */
-#define ED7220C_PT_SENSOR_FTC 107  /* 1 x 0/1: isolation and switching on (off: the primary always feeds back) */
+#define ED7220C_PT_FROZEN_TICKS 105  /* 1 x ticks: a feeding reading unchanged this long is frozen: f_hat then keeps the dead zone, as at rest */
+#define ED7220C_PT_BASELINE_TAU 106  /* 1 x s: time constant of the observers' common injection baseline */
+#define ED7220C_PT_SUPER_TWISTING 107  /* 1 x 0/1: observer: 1 the paper's super-twisting, 0 the linear extended-state */
+#define ED7220C_PT_SENSOR_FTC 108  /* 1 x 0/1: isolation and switching on (off: the primary always feeds back) */
 /* work sizes large enough for every function of this file */
 #define ED7220C_SZ_ARG_MAX 6
 #define ED7220C_SZ_RES_MAX 3
