@@ -47,12 +47,12 @@ TICK_JOINT_PARAMS = [
     ("thr_model", "rad/s^2", "blame: |d| of an observer beyond the other's by this much (the model's bound)"),
     ("linear_range", "rad", "the model test blames only while |D| is below this (first-order model shift)"),
     ("range_margin", "rad", "readings outside [q_min - margin, q_max + margin] are invalid"),
-    ("adapt_deadzone", "rad", "rho_hat adapts only while |q_fb - q_d| exceeds this; f_hat too at rest or on a frozen reading"),
+    ("adapt_deadzone", "rad", "rho_hat adapts only while |q_fb - q_d| exceeds this"),
 ]
 TICK_FLAG_PARAMS = [
     ("persistence", "ticks", "consecutive blamed ticks before an encoder is latched failed"),
     ("evidence_window", "ticks", "the injection test blames only this long after a detection begins"),
-    ("frozen_ticks", "ticks", "a feeding reading unchanged this long is frozen: f_hat then keeps the dead zone, as at rest"),
+    ("frozen_ticks", "ticks", "f_hat holds once the feeding reading is unchanged this long"),
     ("baseline_tau", "s", "time constant of the observers' common injection baseline"),
     ("super_twisting", "0/1", "observer: 1 the paper's super-twisting, 0 the linear extended-state"),
     ("sensor_ftc", "0/1", "isolation and switching on (off: the primary always feeds back)"),
@@ -218,23 +218,23 @@ def ftc_tick(model: RigidBodyModel) -> Program:
 
     xc = sp.Matrix.vstack(st["z_hat"], st["f_hat"], st["rho_hat"])
     # The adaptive estimates hold while a disagreement is unexplained, since the feedback may be
-    # wrong.  Inside the dead zone |q_fb - q_d| <= adapt_deadzone, an error the encoder cannot
-    # resolve, rho_hat holds always (encoder noise would drift it) and f_hat holds while the
-    # reference is at rest or the feeding reading has not changed for frozen_ticks (Peterson and
-    # Narendra's bounded-error adaptation, kept to where it matters): a reading stuck at rest is off the truth by up to
-    # half a count, a constant error that would wind f_hat up until the joint breaks away with
-    # the stuck reading still in the loop.  A reading that moves keeps f_hat adapting, so an
-    # actuator fault is compensated down to the fault-free error.
+    # wrong.  f_hat also holds once the feeding reading has not changed for frozen_ticks: a
+    # reading stuck at rest is off the truth by up to half a count plus its noise, a constant
+    # error that would wind f_hat up until the joint breaks away with the stuck reading still in
+    # the loop; a reading that moves keeps f_hat adapting, so actuator faults are compensated
+    # down to the fault-free error.  rho_hat holds inside the dead zone |q_fb - q_d| <=
+    # adapt_deadzone, an error the encoder cannot resolve, where noise would trade it against
+    # f_hat (Peterson and Narendra's bounded-error adaptation).
     qfb = column("qfb")
     use_b = column("use_b")
-    y_fed = [_select(use_b[i], enc[i]["b"]["y"], enc[i]["p"]["y"]) for i in range(n)]
+    # the raw reading (an invalid one never compares equal, so it never counts as frozen)
+    y_fed = [_guard(use_b[i], y[n + i], y[i]) for i in range(n)]
     nfrozen = [prog.let(sp.Piecewise((st["nfrozen"][i] + 1, sp.Abs(y_fed[i] - st["y_fed"][i]) <= 0), (0, True)), "nfz")
                for i in range(n)]
     inside = [_flag(sp.Abs(qfb[i] - ref[i]) <= par["adapt_deadzone"][i]) for i in range(n)]
-    frozen = [_or(_flag(nfrozen[i] >= par["frozen_ticks"]), _flag(sp.Abs(ref[n + i]) <= 0)) for i in range(n)]
+    frozen = [_flag(nfrozen[i] >= par["frozen_ticks"]) for i in range(n)]
     law = control_law(prog, model, qfb, column("vfb"), ref, xc, g, dt,
-                      adapt_gate=sp.Matrix([(1 - d["unisolated"]) * (1 - frozen[i] * inside[i])
-                                            for i, d in enumerate(dec)]),
+                      adapt_gate=sp.Matrix([(1 - d["unisolated"]) * (1 - frozen[i]) for i, d in enumerate(dec)]),
                       rho_gate=sp.Matrix([1 - inside[i] for i in range(n)]))
 
     # Stage 4, the observers' model acceleration: at the feedback for the feeding encoder's

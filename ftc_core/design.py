@@ -238,10 +238,9 @@ def residual_threshold(q_quantum: float, noise_std: float) -> float:
 
 
 def adaptation_deadzone(q_quantum: float, noise_std: float) -> float:
-    """|q_fb - q_d| up to which f_hat and rho_hat hold: half a count of rounding and three
-    noise sigmas, what a reading frozen at the true angle can be off by (the tick's
-    adapt_deadzone).  Below it the error is the encoder's, not the loop's, so adapting on it
-    only winds the estimates up."""
+    """|q_fb - q_d| up to which rho_hat holds (the tick's adapt_deadzone): half a count of
+    rounding and three noise sigmas, what a reading can be off the true angle by.  Below it the
+    error is the encoder's, not the loop's, and adapting on it only trades rho_hat against f_hat."""
     return q_quantum / 2 + 3 * noise_std
 
 
