@@ -76,10 +76,10 @@
 #define ED7220C_PT_THR_MODEL 83  /* 5 x rad/s^2: blame: |d| of an observer beyond the other's by this much (the model's bound) */
 #define ED7220C_PT_LINEAR_RANGE 88  /* 5 x rad: the model test blames only while |D| is below this (first-order model shift) */
 #define ED7220C_PT_RANGE_MARGIN 93  /* 5 x rad: readings outside [q_min - margin, q_max + margin] are invalid */
-#define ED7220C_PT_ADAPT_DEADZONE 98  /* 5 x rad: rho_hat adapts only while |q_fb - q_d| exceeds this; f_hat too at rest or on a frozen reading */
+#define ED7220C_PT_ADAPT_DEADZONE 98  /* 5 x rad: rho_hat adapts only while |q_fb - q_d| exceeds this */
 #define ED7220C_PT_PERSISTENCE 103  /* 1 x ticks: consecutive blamed ticks before an encoder is latched failed */
 #define ED7220C_PT_EVIDENCE_WINDOW 104  /* 1 x ticks: the injection test blames only this long after a detection begins */
-#define ED7220C_PT_FROZEN_TICKS 105  /* 1 x ticks: a feeding reading unchanged this long is frozen: f_hat then keeps the dead zone, as at rest */
+#define ED7220C_PT_FROZEN_TICKS 105  /* 1 x ticks: f_hat holds once the feeding reading is unchanged this long */
 #define ED7220C_PT_BASELINE_TAU 106  /* 1 x s: time constant of the observers' common injection baseline */
 #define ED7220C_PT_SUPER_TWISTING 107  /* 1 x 0/1: observer: 1 the paper's super-twisting, 0 the linear extended-state */
 #define ED7220C_PT_SENSOR_FTC 108  /* 1 x 0/1: isolation and switching on (off: the primary always feeds back) */
