@@ -27,7 +27,8 @@ PLANT_SUBSTEPS = 1
 # for small arms; above, they are recursions (recursive.py), whose size grows like n^2.
 LAGRANGE_MAX_JOINTS = 5
 # Above this many joints generation is refused rather than left to run for long: a 12-joint
-# arm took 47 s of CPU and wrote 2.0 MB of C (the 7-joint Panda: 20 s, 0.7 MB).
+# arm took 47 s of CPU and wrote 2.0 MB of C (the 7-joint Panda: 20 s, 0.7 MB; with the
+# shared recursions, recursive.py: 17 s, 0.5 MB).
 MAX_JOINTS = 12
 
 
@@ -111,12 +112,20 @@ def controller_metadata(n: int) -> dict:
 
 
 def rigid_body_model(robot: RobotDescription, formulation: str | None = None):
-    """The expanded Lagrangian up to LAGRANGE_MAX_JOINTS joints, the recursions above."""
+    """The expanded Lagrangian up to LAGRANGE_MAX_JOINTS joints, the recursions above (as
+    shared functions that the generated functions call: recursive.py)."""
     from .lagrange import derive_lagrange
     from .recursive import RecursiveModel
 
     formulation = formulation or ("lagrange" if robot.n <= LAGRANGE_MAX_JOINTS else "recursive")
-    return derive_lagrange(robot) if formulation == "lagrange" else RecursiveModel(robot)
+    return derive_lagrange(robot) if formulation == "lagrange" else RecursiveModel(robot, calls=True)
+
+
+def inlined(model):
+    """The model with no calls, for the firmware tick: its cost per call is the figure that
+    matters, and calling the shared M, C v + G and law recursions cost the Panda's tick 1,305
+    instructions (12,922 -> 14,227, callgrind -O2) for 56 kB less C."""
+    return model.inlined() if hasattr(model, "inlined") else model
 
 
 def build_programs(robot: RobotDescription, progress: Progress = None, formulation: str | None = None):
@@ -136,7 +145,7 @@ def build_programs(robot: RobotDescription, progress: Progress = None, formulati
         ("plant_step", lambda: plant.plant_step(model, PLANT_SUBSTEPS)),
         ("controller_step", lambda: control_laws.controller_step(model)),
         ("error_dynamics", lambda: control_laws.error_dynamics(model, programs["forward_dynamics"])),
-        ("ftc_tick", lambda: ftc_tick.ftc_tick(model)),
+        ("ftc_tick", lambda: ftc_tick.ftc_tick(inlined(model))),
     ]
     if uncertain_plant.supported(model):
         builders.insert(7, ("uncertain_plant_step",

@@ -13,6 +13,10 @@ M, C and G are computed as a numerical library does, but symbolically, once:
   - G's Jacobian along a direction by differentiating the gravity recursion along it in the
     link frames (560 SX operations for the Panda, against 694 from base-frame centres of mass),
   - the potential energy from the centres of mass in the base frame.
+With calls=True (what the generator uses) M, C v + G, C y and the law's M a + C y + G are
+each one shared program over the pose's s_i, c_i (Program.call), so the C holds each
+recursion once however many functions use it; inlined() is the same model writing them
+into the program, for a function whose cost matters more than its size (the firmware tick).
 Each link's rotation is its exact placement times Rodrigues' formula in s_i = sin q_i,
 c_i = cos q_i (bound by dynamics.trig_assignments), so the chain's exact zeros and ones
 vanish before CasADi sees them, and vector entries are named (Program.let) so that trees
@@ -24,6 +28,7 @@ from __future__ import annotations
 
 import sympy as sp
 
+from .program import Program
 from .robot_description import RobotDescription
 from .trigpoly import TrigRing, exact
 
@@ -64,11 +69,36 @@ class RecursiveModel:
     """M, C, G of the robot's chain by recursions; the interface of lagrange.LagrangeModel
     that the programs use (see dynamics.py)."""
 
-    def __init__(self, robot: RobotDescription):
+    def __init__(self, robot: RobotDescription, calls: bool = False):
         self.robot = robot
         self.trig = TrigRing(robot.n)
         self.joints = robot.chain.joints
         self._poses: dict[int, list] = {}
+        self._inline = RecursiveModel(robot) if calls else self
+        self._shared: dict[str, Program] = {}
+
+    def inlined(self) -> "RecursiveModel":
+        """This model with every recursion written into the calling program (no calls)."""
+        return self._inline
+
+    def _call(self, prog, name: str, doc: str, unit: str, vectors: list, body) -> sp.Matrix:
+        """The shared program rb_<name>(s, c, *vectors) at the pose bound last in `prog` and
+        the given vectors ((input name, unit, value) each); body(callee, inline model, *input
+        symbols) gives its one output, which is returned."""
+        n = self.robot.n
+        if name not in self._shared:
+            callee = Program(f"rb_{name}", doc)
+            s = callee.input("s", n, "1", "sin q")
+            c = callee.input("c", n, "1", "cos q")
+            args = [callee.input(v, n, u, v) for v, u, _ in vectors]
+            for i in range(n):
+                callee.assignments.append((self.trig.sin_symbols[i], s[i]))
+                callee.assignments.append((self.trig.cos_symbols[i], c[i]))
+            self._inline.bind_pose(callee)
+            callee.output("out", body(callee, self._inline, *args), unit, doc)
+            self._shared[name] = callee
+        args = [sp.Matrix(self.trig.sin_symbols), sp.Matrix(self.trig.cos_symbols), *(x for _, _, x in vectors)]
+        return prog.call(self._shared[name], args, name)[0]
 
     # -- the pose: link rotations at the trig symbols bound last in a program ---------------
 
@@ -149,6 +179,9 @@ class RecursiveModel:
     def mass_matrix(self, prog) -> sp.Matrix:
         """M(q), armature included, by composite inertias: mass, first moment and inertia
         about the link origin, carried into the parent's frame."""
+        if self._inline is not self:
+            return self._call(prog, "mass_matrix", "M(q), armature included (row-major n x n)", "kg m^2", [],
+                              lambda callee, model: model.mass_matrix(callee))
         rot, n = self._rot(prog), self.robot.n
         comp = []
         for joint in self.joints:
@@ -189,6 +222,9 @@ class RecursiveModel:
 
     def bias(self, prog, v) -> sp.Matrix:
         """C(q, v) v + G(q), named."""
+        if self._inline is not self:
+            return self._call(prog, "bias", "C(q, v) v + G(q)", "N m", [("v", "rad/s", v)],
+                              lambda callee, model, v: model.bias(callee, v))
         return sp.Matrix(self.rnea(prog, v=v))
 
     def gravity_vector(self, prog) -> sp.Matrix:
@@ -196,10 +232,18 @@ class RecursiveModel:
 
     def coriolis_times(self, prog, v, y) -> sp.Matrix:
         """C(q, v) y by the polarised velocity recursion."""
+        if self._inline is not self:
+            return self._call(prog, "coriolis_times", "C(q, v) y, C of Christoffel symbols", "N m",
+                              [("v", "rad/s", v), ("y", "rad/s", y)],
+                              lambda callee, model, v, y: model.coriolis_times(callee, v, y))
         return sp.Matrix(self.rnea(prog, v=list(v), y=list(y), gravity=False))
 
     def law_torque(self, prog, m, v, y, acc) -> sp.Matrix:
         """M(q) acc + C(q, v) y + G(q) in one recursion (m, the named M, is not needed)."""
+        if self._inline is not self:
+            return self._call(prog, "law_torque", "M(q) a + C(q, v) y + G(q)", "N m",
+                              [("v", "rad/s", v), ("y", "rad/s", y), ("a", "rad/s^2", acc)],
+                              lambda callee, model, v, y, a: model.law_torque(callee, None, v, y, a))
         return sp.Matrix(self.rnea(prog, v=list(v), acc=list(acc), y=list(y)))
 
     def coriolis_matrix(self, prog, v) -> sp.Matrix:

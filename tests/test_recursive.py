@@ -105,3 +105,60 @@ def test_recursive_programs_equal_the_committed_c(robot):
         for a, b in zip(ours, theirs):
             a, b = np.array(a).ravel(), np.ravel(b)
             np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-11 * max(1.0, np.abs(b).max()))
+
+
+SHARED = ("bias", "coriolis_times", "law_torque", "mass_matrix")
+
+
+def test_shared_recursions_are_one_c_function_each(robot, tmp_path):
+    """The recursive ED-7220C written to C (export.write_c): each shared recursion (M, C v + G,
+    C y, the law's M a + C y + G) is defined once, in its own translation unit, and called by
+    the others, which keep no copy of it; the firmware tick keeps its recursions inline.  The
+    units compile warning-free with the firmware's flags, double and float, and the library
+    equals the committed (Lagrangian) C."""
+    import subprocess
+
+    import ftc_core
+    from codegen.export import write_c
+    from codegen.pipeline import build_programs, metadata
+
+    desc = load_robot(ROOT / "codegen" / "robots" / "ed7220c.toml")
+    _, programs = build_programs(desc, formulation="recursive")
+    folder = tmp_path / "ed7220c"
+    manifest = write_c(folder, "ed7220c", programs, metadata(desc))
+    units = {p.name: p.read_text() for p in folder.glob("ed7220c_*.c")}
+    assert sorted(manifest["shared_functions"]) == [f"ed7220c_rb_{s}" for s in SHARED]
+    for short in SHARED:
+        name = f"ed7220c_rb_{short}"
+        defined = [u for u, text in units.items() if f"int {name}(const casadi_real** arg, casadi_real** res, "
+                   "casadi_int* iw, casadi_real* w, int mem){" in text]
+        copies = [u for u, text in units.items() if f"/* {name}:(" in text]
+        callers = [u for u, text in units.items() if f" {name}\n" in text and u != f"{name}.c"]
+        assert defined == copies == [f"{name}.c"]
+        assert callers, name
+    assert "_rb_" not in units["ed7220c_ftc_tick.c"]
+    for real in ("double", "float"):
+        for unit in sorted(units):
+            if unit != "ed7220c_sim.c":
+                subprocess.run(["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-Wno-unused-parameter",
+                                "-Wdouble-promotion", f"-Dcasadi_real={real}", "-I", str(folder), "-c",
+                                str(folder / unit), "-o", str(tmp_path / f"{unit}.{real}.o")], check=True)
+    ours = ftc_core.load(folder)
+    q, qd, z = random_states(robot, 10, seed=5)
+    rng = np.random.default_rng(4)
+    for k in range(10):
+        tau = rng.uniform(-1, 1, robot.n) * robot.limits.tau_max
+        np.testing.assert_allclose(ours.mass_matrix(q[k]), robot.mass_matrix(q[k]), rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(ours.coriolis_matrix(q[k], qd[k]), robot.coriolis_matrix(q[k], qd[k]),
+                                   rtol=1e-12, atol=1e-13)
+        np.testing.assert_allclose(ours.forward_dynamics(q[k], qd[k], tau, z[k]),
+                                   robot.forward_dynamics(q[k], qd[k], tau, z[k]), rtol=1e-11, atol=1e-11)
+        x = np.concatenate([q[k], qd[k], z[k]])
+        np.testing.assert_allclose(ours.plant_step(x, tau, 1e-3), robot.plant_step(x, tau, 1e-3),
+                                   rtol=1e-11, atol=1e-11)
+        ref = np.concatenate([q[k], qd[k], rng.uniform(-1, 1, robot.n)])
+        p = rng.uniform(0.2, 0.9, robot.manifest["controller"]["param_count"])
+        xc = rng.uniform(-0.1, 0.1, 3 * robot.n)
+        for a, b in zip(ours.functions["controller_step"](q[k], qd[k], ref, xc, p, 1e-3),
+                        robot.functions["controller_step"](q[k], qd[k], ref, xc, p, 1e-3)):
+            np.testing.assert_allclose(np.ravel(a), np.ravel(b), rtol=1e-11, atol=1e-11)
