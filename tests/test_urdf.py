@@ -142,3 +142,38 @@ def test_urdf_to_compiled_c(tmp_path):
     tau = arm.mass_matrix(q) @ np.ones(3) + arm.coriolis_matrix(q, qd) @ qd + arm.gravity(q)
     np.testing.assert_allclose(arm.forward_dynamics(q, qd, tau, np.zeros(3), friction=False), np.ones(3),
                                rtol=1e-12)
+
+
+UR5_SCENARIOS = sorted((ROOT / "scenarios" / "ur5").glob("*.toml"))
+
+
+def test_the_ur5_has_a_fault_free_an_actuator_fault_and_a_sensor_fault_scenario():
+    from ftc_core.scenario import load
+
+    kinds = []
+    for path in UR5_SCENARIOS:
+        scenario = load(path)
+        assert scenario.robot == "ur5" and scenario.claims
+        kinds.append(tuple(sorted({"sensor" if f.is_sensor else "actuator" for f in scenario.faults})))
+    assert sorted(kinds) == [(), ("actuator",), ("sensor",)]
+
+
+@pytest.mark.parametrize("path", UR5_SCENARIOS, ids=[p.stem for p in UR5_SCENARIOS])
+def test_ur5_scenario_claims_hold(path, tmp_path):
+    """The whole tool on an arm imported from its URDF (codegen/robots/ur5.toml ->
+    generated/ur5): every claim of each UR5 scenario holds (`ftc run --check`)."""
+    from ftc_core.cli import main as ftc
+
+    assert ftc(["run", str(path), "--out", str(tmp_path), "--check", "--quiet"]) == 0
+
+
+def test_ur5_campaign_runs(tmp_path):
+    """`ftc campaign campaigns/ur5.toml` runs on the imported arm (a few runs: the figures are
+    in what it prints and its summary.json)."""
+    import json
+
+    from ftc_core.cli import main as ftc
+
+    assert ftc(["campaign", str(ROOT / "campaigns" / "ur5.toml"), "--runs", "3", "--workers", "1",
+                "--out", str(tmp_path), "--quiet"]) == 0
+    assert json.loads((tmp_path / "summary.json").read_text())["runs"] == 3
