@@ -119,8 +119,9 @@ def test_a_builtin_campaign_by_name(capsys):
     assert spec.resolve("ed7220c").resolve() == SHIPPED.resolve()
     assert spec.builtin_names() == sorted(p.stem for p in (ROOT / "campaigns").glob("*.toml"))
     assert ftc_main(["campaign", "nosuch", "--quiet"]) == 2
-    assert capsys.readouterr().err.strip() == ("unknown campaign 'nosuch' (built-in: ed7220c, ed7220c_model_error; "
+    assert capsys.readouterr().err.strip() == (f"unknown campaign 'nosuch' (built-in: {', '.join(spec.builtin_names())}; "
                                                "or a path to a .toml file)")
+    assert {"ed7220c", "ed7220c_model_error", "ur5"} <= set(spec.builtin_names())
 
 
 def test_a_run_is_drawn_from_seed_and_index_alone():
