@@ -203,7 +203,7 @@ BAD = [
     ("model check", GOOD.replace('kind = "abrupt"', 'kind = "intermittent"\nduty = 2.0'),
      "faults[0]: field 'duty': must be in (0, 1], got 2.0"),
     ("unknown robot", GOOD.replace('robot = "ed7220c"', 'robot = "ed7221"'),
-     "field 'robot': unknown robot 'ed7221' (robots: ed7220c;"),
+     "field 'robot': unknown robot 'ed7221' (robots: ed7220c, ur5;"),
     ("reference joint", GOOD.replace("elbow = { type", "elbw = { type"), "reference: field 'elbw': unknown joint"),
     ("reference field", GOOD.replace("duration = 2.0 }", "duration = -2.0 }"),
      "reference.elbow: field 'duration': must be > 0"),
