@@ -19,19 +19,30 @@ static unsigned long long ftc_xoshiro256ss(unsigned long long* s) {
   s[2] ^= t; s[3] = ftc_rotl(s[3], 45);
   return result;
 }
-int ur5_normal_fill(unsigned long long seed, unsigned long long stream, casadi_int rows,
-    casadi_int cols, const casadi_real* std, casadi_real* out) {
-  unsigned long long s[4], x = seed, sum, u;
-  casadi_int r, c, k, lane;
+static void ftc_noise_start(unsigned long long seed, unsigned long long stream, unsigned long long* s) {
+  unsigned long long x = seed;
+  int k;
   x = ftc_splitmix64(&x) ^ stream;
   for (k = 0; k < 4; ++k) s[k] = ftc_splitmix64(&x);
-  for (r = 0; r < rows; ++r)
-    for (c = 0; c < cols; ++c) {
-      sum = 0;
-      for (k = 0; k < 3; ++k)
-        for (u = ftc_xoshiro256ss(s), lane = 0; lane < 4; ++lane, u >>= 16) sum += u & 0xFFFFULL;
-      out[r * cols + c] = std[c] * (((casadi_real)sum - 393210.0) * 1.5258789064276357e-05);
-    }
+}
+static casadi_real ftc_normal(unsigned long long* s) {
+  unsigned long long sum = 0, u;
+  int k, lane;
+  for (k = 0; k < 3; ++k)
+    for (u = ftc_xoshiro256ss(s), lane = 0; lane < 4; ++lane, u >>= 16) sum += u & 0xFFFFULL;
+  return ((casadi_real)sum - 393210.0) * 1.5258789064276357e-05;
+}
+/* one row of noise: out[c] = std[c] * z */
+static void ftc_noise_row(unsigned long long* s, casadi_int cols, const casadi_real* std, casadi_real* out) {
+  casadi_int c;
+  for (c = 0; c < cols; ++c) out[c] = std[c] * ftc_normal(s);
+}
+int ur5_normal_fill(unsigned long long seed, unsigned long long stream, casadi_int rows,
+    casadi_int cols, const casadi_real* std, casadi_real* out) {
+  unsigned long long s[4];
+  casadi_int r;
+  ftc_noise_start(seed, stream, s);
+  for (r = 0; r < rows; ++r) ftc_noise_row(s, cols, std, out + r * cols);
   return 0;
 }
 
@@ -53,6 +64,72 @@ int ur5_plant_rollout(const casadi_real* x0, const casadi_real* tau, casadi_int 
   return 0;
 }
 
+/* References: a record per joint, [code, fields...]: 0 Hold [value]; 1 SmoothMove [start, target, t0, duration]; 2 Sinusoid [offset, amplitude, omega, phase, ramp]; 3 Waypoints [count, times, positions] (Waypoints: count m, then m times, then m positions). */
+static void ftc_blend(casadi_real u, casadi_real* s, casadi_real* ds, casadi_real* dds) {
+  u = u < 0.0 ? 0.0 : u > 1.0 ? 1.0 : u;
+  *s = u * u * u * (10.0 + u * (-15.0 + 6.0 * u));
+  *ds = 30.0 * (u * u) * ((1.0 - u) * (1.0 - u));
+  *dds = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u);
+}
+static void ftc_quintic(casadi_real t, casadi_real t0, casadi_real duration, casadi_real start,
+    casadi_real end, casadi_real* q, casadi_real* qd, casadi_real* qdd) {
+  casadi_real s, ds, dds, delta = end - start;
+  ftc_blend((t - t0) / duration, &s, &ds, &dds);
+  *q = (1.0 - s) * start + s * end;
+  *qd = delta * ds / duration;
+  *qdd = delta * dds / (duration * duration);
+}
+/* spec[j]: joint j's record; seg[j]: its current waypoint segment (t only grows). */
+static int ftc_reference(const casadi_real* const* spec, casadi_int* seg, casadi_real t, casadi_real* ref) {
+  casadi_int j;
+  for (j = 0; j < UR5_NQ; ++j) {
+    const casadi_real* r = spec[j] + 1;
+    casadi_real* q = ref + j, * qd = ref + UR5_NQ + j, * qdd = ref + 2 * UR5_NQ + j;
+    switch ((int)spec[j][0]) {
+      case 0: *q = r[0]; *qd = 0.0; *qdd = 0.0; break;                /* Hold */
+      case 1: ftc_quintic(t, r[2], r[3], r[0], r[1], q, qd, qdd); break;  /* SmoothMove */
+      case 2: {                                                          /* Sinusoid */
+        casadi_real a = r[1], w = r[2], ramp = r[4], angle = w * t + r[3], sn = sin(angle), cs = cos(angle);
+        casadi_real b = 1.0, db = 0.0, ddb = 0.0;
+        if (ramp > 0 && t >= ramp) {
+          *q = r[0] + a * sn; *qd = a * (w * cs); *qdd = a * -(w * w * sn);
+          break;
+        }
+        if (ramp > 0) {
+          ftc_blend(t / ramp, &b, &db, &ddb);
+          db = db / ramp; ddb = ddb / (ramp * ramp);
+        }
+        *q = r[0] + a * b * sn;
+        *qd = a * (db * sn + b * w * cs);
+        *qdd = a * (ddb * sn + 2.0 * db * w * cs - b * (w * w) * sn);
+        break;
+      }
+      case 3: {                                                          /* Waypoints */
+        casadi_int m = (casadi_int)r[0];
+        const casadi_real* times = r + 1, * positions = r + 1 + m;
+        while (seg[j] + 1 < m - 1 && times[seg[j] + 1] <= t) ++seg[j];
+        ftc_quintic(t, times[seg[j]], times[seg[j] + 1] - times[seg[j]], positions[seg[j]],
+                    positions[seg[j] + 1], q, qd, qdd);
+        break;
+      }
+      default: return 1;
+    }
+  }
+  return 0;
+}
+/* spec[j] for the records at `records`; 1 if one is malformed. */
+static int ftc_reference_records(const casadi_real* records, const casadi_real** spec, casadi_int* seg) {
+  casadi_int j;
+  for (j = 0; j < UR5_NQ; ++j) {
+    int code = (int)records[0];
+    spec[j] = records;
+    seg[j] = 0;
+    if (code < 0 || code > 3 || (code == 3 && records[1] < 2)) return 1;
+    records += code == 0 ? 2 : code == 1 ? 5 : code == 2 ? 6 : code == 3 ? 2 + 2 * (casadi_int)records[1] : 0;
+  }
+  return 0;
+}
+
 /* io->steps servo ticks: measure (noise, quantisation), control, fault, plant. */
 int ur5_closed_loop(const ur5_closed_loop_io* io, casadi_int* iw, casadi_real* w) {
   const casadi_real* carg[ur5_controller_step_SZ_ARG];
@@ -61,7 +138,16 @@ int ur5_closed_loop(const ur5_closed_loop_io* io, casadi_int* iw, casadi_real* w
   casadi_real* pres[ur5_plant_step_SZ_RES];
   casadi_real q_meas[UR5_NQ], v_meas[UR5_NQ], applied[UR5_NQ];
   casadi_int k, i;
+  const casadi_real* spec[UR5_NQ];
+  casadi_int seg[UR5_NQ];
+  unsigned long long q_noise_state[4], v_noise_state[4];
+  if (io->ref_spec && ftc_reference_records(io->ref_spec, spec, seg)) return 3;
+  if (io->q_noise_std) ftc_noise_start(io->noise_seed, 0, q_noise_state);
+  if (io->v_noise_std) ftc_noise_start(io->noise_seed, 1, v_noise_state);
   for (k = 0; k < io->steps; ++k) {
+    if (io->ref_spec) ftc_reference(spec, seg, (casadi_real)k * io->dt, io->ref + k * 3 * UR5_NQ);
+    if (io->q_noise_std) ftc_noise_row(q_noise_state, UR5_NQ, io->q_noise_std, io->q_noise + k * UR5_NQ);
+    if (io->v_noise_std) ftc_noise_row(v_noise_state, UR5_NQ, io->v_noise_std, io->v_noise + k * UR5_NQ);
     const casadi_real* x = k ? io->x + (k - 1) * UR5_NX : io->x0;
     const casadi_real* xc = k ? io->xc + (k - 1) * UR5_NC : io->xc0;
     for (i = 0; i < UR5_NQ; ++i) {
@@ -81,6 +167,7 @@ int ur5_closed_loop(const ur5_closed_loop_io* io, casadi_int* iw, casadi_real* w
     pres[0] = io->x + k * UR5_NX;
     if (ur5_plant_step(parg, pres, iw, w, 0)) return 1;
   }
+  if (io->ref_spec) ftc_reference(spec, seg, (casadi_real)io->steps * io->dt, io->ref + io->steps * 3 * UR5_NQ);
   return 0;
 }
 
@@ -93,7 +180,14 @@ int ur5_ftc_loop(const ur5_ftc_loop_io* io, casadi_int* iw, casadi_real* w) {
   casadi_real* pres[ur5_plant_step_SZ_RES];
   casadi_real applied[UR5_NQ];
   casadi_int k, i;
+  const casadi_real* spec[UR5_NQ];
+  casadi_int seg[UR5_NQ];
+  unsigned long long noise_state[4];
+  if (io->ref_spec && ftc_reference_records(io->ref_spec, spec, seg)) return 3;
+  if (io->noise_std) ftc_noise_start(io->noise_seed, 2, noise_state);
   for (k = 0; k < io->steps; ++k) {
+    if (io->ref_spec) ftc_reference(spec, seg, (casadi_real)k * io->dt, io->ref + k * 3 * UR5_NQ);
+    if (io->noise_std) ftc_noise_row(noise_state, 2 * UR5_NQ, io->noise_std, io->noise + k * 2 * UR5_NQ);
     const casadi_real* x = k ? io->x + (k - 1) * UR5_NX : io->x0;
     const casadi_real* s = k ? io->s + (k - 1) * UR5_NS : io->s0;
     casadi_real* y = io->y + k * 2 * UR5_NQ;
@@ -116,6 +210,7 @@ int ur5_ftc_loop(const ur5_ftc_loop_io* io, casadi_int* iw, casadi_real* w) {
     pres[0] = io->x + k * UR5_NX;
     if (ur5_plant_step(parg, pres, iw, w, 0)) return 1;
   }
+  if (io->ref_spec) ftc_reference(spec, seg, (casadi_real)io->steps * io->dt, io->ref + io->steps * 3 * UR5_NQ);
   return 0;
 }
 
@@ -298,11 +393,11 @@ int ur5_ftc_tick_batch(casadi_int count, const casadi_real** arg, casadi_real** 
   for (k = 0; k < count; ++k) {
     a[0] = arg[0] + k * 12;
     a[1] = arg[1] + k * 18;
-    a[2] = arg[2] + k * 109;
-    a[3] = arg[3] + k * 122;
+    a[2] = arg[2] + k * 127;
+    a[3] = arg[3] + k * 129;
     a[4] = arg[4] + k * 1;
     r[0] = res[0] + k * 6;
-    r[1] = res[1] + k * 109;
+    r[1] = res[1] + k * 127;
     r[2] = res[2] + k * 84;
     if (ur5_ftc_tick(a, r, iw, w, 0)) return 1;
   }
