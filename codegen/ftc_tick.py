@@ -227,10 +227,12 @@ def ftc_tick(model: RigidBodyModel) -> Program:
     # f_hat (Peterson and Narendra's bounded-error adaptation).
     qfb = column("qfb")
     use_b = column("use_b")
-    # the raw reading (an invalid one never compares equal, so it never counts as frozen)
-    y_fed = [_guard(use_b[i], y[n + i], y[i]) for i in range(n)]
-    nfrozen = [prog.let(sp.Piecewise((st["nfrozen"][i] + 1, sp.Abs(y_fed[i] - st["y_fed"][i]) <= 0), (0, True)), "nfz")
-               for i in range(n)]
+    # the raw reading; an invalid one is not kept (the state stays finite) and resets the count
+    fed_valid = [_select(use_b[i], enc[i]["b"]["valid"], enc[i]["p"]["valid"]) for i in range(n)]
+    y_raw = [_guard(use_b[i], y[n + i], y[i]) for i in range(n)]
+    y_fed = [prog.let(_guard(fed_valid[i], y_raw[i], st["y_fed"][i]), "yf") for i in range(n)]
+    nfrozen = [prog.let(fed_valid[i] * sp.Piecewise((st["nfrozen"][i] + 1, sp.Abs(y_fed[i] - st["y_fed"][i]) <= 0),
+                                                    (0, True)), "nfz") for i in range(n)]
     inside = [_flag(sp.Abs(qfb[i] - ref[i]) <= par["adapt_deadzone"][i]) for i in range(n)]
     frozen = [_flag(nfrozen[i] >= par["frozen_ticks"]) for i in range(n)]
     law = control_law(prog, model, qfb, column("vfb"), ref, xc, g, dt,

@@ -364,8 +364,10 @@ def test_qemu_runs_the_firmware_and_it_tracks_like_the_double_simulation(arm, la
 
 @pytest.mark.parametrize("law", LAWS)
 def test_arm_size_and_stack_within_budget(arm, law):
-    """Budgets of the law call on the Cortex-M4F: text (with callees) <= 32 KiB, stack <= 4 KiB.
-    The time estimate is reported (make firmware-report), not tested."""
+    """Budgets of the law call on the Cortex-M4F: text (with callees) <= 40 KiB, stack <= 4 KiB.
+    The tick measured 34.6 KiB after the non-feeding observer got its own LuGre friction and
+    the adaptation holds (under 32 KiB before), a few % of a 1 MiB STM32F4's flash.  The time
+    estimate is reported (make firmware-report), not tested."""
     folder = arm / ARM_DIR[law]
     if not (folder / "qemu.log").exists():
         _qemu(arm, law)
@@ -378,7 +380,7 @@ def test_arm_size_and_stack_within_budget(arm, law):
     assert proc.returncode == 0, proc.stderr
     report = json.loads(out.read_text())
     law = report["functions"][fn]
-    assert 0 < law["call_graph_bytes"] <= 32 * 1024
+    assert 0 < law["call_graph_bytes"] <= 40 * 1024
     # the exported symbol may be a tail call into its body (a 0-byte frame): the deepest static
     # frame sum along its call graph is what it needs
     assert 0 < law["worst_stack_static"] <= 4096 and law["stack_kind"] == "static"
