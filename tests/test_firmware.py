@@ -364,9 +364,8 @@ def test_qemu_runs_the_firmware_and_it_tracks_like_the_double_simulation(arm, la
 
 @pytest.mark.parametrize("law", LAWS)
 def test_arm_size_and_stack_within_budget(arm, law):
-    """Budgets of the law call on the Cortex-M4F: text (with callees) <= 40 KiB, stack <= 4 KiB.
-    The tick measured 34.6 KiB after the non-feeding observer got its own LuGre friction and
-    the adaptation holds (under 32 KiB before), a few % of a 1 MiB STM32F4's flash.  The time
+    """Budgets of the law call on the Cortex-M4F (fwtool's TEXT_BUDGET_KIB, STACK_BUDGET_BYTES,
+    the ones FIGURES.md shows): text with callees, and the deepest static stack.  The time
     estimate is reported (make firmware-report), not tested."""
     folder = arm / ARM_DIR[law]
     if not (folder / "qemu.log").exists():
@@ -380,10 +379,10 @@ def test_arm_size_and_stack_within_budget(arm, law):
     assert proc.returncode == 0, proc.stderr
     report = json.loads(out.read_text())
     law = report["functions"][fn]
-    assert 0 < law["call_graph_bytes"] <= 40 * 1024
+    assert 0 < law["call_graph_bytes"] <= fwtool.TEXT_BUDGET_KIB * 1024
     # the exported symbol may be a tail call into its body (a 0-byte frame): the deepest static
     # frame sum along its call graph is what it needs
-    assert 0 < law["worst_stack_static"] <= 4096 and law["stack_kind"] == "static"
+    assert 0 < law["worst_stack_static"] <= fwtool.STACK_BUDGET_BYTES and law["stack_kind"] == "static"
     assert 0 < report["qemu"]["stack_used"] <= 4096
     assert law["call_graph_static_instructions"] > 1000 and report["law_instructions_mean"] > 1000
     assert report["data"] + report["bss"] <= 128 * 1024 and report["text"] <= 1024 * 1024
