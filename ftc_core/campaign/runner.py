@@ -152,6 +152,8 @@ def timing(rows: list[dict], runs: int, wall: float, workers: int, tasks: int, s
     - cpu_per_run_s / workers is the campaign's time per run when the workers have their cores;
     - efficiency = single_loop_c_s / cpu_per_run_s: the campaign's projected throughput over
       workers x the single-run C throughput (each faulty run also simulates its twins);
+    - loops_per_run = (c_s / runs) / single_loop_c_s: the loops a run costs, twins included,
+      and c_busy = c_s / (wall_s x workers): the share of the workers' time in C loops;
     - outside_runs: the share of worker wall time not spent inside a run (scheduling,
       start-up, waiting for the last batches)."""
     out = {"runs_done_now": runs, "wall_s": wall, "workers": workers, "tasks": tasks, "scheduler": scheduler,
@@ -168,12 +170,17 @@ def timing(rows: list[dict], runs: int, wall: float, workers: int, tasks: int, s
     out["projected_10000_runs_s"] = 10000 * out["cpu_per_run_s"] / workers
     if clean:
         out["efficiency"] = out["single_loop_c_s"] / out["cpu_per_run_s"]
+        out["loops_per_run"] = out["c_s"] / runs / out["single_loop_c_s"]
+    out["c_busy"] = out["c_s"] / (wall * workers) if wall > 0 else None
     out["text"] = (f"{runs} runs of {duration:g} s in {wall:.1f} s on {workers} workers ({scheduler}, load average "
                    f"{load[0]:.1f}-{load[1]:.1f}): {out['runs_per_s']:.2f} runs/s; CPU per run {out['cpu_per_run_s'] * 1e3:.0f} ms "
                    f"({100 * out['c_share']:.0f} % in the C loop), so 10,000 runs take "
                    f"{out['projected_10000_runs_s'] / 60:.1f} min on {workers} free cores")
     if clean:
         out["text"] += (f"; one {duration:g} s C loop {out['single_loop_c_s'] * 1e3:.0f} ms CPU: the campaign reaches "
-                        f"{100 * out['efficiency']:.0f} % of workers x single-run C throughput")
+                        f"{100 * out['efficiency']:.0f} % of workers x single-run C throughput, a run costing "
+                        f"{out['loops_per_run']:.2f} loops with its twins")
+    if out["c_busy"] is not None:
+        out["text"] += f"; the workers spent {100 * out['c_busy']:.0f} % of the wall time in C loops"
     out["text"] += f"; worker time outside runs {100 * out['outside_runs']:.0f} %"
     return out
