@@ -3,7 +3,8 @@
 #
 #   firmware             all of the below; prints the SIL comparison, the fuzz result, the qemu
 #                        run and the ARM size / stack / instruction / time report, and writes
-#                        examples/firmware/FIGURES.md (the one home of those figures)
+#                        examples/firmware/FIGURES.md (the one home of those figures; for another
+#                        FW_ROBOT: FIGURES-<robot>.md)
 #   firmware-host        host builds: build/firmware/host/ftc_host (double, software in the loop)
 #                        and build/firmware/hostf/ftc_host_float (float firmware, double plant);
 #                        tick/ and tickf/: the same running <robot>_ftc_tick
@@ -16,12 +17,17 @@
 #   firmware-toolchain   installs gcc-arm-none-eabi and libnewlib-arm-none-eabi when missing
 #   firmware-clean
 # The cross toolchain and qemu are Debian packages, installed by apt-get when missing (as root).
+# FW_ROBOT: the generated/<robot>/ model (default ed7220c), passed to every fwtool call (its
+# default scenario: examples/firmware/tools/fwtool.py); another robot builds in
+# build/firmware-<robot> unless FW_BUILD says otherwise (the objects do not depend on
+# FW_ROBOT: give each robot its own FW_BUILD).
 
 FW_SELF := $(lastword $(MAKEFILE_LIST))
-FW_ROBOT ?= ed7220c
+FW_DEFAULT_ROBOT := ed7220c
+FW_ROBOT ?= $(FW_DEFAULT_ROBOT)
 FW_GEN ?= generated/$(FW_ROBOT)
 FW_DIR := examples/firmware
-FW_BUILD ?= build/firmware
+FW_BUILD ?= build/firmware$(if $(filter-out $(FW_DEFAULT_ROBOT),$(FW_ROBOT)),-$(FW_ROBOT))
 FW_PY ?= $(or $(PYTHON),.venv/bin/python)
 FW_PY_DEP = $(STAMP)
 FW_CC ?= cc
@@ -36,6 +42,11 @@ FW_LAW := $(FW_ROBOT)_$(FW_LAW_KIND)
 FW_HAS_TICK := $(shell grep -qs '$(FW_ROBOT)_ftc_tick_SZ_ARG' $(FW_GEN)/$(FW_ROBOT).h && echo 1)
 FW_CPI ?= 2.0
 FW_MHZ ?= 168
+# $(call fw_tool,COMMAND): fwtool for this robot
+fw_tool = $(FW_PY) $(FW_DIR)/tools/fwtool.py $(1) --robot $(FW_ROBOT)
+# the robot's shipped scenario, which fwtool reads for any robot but the ED-7220C
+FW_SCENARIO_SRC := $(wildcard scenarios/$(FW_ROBOT)/actuator_fault.toml)
+FW_FIGURES := $(FW_DIR)/FIGURES$(if $(filter-out $(FW_DEFAULT_ROBOT),$(FW_ROBOT)),-$(FW_ROBOT)).md
 
 FW_UC := $(shell echo $(FW_ROBOT) | tr a-z A-Z)
 FW_ROBOT_DEFS := -DFTC_ROBOT=$(FW_ROBOT) -DFTC_ROBOT_UC=$(FW_UC) '-DFTC_ROBOT_HEADER="$(FW_ROBOT).h"'
@@ -103,9 +114,9 @@ $(FW_HOST_TICK_FLOAT): $(FW_TICKF_OBJS) $(FW_SIM_OBJS) $(FTC_fw_hostf_LIB)
 FW_HOST_ALL := $(FW_HOST) $(FW_HOST_FLOAT) $(if $(FW_HAS_TICK),$(FW_HOST_TICK) $(FW_HOST_TICK_FLOAT))
 
 # ---- compiled-in parameters (target build, fuzzer) ----------------------------------------
-$(FW_PARAMS): $(FW_GEN)/manifest.json $(FW_DIR)/tools/fwtool.py $(FW_PY_DEP)
+$(FW_PARAMS): $(FW_GEN)/manifest.json $(FW_DIR)/tools/fwtool.py $(FW_SCENARIO_SRC) $(FW_PY_DEP)
 	@mkdir -p $(@D)
-	$(FW_PY) $(FW_DIR)/tools/fwtool.py header $@
+	$(call fw_tool,header) $@
 
 # ---- sanitizers -----------------------------------------------------------------------------
 FW_FUZZ := $(FW_BUILD)/san/ftc_fuzz
@@ -156,13 +167,13 @@ firmware-host: $(FW_HOST_ALL)
 
 firmware-sil: $(FW_HOST_ALL) $(FW_PY_DEP)
 	@mkdir -p $(FW_RUN)
-	$(FW_PY) $(FW_DIR)/tools/fwtool.py scenario $(FW_RUN)/scenario.txt
+	$(call fw_tool,scenario) $(FW_RUN)/scenario.txt
 	$(FW_HOST) $(FW_RUN)/scenario.txt $(FW_RUN)/host.csv
-	$(FW_PY) $(FW_DIR)/tools/fwtool.py compare $(FW_RUN)/scenario.txt $(FW_RUN)/host.csv
+	$(call fw_tool,compare) $(FW_RUN)/scenario.txt $(FW_RUN)/host.csv
 ifneq ($(FW_HAS_TICK),)
-	$(FW_PY) $(FW_DIR)/tools/fwtool.py scenario --law ftc_tick $(FW_RUN)/scenario_tick.txt
+	$(call fw_tool,scenario) --law ftc_tick $(FW_RUN)/scenario_tick.txt
 	$(FW_HOST_TICK) $(FW_RUN)/scenario_tick.txt $(FW_RUN)/host_tick.csv
-	$(FW_PY) $(FW_DIR)/tools/fwtool.py compare --law ftc_tick $(FW_RUN)/scenario_tick.txt $(FW_RUN)/host_tick.csv
+	$(call fw_tool,compare) --law ftc_tick $(FW_RUN)/scenario_tick.txt $(FW_RUN)/host_tick.csv
 endif
 
 firmware-sanitize: $(FW_FUZZ) $(FW_FUZZ_FLOAT)
@@ -179,15 +190,15 @@ firmware-qemu: $(FW_ELF) firmware-qemu-install
 	if [ $$status -ne 0 ]; then echo "firmware: qemu run failed (status $$status; 124: timeout after $(FW_TIMEOUT) s)"; exit 1; fi
 
 firmware-report: $(FW_ELF)
-	$(FW_PY) $(FW_DIR)/tools/fwtool.py report --elf $(FW_ELF) --su $(FW_ARM_DIR) --su $(dir $(FTC_fw_arm_OBJ)) --tick $(FW_LAW) \
+	$(call fw_tool,report) --elf $(FW_ELF) --su $(FW_ARM_DIR) --su $(dir $(FTC_fw_arm_OBJ)) --tick $(FW_LAW) \
 	  --tick ftc_app_tick --prefix $(FW_ARM) --mhz $(FW_MHZ) --cpi $(FW_CPI) \
 	  $(if $(wildcard $(FW_QEMU_LOG)),--qemu-log $(FW_QEMU_LOG)) --json $(FW_ARM_DIR)/report.json
 
 # one step after the other (each step builds in parallel under -j), so the output reads in order
-FW_SUB = $(MAKE) -f $(FW_SELF) --no-print-directory FW_BUILD='$(FW_BUILD)' FW_PY='$(FW_PY)' STAMP='$(STAMP)'
+FW_SUB = $(MAKE) -f $(FW_SELF) --no-print-directory FW_ROBOT='$(FW_ROBOT)' FW_BUILD='$(FW_BUILD)' FW_PY='$(FW_PY)' STAMP='$(STAMP)'
 firmware: $(FW_PY_DEP)
 	@+$(FW_SUB) firmware-host firmware-arm $(FW_FUZZ) $(FW_FUZZ_FLOAT)
-	@echo "== host build vs ftc_core.simulate (default scenario, 3 s, elbow fault at 2 s)"
+	@echo "== $(FW_ROBOT): host build vs ftc_core.simulate (default scenario, 3 s, actuator fault at 2 s)"
 	@+$(FW_SUB) firmware-sil
 	@echo "== sanitizers (ASan + UBSan), random and extreme inputs"
 	@+$(FW_SUB) firmware-sanitize
@@ -202,8 +213,8 @@ ifneq ($(FW_LAW_KIND),ftc_tick)
 	@+$(FW_SUB) FW_LAW_KIND=ftc_tick firmware-qemu
 	@echo "== report ($(FW_ROBOT)_ftc_tick)"
 	@+$(FW_SUB) FW_LAW_KIND=ftc_tick firmware-report
-	$(FW_PY) $(FW_DIR)/tools/fwtool.py figures --json $(FW_BUILD)/arm/report.json \
-	  --json $(FW_BUILD)/arm-ftc_tick/report.json --mhz $(FW_MHZ) --cpi $(FW_CPI) --out $(FW_DIR)/FIGURES.md
+	$(call fw_tool,figures) --json $(FW_BUILD)/arm/report.json \
+	  --json $(FW_BUILD)/arm-ftc_tick/report.json --mhz $(FW_MHZ) --cpi $(FW_CPI) --out $(FW_FIGURES)
 endif
 endif
 
