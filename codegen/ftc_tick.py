@@ -46,7 +46,8 @@ TICK_JOINT_PARAMS = [
     ("thr_injection", "rad/s^2", "blame: |d - baseline| of an observer beyond the other's by this much"),
     ("thr_model", "rad/s^2", "blame: |d| of an observer beyond the other's by this much (the model's bound)"),
     ("linear_range", "rad", "the model test blames only while |D| is below this (first-order model shift)"),
-    ("range_margin", "rad", "readings outside [q_min - margin, q_max + margin] are invalid"),
+    ("range_margin", "rad", "readings outside [q_min - margin, q_max + margin] are invalid ..."),
+    ("range_jump", "rad", "... unless within this of their observer's prediction (the joint is there)"),
     ("adapt_deadzone", "rad", "rho_hat adapts only while |q_fb - q_d| exceeds this"),
 ]
 TICK_FLAG_PARAMS = [
@@ -115,13 +116,23 @@ def _other_friction(prog, fp, v_other, z_other, dt):
 
 def _readings(prog, joint, i, y, n, st, par):
     """Stage 1 and the residuals: per encoder its validity, the reading it may use (the
-    observer's prediction when invalid) and R."""
+    observer's prediction when invalid) and R.
+
+    A reading is valid when it is finite and inside the joint's range (with a margin), or
+    when it is beyond the range but within range_jump of its observer's prediction: an
+    encoder that has followed its joint out of the range tells the truth (a joint running
+    away behind a stuck reading does this), while an out-of-range fault jumps there.  Such a
+    reading is then judged like any other, by the disagreement and the blame tests, which
+    report it unisolated when nothing tells the encoders apart; it is not declared failed on
+    the range alone."""
     lo, hi = exact(joint.q_min) - par["range_margin"][i], exact(joint.q_max) + par["range_margin"][i]
     enc = {}
     for t, raw in (("p", y[i]), ("b", y[n + i])):
         q1 = st["q1" + t][i]
-        # NaN fails both comparisons and +-Inf one of them: the range check is the validity check
-        valid = prog.let(_flag(raw >= lo) * _flag(raw <= hi), "ok")
+        # NaN fails every comparison and +-Inf the range or the jump: the checks are the
+        # finiteness check
+        in_range = _flag(raw >= lo) * _flag(raw <= hi)
+        valid = prog.let(_or(in_range, _flag(sp.Abs(raw - q1) <= par["range_jump"][i])), "ok")
         e = prog.let(_guard(valid, raw - q1, 0), "R")
         enc[t] = {"valid": valid, "y": prog.let(q1 + e, "ys"), "R": e}
     return enc

@@ -69,7 +69,7 @@ class ControllerParams:
 
 
 TICK_JOINT_FIELDS = ("obs_l1", "obs_l2", "obs_l3", "thr_residual", "thr_disagree", "thr_injection",
-                     "thr_model", "linear_range", "range_margin", "adapt_deadzone")
+                     "thr_model", "linear_range", "range_margin", "range_jump", "adapt_deadzone")
 
 
 @dataclass(frozen=True)
@@ -92,6 +92,7 @@ class TickParams:
     thr_model: np.ndarray
     linear_range: np.ndarray
     range_margin: np.ndarray
+    range_jump: np.ndarray
     adapt_deadzone: np.ndarray
     persistence: int = 5
     evidence_window: int = 100

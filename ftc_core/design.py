@@ -208,6 +208,14 @@ MODEL_FRACTION = 0.3         # |d| gap
 # 21 rad/s^2 on the wrist roll, above 8 % of f+).
 FRICTION_UNCERTAINTY = 0.5
 LINEAR_RANGE = 0.25          # rad: |D| up to which the model test may blame
+RANGE_MARGIN = 0.2           # rad beyond a joint's range where a reading becomes suspect ...
+# ... and how far from its observer's prediction such a reading may be and still be the
+# joint's true angle: an encoder that followed its joint out of the range (a joint running away
+# behind a stuck reading) is off its prediction by the observer's tracking lag, mrad in normal
+# motion and a few 0.1 rad at a runaway's accelerations; an out-of-range fault jumps there (the
+# campaign's lie 7-10 rad beyond the range).  Without it the healthy encoder of a runaway
+# joint was latched failed in 9 of 2000 campaign runs.
+RANGE_JUMP = 1.0
 OBSERVERS = ("linear", "super_twisting")
 OBSERVER_BANDWIDTH = 80.0     # rad/s, the linear observers' triple pole
 ENCODER_COUNTS_PER_DEGREE = 48.0   # the ED-7220C's encoders: the scenarios' and campaigns' default
@@ -291,7 +299,8 @@ def tick_params(robot, controller: ControllerParams, threshold=None, observer: s
     injection = np.maximum(INJECTION_FRACTION * f_plus, friction_error)
     model = np.maximum(MODEL_FRACTION * f_plus, 2 * friction_error)
     params = TickParams(controller, l1, l2, l3, residual, disagree, injection, model,
-                        full(LINEAR_RANGE), full(0.2), full(adaptation_deadzone(q_quantum, noise_std)),
+                        full(LINEAR_RANGE), full(RANGE_MARGIN), full(RANGE_JUMP),
+                        full(adaptation_deadzone(q_quantum, noise_std)),
                         super_twisting=observer == "super_twisting")
     return params.with_(**changes) if changes else params
 

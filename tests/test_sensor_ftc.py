@@ -211,3 +211,23 @@ def test_a_reading_stuck_at_rest_does_not_wind_f_hat_up(robot, params):
     assert np.abs(unheld.error[:, 4]).max() > 0.5                             # measured 70 rad
     elbow = simulate_ftc(robot, hold, 10.0, params, sensor_faults=stuck(2), **dict(SENSING, seed=6))
     assert np.abs(elbow.error[:, 2]).max() > 0.5                              # known gap: measured 7 rad
+
+
+def test_a_healthy_encoder_that_follows_its_joint_out_of_range_is_not_failed(robot, params):
+    """The elbow of the test above (stuck primary at rest, seed 6) slides out of its range: its
+    backup reads the truth there, within range_jump of its observer, so it stays valid and is
+    not latched failed (nothing tells the encoders apart: the disagreement is reported
+    unisolated for the application's stop).  With range_jump 0 the range alone decides, and
+    the healthy backup is latched, as 9 runs of 2000 in the campaign were before."""
+    from ftc_core.trajectory import Hold
+
+    hold = [Hold(0.0), Hold(-0.5), Hold(0.8), Hold(0.3), Hold(0.0)]
+    run = lambda p: simulate_ftc(robot, hold, 10.0, p, sensor_faults=[SensorFault(ELBOW, "primary", "stuck", 2.0)],
+                                 **dict(SENSING, seed=6))
+    res = run(params)
+    q = res.x[:, ELBOW]
+    assert (q.min() < robot.limits.q_min[ELBOW] - 0.2) or (q.max() > robot.limits.q_max[ELBOW] + 0.2)
+    assert res.diag_block("failb")[:, ELBOW].max() == 0
+    assert res.diag_block("unisolated")[:, ELBOW].max() == 1
+    range_only = run(params.with_(range_jump=0.0))
+    assert range_only.diag_block("failb")[:, ELBOW].max() == 1
