@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
+from . import c_init
 from . import friction as lugre
 from .dynamics import RigidBodyModel, ldl_factor, ldl_substitute, mass_symbols, trig_assignments
 from .lagrange import LagrangeModel
@@ -44,6 +45,21 @@ FLAG_PARAMS = [
     ("adapt_f", "0/1", "additive-fault adaptation on"),
     ("adapt_rho", "0/1", "loss-of-effectiveness adaptation on"),
 ]
+
+# The law's state, (name, unit, initial: codegen/c_init.py): one value per joint, in this order.
+# It starts with no estimate: bristles relaxed, no additive fault, no loss of effectiveness.
+STATE = [
+    ("z_hat", "rad", 0), ("f_hat", "N m", 0), ("rho_hat", "1", 0),
+]
+
+
+def state_layout(n: int) -> list[dict]:
+    """Offsets and start values of the law's state xc."""
+    return c_init.layout("codegen/control_laws.py STATE", STATE, n)
+
+
+def state_names() -> str:
+    return "[" + ", ".join(name for name, _, _ in STATE) + "]"
 
 
 def append_layout(layout: list[dict], n: int, joint_params, flag_params) -> list[dict]:
@@ -146,7 +162,7 @@ def control_law(prog: Program, model: RigidBodyModel, q, v, ref, xc, g: Gains, d
     (the firmware tick's conditions); None: adapt everywhere."""
     n = model.robot.n
     q_d, qd_d, qdd_d = ref[:n, 0], ref[n:2 * n, 0], ref[2 * n:, 0]
-    z_hat, f_hat, rho_hat = xc[:n, 0], xc[n:2 * n, 0], xc[2 * n:, 0]
+    z_hat, f_hat, rho_hat = (xc[e["offset"]:e["offset"] + e["size"], 0] for e in state_layout(n))
     trig_assignments(prog, model, q)
     m = mass_symbols(prog, model)
     e1, e2, alpha1, alpha1_dot = tracking_errors(q, v, q_d, qd_d, qdd_d, g)
@@ -189,12 +205,14 @@ def controller_step(model: RigidBodyModel) -> Program:
     q = prog.input("q", n, "rad", "measured joint positions")
     v = prog.input("qd", n, "rad/s", "joint velocity (measured or estimated)")
     ref = prog.input("ref", 3 * n, "rad, rad/s, rad/s^2", "reference [q_d, qd_d, qdd_d]")
-    xc = prog.input("xc", 3 * n, "rad, N m, 1", "controller state [z_hat, f_hat, rho_hat]")
+    xc_layout = state_layout(n)
+    xc_units = ", ".join(e["unit"] for e in xc_layout)
+    xc = prog.input("xc", c_init.size(xc_layout), xc_units, f"controller state {state_names()}")
     p = prog.input("p", param_count(n), "mixed", "parameters (layout in the manifest)")
     dt = prog.input("dt", 1, "s", "servo period")[0]
     out = control_law(prog, model, q, v, ref, xc, Gains.from_vector(p, n), dt)
     prog.output("tau", out.tau, "N m", "saturated joint torque command")
-    prog.output("xc_next", out.xc_next, "rad, N m, 1", "controller state after dt")
+    prog.output("xc_next", out.xc_next, xc_units, "controller state after dt")
     prog.output("diag", out.diag, "rad, rad/s, N m, 0/1", "[e1, e2, unsaturated demand, saturated flag]")
     return prog
 

@@ -13,6 +13,8 @@ Output for robot <r>, in generated/<r>/:
   <r>_rb_<fn>.c  one per shared recursion that the model functions call (Program.call; only
                  6-7 joint arms have them): its function alone, declared by each caller
   <r>_sim.c      loops for simulation hosts: rollout and batch evaluation
+  <r>_init.c     the controller's and the tick's start values, from their declared layouts
+                 (c_init.py): <r>_controller_init, <r>_ftc_tick_init
   manifest.json  every function's inputs/outputs, shapes, units; source hash
 """
 from __future__ import annotations
@@ -27,7 +29,7 @@ import casadi as ca
 import sympy as sp
 from sympy.functions.elementary.piecewise import ExprCondPair
 
-from . import c_math, c_sim
+from . import c_init, c_math, c_sim
 from .program import Call, Program
 from .progress import Progress, stage
 
@@ -209,6 +211,7 @@ def _header(prefix: str, casadi_header: str, meta: dict, functions: list[ca.Func
     if "controller" in meta:
         ctrl = meta["controller"]
         lines += [f"#define {up}_NC {ctrl['state_size']}  /* controller state {ctrl['state']} */",
+                  *c_init.header_offsets(prefix, ctrl["state_layout"]),
                   f"#define {up}_ND {ctrl['diag_size']}  /* controller diagnostics {ctrl['diag']} */",
                   f"#define {up}_NP {ctrl['param_count']}  /* controller parameters; offsets: */"]
         lines += [f"#define {up}_P_{e['name'].upper()} {e['offset']}  /* {e['size']} x {e['unit']}: {e['doc']} */"
@@ -228,7 +231,7 @@ def _header(prefix: str, casadi_header: str, meta: dict, functions: list[ca.Func
     lines += [f"#define {up}_SZ_{k.upper()}_MAX {v}" for k, v in sizes.items()]
     lines += ["", casadi_header.strip(), "",
               "#ifdef __cplusplus", 'extern "C" {', "#endif",
-              *c_sim.prototypes(prefix, functions)]
+              *c_sim.prototypes(prefix, functions), *c_init.prototypes(prefix, meta)]
     lines += ["#ifdef __cplusplus", "}", "#endif", "", f"#endif /* {up}_H */", ""]
     return "\n".join(lines)
 
@@ -339,6 +342,9 @@ def write_c(out_dir: Path, prefix: str, programs: list[Program], meta: dict, pro
             files[source_name(f)] = banner + c_math.prelude(prefix, code) + code
     files[f"{prefix}.h"] = banner + _header(prefix, joined_header(headers), meta, functions)
     files[f"{prefix}_sim.c"] = banner + c_sim.source(prefix, functions)
+    init = c_init.source(prefix, meta)
+    if init is not None:
+        files[c_init.source_name(prefix)] = banner + init
     manifest = dict(meta)
     manifest["functions"] = {
         f.name(): {"doc": p.doc, "source": source_name(f), "inputs": _port_entries(p.inputs),
@@ -351,6 +357,8 @@ def write_c(out_dir: Path, prefix: str, programs: list[Program], meta: dict, pro
             f.name(): {"doc": p.doc, "source": source_name(f), "inputs": _port_entries(p.inputs),
                        "outputs": _output_entries(p), "sx_instructions": int(f.n_instructions())}
             for p, f in shared}
+    if init is not None:     # the start values of the states: <r>_init.c (c_init.py)
+        manifest["init"] = c_init.manifest(prefix, meta)
     manifest["files"] = {name: _sha256(text) for name, text in sorted(files.items())}
     files["manifest.json"] = json.dumps(manifest, indent=2, sort_keys=True) + "\n"
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -32,6 +32,8 @@ from __future__ import annotations
 import sympy as sp
 
 from . import friction as lugre
+from . import c_init
+from . import control_laws
 from .control_laws import Gains, append_layout, control_law, param_layout as controller_layout
 from .dynamics import RigidBodyModel, bias, ldl_factor, ldl_substitute
 from .program import Program
@@ -57,12 +59,21 @@ TICK_FLAG_PARAMS = [
     ("super_twisting", "0/1", "observer: 1 the paper's super-twisting, 0 the linear extended-state"),
     ("sensor_ftc", "0/1", "isolation and switching on (off: the primary always feeds back)"),
 ]
-STATE = [  # (name, unit): n values each, then the clock
-    ("q1p", "rad"), ("q2p", "rad/s"), ("dp", "rad/s^2"), ("q1b", "rad"), ("q2b", "rad/s"), ("db", "rad/s^2"),
-    ("z_other", "rad"), ("y_fed", "rad"), ("nfrozen", "ticks"), ("base", "rad/s^2"), ("ndet", "ticks"), ("z_hat", "rad"), ("f_hat", "N m"), ("rho_hat", "1"),
-    ("cntp", "ticks"), ("cntb", "ticks"), ("failp", "0/1"), ("failb", "0/1"), ("active", "0/1"),
-    ("tfailp", "s"), ("tfailb", "s"),
+# The tick's state, (name, unit, initial: codegen/c_init.py): n values each, then the clock.
+# At the first tick both observers sit at their encoder's reading with the measured velocity,
+# nothing is estimated, detected or failed (tfail -1: never), and the law starts as
+# controller_step does (its own STATE, in one piece).
+OBSERVER_STATE = [
+    ("q1p", "rad", "primary"), ("q2p", "rad/s", "velocity"), ("dp", "rad/s^2", 0),
+    ("q1b", "rad", "backup"), ("q2b", "rad/s", "velocity"), ("db", "rad/s^2", 0),
+    ("z_other", "rad", 0), ("y_fed", "rad", 0), ("nfrozen", "ticks", 0), ("base", "rad/s^2", 0), ("ndet", "ticks", 0),
 ]
+ISOLATION_STATE = [
+    ("cntp", "ticks", 0), ("cntb", "ticks", 0), ("failp", "0/1", 0), ("failb", "0/1", 0), ("active", "0/1", 0),
+    ("tfailp", "s", -1), ("tfailb", "s", -1),
+]
+STATE = OBSERVER_STATE + control_laws.STATE + ISOLATION_STATE
+CLOCK = [("time", "s", 0)]
 DIAG = ["Rp", "Rb", "etap", "etab", "D", "detected", "active", "failp", "failb", "unisolated", "e1", "e2",
         "tau_demand", "saturated"]
 ENCODERS = ("p", "b")
@@ -74,9 +85,8 @@ def param_layout(n: int) -> list[dict]:
 
 
 def state_layout(n: int) -> list[dict]:
-    out = [{"name": name, "offset": i * n, "size": n, "unit": unit} for i, (name, unit) in enumerate(STATE)]
-    out.append({"name": "time", "offset": len(STATE) * n, "size": 1, "unit": "s"})
-    return out
+    """Offsets and start values of the tick's state s."""
+    return c_init.layout("codegen/ftc_tick.py STATE", STATE, n, CLOCK)
 
 
 def _flag(cond) -> sp.Expr:
@@ -197,7 +207,7 @@ def ftc_tick(model: RigidBodyModel) -> Program:
     y = prog.input("y", 2 * n, "rad", "encoder readings [primary, backup] (NaN/Inf allowed)",
                    nonfinite_ok=True)
     ref = prog.input("ref", 3 * n, "rad, rad/s, rad/s^2", "reference [q_d, qd_d, qdd_d]")
-    s = prog.input("s", len(STATE) * n + 1, "mixed", "tick state (layout in the manifest)")
+    s = prog.input("s", c_init.size(state_layout(n)), "mixed", "tick state (layout in the manifest)")
     layout = param_layout(n)
     p = prog.input("p", sum(e["size"] for e in layout), "mixed", "parameters (layout in the manifest)")
     dt = prog.input("dt", 1, "s", "servo period")[0]
@@ -216,7 +226,8 @@ def ftc_tick(model: RigidBodyModel) -> Program:
     column = lambda key: sp.Matrix([d[key] for d in dec])
     active = column("active")
 
-    xc = sp.Matrix.vstack(st["z_hat"], st["f_hat"], st["rho_hat"])
+    law_state = [name for name, _, _ in control_laws.STATE]
+    xc = sp.Matrix.vstack(*(st[name] for name in law_state))
     # The adaptive estimates hold while a disagreement is unexplained, since the feedback may be
     # wrong.  f_hat also holds once the feeding reading has not changed for frozen_ticks: a
     # reading stuck at rest is off the truth by up to half a count plus its noise, a constant
@@ -265,7 +276,7 @@ def ftc_tick(model: RigidBodyModel) -> Program:
     acc = {"p": sp.Matrix([_select(use_b[i], acc_other[i], acc_fb[i]) for i in range(n)]),
            "b": sp.Matrix([_select(use_b[i], acc_fb[i], acc_other[i]) for i in range(n)])}
 
-    nxt = {k: [] for k, _ in STATE}
+    nxt = {k: [] for k, _, _ in STATE}
     base_k = dt / par["baseline_tau"]
     for i in range(n):
         e, d = enc[i], dec[i]
@@ -292,8 +303,9 @@ def ftc_tick(model: RigidBodyModel) -> Program:
             vp, vb = prog.let(nxt[key + "p"][i], key + "p"), prog.let(nxt[key + "b"][i], key + "b")
             nxt[key + "p"][i] = _select(d["failp"] * act, vb, vp)
             nxt[key + "b"][i] = _select(d["failb"] * (1 - act), vp, vb)
-    nxt["z_hat"], nxt["f_hat"], nxt["rho_hat"] = (list(law.xc_next[k * n:(k + 1) * n, 0]) for k in range(3))
-    s_next = sp.Matrix([v for k, _ in STATE for v in nxt[k]] + [st["time"][0] + dt])
+    for e in control_laws.state_layout(n):
+        nxt[e["name"]] = list(law.xc_next[e["offset"]:e["offset"] + e["size"], 0])
+    s_next = sp.Matrix([v for k, _, _ in STATE for v in nxt[k]] + [st["time"][0] + dt])
     prog.output("tau", law.tau, "N m", "saturated joint torque command (finite for any reading)")
     prog.output("s_next", s_next, "mixed", "tick state after dt")
     e1, e2, td, sat = (law.diag[k * n:(k + 1) * n, 0] for k in range(4))

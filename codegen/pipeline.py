@@ -99,15 +99,16 @@ def metadata(robot: RobotDescription) -> dict:
 
 
 def controller_metadata(n: int) -> dict:
-    from . import ftc_tick
-    from .control_laws import param_count, param_layout
+    from . import c_init, ftc_tick
+    from .control_laws import param_count, param_layout, state_layout, state_names
 
     tick_params = ftc_tick.param_layout(n)
+    tick_state = ftc_tick.state_layout(n)
     return {"params": param_layout(n), "param_count": param_count(n),
-            "state": "[z_hat, f_hat, rho_hat]", "state_size": 3 * n,
+            "state": state_names(), "state_size": c_init.size(state_layout(n)), "state_layout": state_layout(n),
             "diag": "[e1, e2, tau_demand, saturated]", "diag_size": 4 * n,
             "tick": {"params": tick_params, "param_count": sum(e["size"] for e in tick_params),
-                     "state": ftc_tick.state_layout(n), "state_size": len(ftc_tick.STATE) * n + 1,
+                     "state": tick_state, "state_size": c_init.size(tick_state),
                      "diag": ftc_tick.DIAG, "diag_size": len(ftc_tick.DIAG) * n}}
 
 
