@@ -13,6 +13,9 @@
 #define ED7220C_QD_MAX {1.0, 1.0, 1.0, 1.5, 2.0}
 #define ED7220C_TAU_MAX {15.0, 40.0, 20.0, 5.0, 2.0}
 #define ED7220C_NC 15  /* controller state [z_hat, f_hat, rho_hat] */
+#define ED7220C_C_Z_HAT 0  /* 5 x rad */
+#define ED7220C_C_F_HAT 5  /* 5 x N m */
+#define ED7220C_C_RHO_HAT 10  /* 5 x 1 */
 #define ED7220C_ND 20  /* controller diagnostics [e1, e2, tau_demand, saturated] */
 #define ED7220C_NP 53  /* controller parameters; offsets: */
 #define ED7220C_P_K1 0  /* 5 x 1/s: position-error bandwidth K1 */
@@ -413,6 +416,10 @@ int ed7220c_uncertain_plant_step_batch(casadi_int count, const casadi_real** arg
 int ed7220c_controller_step_batch(casadi_int count, const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w);
 int ed7220c_error_dynamics_batch(casadi_int count, const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w);
 int ed7220c_ftc_tick_batch(casadi_int count, const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w);
+/* controller_step's state xc (NC) before its first tick: each entry's declared start value (manifest controller.state_layout) */
+void ed7220c_controller_init(casadi_real* xc);
+/* ftc_tick's state s (NS) before its first tick from the first readings y (2 NQ, [primary, backup]) and measured velocities qd (NQ; NULL: 0): each entry's declared start value (manifest controller.tick.state) */
+void ed7220c_ftc_tick_init(const casadi_real* y, const casadi_real* qd, casadi_real* s);
 #ifdef __cplusplus
 }
 #endif

@@ -13,6 +13,9 @@
 #define UR5_QD_MAX {3.15, 3.15, 3.15, 3.2, 3.2, 3.2}
 #define UR5_TAU_MAX {150.0, 150.0, 150.0, 28.0, 28.0, 28.0}
 #define UR5_NC 18  /* controller state [z_hat, f_hat, rho_hat] */
+#define UR5_C_Z_HAT 0  /* 6 x rad */
+#define UR5_C_F_HAT 6  /* 6 x N m */
+#define UR5_C_RHO_HAT 12  /* 6 x 1 */
 #define UR5_ND 24  /* controller diagnostics [e1, e2, tau_demand, saturated] */
 #define UR5_NP 63  /* controller parameters; offsets: */
 #define UR5_P_K1 0  /* 6 x 1/s: position-error bandwidth K1 */
@@ -391,6 +394,10 @@ int ur5_plant_step_batch(casadi_int count, const casadi_real** arg, casadi_real*
 int ur5_controller_step_batch(casadi_int count, const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w);
 int ur5_error_dynamics_batch(casadi_int count, const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w);
 int ur5_ftc_tick_batch(casadi_int count, const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w);
+/* controller_step's state xc (NC) before its first tick: each entry's declared start value (manifest controller.state_layout) */
+void ur5_controller_init(casadi_real* xc);
+/* ftc_tick's state s (NS) before its first tick from the first readings y (2 NQ, [primary, backup]) and measured velocities qd (NQ; NULL: 0): each entry's declared start value (manifest controller.tick.state) */
+void ur5_ftc_tick_init(const casadi_real* y, const casadi_real* qd, casadi_real* s);
 #ifdef __cplusplus
 }
 #endif
