@@ -63,6 +63,12 @@ class Robot:
         self._closed_loop, self._ftc_loop = self.c_function("closed_loop"), self.c_function("ftc_loop")
         for loop in (self._closed_loop, self._ftc_loop):
             loop.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+        # the states' start values, <robot>_init.c (void functions of pointers: manifest `init`)
+        self._init = {}
+        for short in self.manifest["init"]["functions"]:
+            fn = self.c_function(short)
+            fn.restype, fn.argtypes = None, [ctypes.c_void_p] * (3 if short == "ftc_tick_init" else 1)
+            self._init[short] = fn
 
     def c_function(self, short: str):
         """The raw C function <robot>_<short> of the compiled library.
@@ -132,6 +138,43 @@ class Robot:
             The C function's status, 0 on success.
         """
         return self._closed_loop(ctypes.byref(io), self._loop_iw.ctypes.data, self._loop_w.ctypes.data)
+
+    def controller_init(self) -> np.ndarray:
+        """controller_step's state before its first tick, from the generated
+        <robot>_controller_init (the start values declared with the layout, manifest
+        controller.state_layout).
+
+        Returns
+        -------
+        ndarray, (NC,)
+            xc = [z_hat, f_hat, rho_hat] at the start.
+        """
+        xc = np.empty(self.manifest["controller"]["state_size"])
+        self._init["controller_init"](xc.ctypes.data)
+        return xc
+
+    def ftc_tick_init(self, y, qd=None) -> np.ndarray:
+        """ftc_tick's state before its first tick, from the generated <robot>_ftc_tick_init
+        (the start values declared with the layout, manifest controller.tick.state), as the
+        firmware starts it.
+
+        Parameters
+        ----------
+        y : array_like, (2n,)
+            The first readings [primary, backup], rad (NaN/Inf are kept as read).
+        qd : array_like, (n,), optional
+            The measured joint velocities, rad/s; 0 if omitted (the arm at rest).
+
+        Returns
+        -------
+        ndarray, (NS,)
+            The tick state s.
+        """
+        y = np.ascontiguousarray(check_input("y", y, (2 * self.n,), finite=False))
+        qd = None if qd is None else np.ascontiguousarray(check_input("qd", qd, (self.n,)))
+        s = np.empty(self.manifest["controller"]["tick"]["state_size"])
+        self._init["ftc_tick_init"](y.ctypes.data, None if qd is None else qd.ctypes.data, s.ctypes.data)
+        return s
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, n={self.n}, joints={self.joint_names})"

@@ -236,8 +236,8 @@ def simulate(robot, references: Sequence, duration: float, params: ControllerPar
     v_noise, v_std = _noise_input(seed, steps, np.full(n, float(v_noise_std)))
     x = np.empty((steps + 1, robot.nx))
     x[0] = robot.state(ref[0, :n] if q0 is None else q0, ref[0, n:2 * n])
-    xc = np.empty((steps + 1, 3 * n))
-    xc[0] = 0.0
+    xc = np.empty((steps + 1, robot.manifest["controller"]["state_size"]))
+    xc[0] = robot.controller_init()
     tau, diag = np.empty((steps, n)), np.empty((steps, 4 * n))
     p = params.vector(robot.manifest["controller"]["params"])
     f_add, loe = (np.ascontiguousarray(a, dtype=float) for a in (f_add, loe))
@@ -268,8 +268,9 @@ class FtcResult(SimulationResult):
                 encoder_noise=None) -> "FtcResult":
         """The result over the arrays run_ftc_loop filled (kept, not copied)."""
         tick = robot.manifest["controller"]["tick"]
-        z_hat = next(e["offset"] for e in tick["state"] if e["name"] == "z_hat")
-        return cls(robot.name, robot.joint_names, t[1] - t[0], t, x, ref, s[:, z_hat:z_hat + 3 * robot.n], tau,
+        ctrl = robot.manifest["controller"]
+        law = next(e["offset"] for e in tick["state"] if e["name"] == ctrl["state_layout"][0]["name"])
+        return cls(robot.name, robot.joint_names, t[1] - t[0], t, x, ref, s[:, law:law + ctrl["state_size"]], tau,
                    f_add, loe, diag, tuple(faults), params.controller, y=y, s=s, state_layout=tick["state"],
                    diag_names=tick["diag"], sensor_faults=tuple(sensor_faults), encoder_noise=encoder_noise)
 
@@ -398,15 +399,11 @@ def _continue(head: FtcResult, k: int, head_sensors, f_add, loe, sensors, x, s, 
 
 
 def ftc_initial_state(robot, x0: np.ndarray) -> np.ndarray:
-    """The tick's state before tick 0 for the plant state x0: both observers at the true angle
-    and velocity, no encoder failed (tfail -1), everything else zero."""
-    tick = robot.manifest["controller"]["tick"]
-    n, s0 = robot.n, np.zeros(tick["state_size"])
-    layout = {e["name"]: e for e in tick["state"]}
-    for names, value in ((("q1p", "q1b"), x0[:n]), (("q2p", "q2b"), x0[n:2 * n]), (("tfailp", "tfailb"), -1.0)):
-        for name in names:
-            s0[layout[name]["offset"]:layout[name]["offset"] + n] = value
-    return s0
+    """The tick's state before tick 0 for the plant state x0: <robot>_ftc_tick_init (the start
+    values declared with the layout in codegen/ftc_tick.py) with both encoders reading the true
+    angle and the true velocity measured."""
+    n = robot.n
+    return robot.ftc_tick_init(np.concatenate([x0[:n], x0[:n]]), x0[n:2 * n])
 
 
 def run_ftc_loop(robot, k: int, *, dt: float, friction: bool, q_quantum: float, p: np.ndarray, plant_scale,

@@ -103,9 +103,9 @@ def test_ambiguous_disagreement_is_reported_not_guessed(robot, params):
     tick = robot.functions["ftc_tick"]
     layout = robot.manifest["controller"]["tick"]
     at = {e["name"]: e["offset"] for e in layout["state"]}
-    s = np.zeros(layout["state_size"])
-    s[at["q1p"] + SHOULDER] = s[at["q1b"] + SHOULDER] = -0.35
-    s[at["tfailp"]:at["tfailp"] + robot.n] = s[at["tfailb"]:at["tfailb"] + robot.n] = -1
+    q = np.zeros(robot.n)
+    q[SHOULDER] = -0.35
+    s = robot.ftc_tick_init(np.concatenate([q, q]))      # the tick's start: both observers at q, at rest
     y = np.zeros(2 * robot.n)
     y[SHOULDER], y[robot.n + SHOULDER] = -0.2, -0.5
     ref = np.zeros(3 * robot.n)

@@ -23,21 +23,16 @@ static casadi_real law_dt;
 static casadi_real law_s[FTC_APP_NS], law_s_next[FTC_APP_NS];
 static casadi_real law_diag[FTC_APP_ND];
 
-/* The law state at the first tick (and after a fault). */
+/* The law state at the first tick (and after a fault): the generated init, which sets each
+   entry to the start value declared with the layout (codegen/c_init.py).  The tick's observers
+   start at the first readings and the measured velocity (0 without a tachometer: the arm is at
+   rest at power-up), with no encoder failed; controller_step's estimates start at 0. */
 static void law_reset(const ftc_sensors* first) {
-  int i;
-  for (i = 0; i < FTC_APP_NS; ++i) law_s[i] = 0;
 #ifdef FTC_APP_FTC_TICK
-  /* observers start at the first readings and the measured velocity (0 without a
-     tachometer: the arm is at rest at power-up); no encoder has failed yet (t_fail = -1) */
-  for (i = 0; i < FTC_NQ; ++i) {
-    law_s[FTC_UC(_S_Q1P) + i] = first->y[i];
-    law_s[FTC_UC(_S_Q1B) + i] = first->y[FTC_NQ + i];
-    law_s[FTC_UC(_S_Q2P) + i] = law_s[FTC_UC(_S_Q2B) + i] = first->qd[i];
-    law_s[FTC_UC(_S_TFAILP) + i] = law_s[FTC_UC(_S_TFAILB) + i] = -1;
-  }
+  FTC_FN(ftc_tick_init)(first->y, first->qd, law_s);
 #else
-  (void)first;   /* controller_step: z_hat = f_hat = rho_hat = 0 */
+  (void)first;
+  FTC_FN(controller_init)(law_s);
 #endif
 }
 

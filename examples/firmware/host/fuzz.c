@@ -111,13 +111,17 @@ static real nominal(const fuzz_fn* f, const char* name, casadi_int i) {
   if (!strcmp(name, "p")) return i < f->np ? f->p[i] : 0;
   if (!strcmp(name, "y")) return (real)uniform(q_min[j], q_max[j]);   /* encoders [primary, backup] */
 #ifdef FTC_FUZZ_TICK
-  if (!strcmp(name, "s")) {     /* tick state: observers near the joint range, nothing failed */
-    if ((i >= FTC_UC(_S_Q1P) && i < FTC_UC(_S_Q1P) + NQ) || (i >= FTC_UC(_S_Q1B) && i < FTC_UC(_S_Q1B) + NQ))
-      return (real)uniform(q_min[j], q_max[j]);
-    if ((i >= FTC_UC(_S_Q2P) && i < FTC_UC(_S_Q2P) + NQ) || (i >= FTC_UC(_S_Q2B) && i < FTC_UC(_S_Q2B) + NQ))
-      return (real)uniform(-qd_max[j], qd_max[j]);
-    if (i >= FTC_UC(_S_TFAILP) && i < FTC_UC(_S_TFAILB) + NQ) return -1;
-    return 0;
+  if (!strcmp(name, "s")) {     /* tick state: the generated start from readings in the joint
+                                   range (each encoder its own) and velocities, nothing failed */
+    static real start[FTC_UC(_NS)];
+    if (i == 0) {
+      real y[2 * NQ], qd[NQ];
+      int k;
+      for (k = 0; k < 2 * NQ; ++k) y[k] = (real)uniform(q_min[k % NQ], q_max[k % NQ]);
+      for (k = 0; k < NQ; ++k) qd[k] = (real)uniform(-qd_max[k], qd_max[k]);
+      FTC_FN(ftc_tick_init)(y, qd, start);
+    }
+    return start[i];
   }
 #endif
   if (!strcmp(name, "ref")) {   /* [q_d, qd_d, qdd_d] */
