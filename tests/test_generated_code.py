@@ -14,7 +14,8 @@ from codegen.pipeline import generate
 from conftest import ED7220C_TOML, ROOT
 
 GEN = ROOT / "generated" / "ed7220c"
-# the model C, one translation unit per function (codegen/export.py); ed7220c_sim.c: host loops
+# the model C, one translation unit per function (codegen/export.py) and ed7220c_init.c, the
+# states' start values; ed7220c_sim.c: host loops
 MODEL_SOURCES = sorted(p for p in GEN.glob("ed7220c_*.c") if p.name != "ed7220c_sim.c")
 STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-Wno-unused-parameter"]
 
@@ -63,12 +64,17 @@ def test_manifest_describes_every_function():
                                        "error_dynamics", "ftc_tick")}
     assert set(manifest["functions"]) == names
     header = (GEN / "ed7220c.h").read_text()
-    assert sorted(entry["source"] for entry in manifest["functions"].values()) == [p.name for p in MODEL_SOURCES]
+    init = manifest["init"]["functions"]       # the states' start values (codegen/c_init.py)
+    assert set(init) == {"controller_init", "ftc_tick_init"}
+    assert sorted({entry["source"] for entry in [*manifest["functions"].values(), *init.values()]}) == \
+        [p.name for p in MODEL_SOURCES]
     for name, entry in manifest["functions"].items():
         assert f"int {name}(const casadi_real** arg" in header
         assert f"int {name}(const casadi_real** arg" in (GEN / entry["source"]).read_text()
         for port in entry["inputs"] + entry["outputs"]:
             assert port["unit"] and port["doc"] and len(port["shape"]) == 2
+    for entry in init.values():
+        assert entry["signature"] + ";" in header and entry["signature"] + " {" in (GEN / entry["source"]).read_text()
     for name, digest in manifest["files"].items():
         assert hashlib.sha256((GEN / name).read_bytes()).hexdigest() == digest
 
