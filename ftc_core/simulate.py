@@ -106,13 +106,14 @@ class SimulationResult:
     t: np.ndarray            # (N + 1,)
     x: np.ndarray            # (N + 1, 3n) plant state [q, qd, z]
     ref: np.ndarray          # (N + 1, 3n) [q_d, qd_d, qdd_d]
-    xc: np.ndarray           # (N + 1, 3n) controller state [z_hat, f_hat, rho_hat]
+    xc: np.ndarray           # (N + 1, NC) controller state (layout: xc_layout)
     tau: np.ndarray          # (N, n) commanded torque
     fault_torque: np.ndarray  # (N, n) true additive fault
     loe: np.ndarray          # (N, n) true loss of effectiveness
     diag: np.ndarray         # (N, 4n) [e1, e2, tau_demand, saturated]
     faults: tuple[ActuatorFault, ...]
     params: ControllerParams
+    xc_layout: list = None   # the manifest's controller.state_layout
 
     @property
     def n(self) -> int:
@@ -135,13 +136,18 @@ class SimulationResult:
         """True tracking error q - q_d, (N + 1, n)."""
         return self.q - self.q_d
 
+    def xc_block(self, name: str) -> np.ndarray:
+        """(N + 1, size) one entry of the controller state, by its name in xc_layout."""
+        entry = next(e for e in self.xc_layout if e["name"] == name)
+        return self.xc[:, entry["offset"]:entry["offset"] + entry["size"]]
+
     @property
     def f_hat(self):
-        return self.xc[:, self.n:2 * self.n]
+        return self.xc_block("f_hat")
 
     @property
     def rho_hat(self):
-        return self.xc[:, 2 * self.n:]
+        return self.xc_block("rho_hat")
 
     @property
     def saturated(self):
@@ -248,7 +254,7 @@ def simulate(robot, references: Sequence, duration: float, params: ControllerPar
     if robot.closed_loop(io):
         raise RuntimeError(f"{robot.name}_closed_loop returned an error")
     return SimulationResult(robot.name, robot.joint_names, dt, t, x, ref, xc, tau, f_add, loe, diag,
-                            tuple(faults), params)
+                            tuple(faults), params, robot.manifest["controller"]["state_layout"])
 
 
 @dataclass
@@ -271,8 +277,8 @@ class FtcResult(SimulationResult):
         ctrl = robot.manifest["controller"]
         law = next(e["offset"] for e in tick["state"] if e["name"] == ctrl["state_layout"][0]["name"])
         return cls(robot.name, robot.joint_names, t[1] - t[0], t, x, ref, s[:, law:law + ctrl["state_size"]], tau,
-                   f_add, loe, diag, tuple(faults), params.controller, y=y, s=s, state_layout=tick["state"],
-                   diag_names=tick["diag"], sensor_faults=tuple(sensor_faults), encoder_noise=encoder_noise)
+                   f_add, loe, diag, tuple(faults), params.controller, ctrl["state_layout"], y=y, s=s,
+                   state_layout=tick["state"], diag_names=tick["diag"], sensor_faults=tuple(sensor_faults), encoder_noise=encoder_noise)
 
     def diag_block(self, name: str) -> np.ndarray:
         k = self.diag_names.index(name)
