@@ -80,6 +80,17 @@ def test_init_keeps_a_non_finite_first_reading_as_the_firmware_reads_it(robot):
         robot.ftc_tick_init(y, np.full(robot.n, np.inf))
 
 
+def test_a_model_without_init_functions_is_refused_in_one_line(tmp_path):
+    folder = tmp_path / "ed7220c"
+    folder.mkdir()
+    manifest = json.loads((ROOT / "generated" / "ed7220c" / "manifest.json").read_text())
+    del manifest["init"]
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(ValueError, match=r"^\S*manifest\.json: no field 'init' .*regenerate it") as error:
+        ftc_core.load(folder)
+    assert "\n" not in str(error.value)
+
+
 def test_simulations_start_from_the_generated_init(arm):
     """simulate_ftc's s[0] and simulate's xc[0] are the generated init's, which for the true
     angle and velocity is the start the runtime had typed before (both observers at the true
