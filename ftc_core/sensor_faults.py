@@ -1,7 +1,8 @@
 """Encoder faults: what a sensor reads instead of the joint angle q.
 
 reading = gain * (q + noise) + offset, then quantised; `stuck` repeats the last reading,
-`invalid` reads NaN.  Each fault is active on [t0, t_end).
+`invalid` reads NaN.  Each fault is active on [t0, t_end).  Each kind is one registered
+class below (fault_kinds explains the registry): adding a kind is adding a class.
 """
 from __future__ import annotations
 
@@ -13,24 +14,146 @@ import numpy as np
 
 from ftc_input import FieldError
 
-KINDS = ("offset", "drift", "spikes", "dropouts", "stuck", "gain", "nan", "out_of_range")
+from .fault_kinds import CampaignClass, FaultKind, Field, KindParams, Registry
+
 ENCODERS = ("primary", "backup")
+FIELDS = {f.name: f for f in (
+    Field("magnitude", "rad", default=0.0, alias="mag", help_unit=True),
+    Field("period", "s", default=1.0, low="dt"),
+    Field("duty", default=0.1))}
+SENSOR = Registry("sensor", FIELDS)
 
 
-@dataclass(frozen=True)
-class SensorFault:
+def _magnitude(unit: str, low: float, high: float, shown: str | None = None) -> Field:
+    return Field("magnitude", unit, default=0.0, low=low, high=high, alias="mag", shown=shown, help_unit=True)
+
+
+class SensorKind(FaultKind):
+    """A sensor fault kind.  `apply` writes its effect on one encoder column of SensorArrays
+    where it is on.  invalid_reading: the reading is NaN or out of range, which the tick's
+    range check always catches (campaign metrics: always isolable)."""
+
+    invalid_reading = False
+    campaign = CampaignClass()
+
+    def apply(self, fault, t: np.ndarray, on: np.ndarray, out: "SensorArrays", col: int) -> None:
+        raise NotImplementedError
+
+    def describe(self, fault, joint: str) -> str:
+        return f"sensor {joint} {fault.encoder} {fault.kind}{self.size_text(fault)} at {fault.t0:g} s"
+
+
+class Pulsed(SensorKind):
+    """On for `duty` of every `period` from t0 (within [t0, t_end))."""
+
+    def active(self, fault, t):
+        return self.window(fault, t) & (np.mod(t - fault.t0, fault.period) < fault.duty * fault.period)
+
+
+@SENSOR.register
+class Offset(SensorKind):
+    """The reading is off by `magnitude` rad."""
+    name = "offset"
+    fields = (_magnitude("rad", -2 * math.pi, 2 * math.pi),)
+    campaign = CampaignClass(rank=0)
+
+    def apply(self, fault, t, on, out, col):
+        out.offset[on, col] += fault.magnitude
+
+
+@SENSOR.register
+class Drift(SensorKind):
+    """The reading drifts at `magnitude` rad/s from t0."""
+    name = "drift"
+    fields = (_magnitude("rad/s", -10.0, 10.0),)
+    campaign = CampaignClass(rank=1)
+
+    def apply(self, fault, t, on, out, col):
+        out.offset[on, col] += fault.magnitude * (t[on] - fault.t0)
+
+
+@SENSOR.register
+class Spikes(Pulsed):
+    """Offsets of `magnitude` rad for `duty` of every `period`."""
+    name = "spikes"
+    fields = (_magnitude("rad", -2 * math.pi, 2 * math.pi), "period", "duty")
+    campaign = CampaignClass(ranges={"period": (0.5, 1.5), "duty": (0.02, 0.1)}, rank=4)
+
+    def apply(self, fault, t, on, out, col):
+        out.offset[on, col] += fault.magnitude
+
+
+@SENSOR.register
+class Dropouts(Pulsed):
+    """No reading (NaN) for `duty` of every `period`."""
+    name = "dropouts"
+    fields = ("period", "duty")
+    invalid_reading = True
+    campaign = CampaignClass(ranges={"period": (0.5, 1.5), "duty": (0.02, 0.1)}, rank=5)
+
+    def apply(self, fault, t, on, out, col):
+        out.invalid[on, col] = 1
+
+
+@SENSOR.register
+class Stuck(SensorKind):
+    """The reading repeats the last one from t0."""
+    name = "stuck"
+    campaign = CampaignClass(rank=2)
+
+    def apply(self, fault, t, on, out, col):
+        out.stuck[on, col] = 1
+
+
+@SENSOR.register
+class Gain(SensorKind):
+    """The reading is (1 + `magnitude`) times the angle."""
+    name = "gain"
+    fields = (_magnitude("relative", -1.0, 10.0, shown=" (relative)"),)
+    campaign = CampaignClass(rank=3)
+
+    def apply(self, fault, t, on, out, col):
+        out.gain[on, col] *= 1 + fault.magnitude
+
+
+@SENSOR.register
+class Nan(SensorKind):
+    """No reading (NaN) from t0."""
+    name = "nan"
+    invalid_reading = True
+    campaign = CampaignClass(rank=6)
+
+    def apply(self, fault, t, on, out, col):
+        out.invalid[on, col] = 1
+
+
+@SENSOR.register
+class OutOfRange(SensorKind):
+    """The reading jumps by `magnitude` rad, out of the joint's range."""
+    name = "out_of_range"
+    fields = (_magnitude("rad", -100.0, 100.0),)
+    invalid_reading = True
+    campaign = CampaignClass(rank=7)
+
+    def apply(self, fault, t, on, out, col):
+        out.offset[on, col] += fault.magnitude
+
+
+@dataclass(frozen=True, repr=False)
+class SensorFault(KindParams):
     joint: int
     encoder: str            # "primary" | "backup"
-    kind: str               # see KINDS
+    kind: str               # one of SENSOR.names() (KINDS)
     t0: float               # s
     magnitude: float = 0.0  # offset/spikes/out_of_range: rad; drift: rad/s; gain: relative error
     period: float = 1.0     # spikes/dropouts: s
     duty: float = 0.1       # spikes/dropouts: on fraction of each period
     t_end: float = math.inf
+    params: tuple = ()      # a kind's own fields, (name, value) pairs (fault_kinds.build)
 
     def __post_init__(self):
-        if self.kind not in KINDS:
-            raise FieldError("kind", f"must be one of {KINDS}, got {self.kind!r}", "sensor fault")
+        if self.kind not in SENSOR:
+            raise FieldError("kind", f"must be one of {SENSOR.names()}, got {self.kind!r}", "sensor fault")
         if self.encoder not in ENCODERS:
             raise FieldError("encoder", f"must be one of {ENCODERS}, got {self.encoder!r}", "sensor fault")
         if isinstance(self.joint, bool) or not isinstance(self.joint, (int, np.integer)) or self.joint < 0:
@@ -39,6 +162,7 @@ class SensorFault:
             raise FieldError("t0", f"must be finite and >= 0, got {self.t0!r}", "sensor fault")
         if not math.isfinite(self.magnitude):
             raise FieldError("magnitude", f"must be finite, got {self.magnitude!r}", "sensor fault")
+        self.kind_class.check(self, lambda f, req, v: FieldError(f, f"{req}, got {v!r}", "sensor fault"))
         if not (self.period > 0 and math.isfinite(self.period)):
             raise FieldError("period", f"must be > 0, got {self.period!r}", "sensor fault")
         if not 0 < self.duty <= 1:
@@ -46,11 +170,14 @@ class SensorFault:
         if not self.t_end > self.t0:
             raise FieldError("t_end", f"must be > t0 ({self.t0}), got {self.t_end!r}", "sensor fault")
 
+    registry = SENSOR
+
+    @property
+    def kind_class(self) -> SensorKind:
+        return SENSOR[self.kind]
+
     def active(self, t: np.ndarray) -> np.ndarray:
-        on = (t >= self.t0) & (t < self.t_end)
-        if self.kind in ("spikes", "dropouts"):
-            on &= np.mod(t - self.t0, self.period) < self.duty * self.period
-        return on
+        return self.kind_class.active(self, t)
 
 
 @dataclass
@@ -70,15 +197,11 @@ def sensor_arrays(faults: Sequence[SensorFault], t: np.ndarray, n: int) -> Senso
         if f.joint >= n:
             raise ValueError(f"sensor fault joint {f.joint}: robot has {n} joints")
         col = f.joint + (n if f.encoder == "backup" else 0)
-        on = f.active(t)
-        if f.kind in ("offset", "spikes", "out_of_range"):
-            out.offset[on, col] += f.magnitude
-        elif f.kind == "drift":
-            out.offset[on, col] += f.magnitude * (t[on] - f.t0)
-        elif f.kind == "gain":
-            out.gain[on, col] *= 1 + f.magnitude
-        elif f.kind == "stuck":
-            out.stuck[on, col] = 1
-        else:                                  # nan, dropouts
-            out.invalid[on, col] = 1
+        f.kind_class.apply(f, t, f.active(t), out, col)
     return out
+
+
+def __getattr__(name):
+    if name == "KINDS":              # the registered kinds, in order (read when asked)
+        return SENSOR.names()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

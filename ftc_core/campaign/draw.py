@@ -22,9 +22,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..faults import ActuatorFault
-from ..sensor_faults import SensorFault
+from .. import fault_kinds
+from ..faults import ACTUATOR, ActuatorFault
+from ..sensor_faults import SENSOR, SensorFault
 from ..trajectory import Hold, Sinusoid, Waypoints
+from . import spec
 from .spec import Campaign
 
 RAMP_SPEED = 1.875    # max |s'(u)| of the quintic blend: a ramp over T adds <= 1.875 a / T to |qd|
@@ -38,7 +40,7 @@ def generator(seed: int, index: int) -> np.random.Generator:
 class RunSpec:
     index: int
     fault_free: bool
-    fault_class: str | None       # spec.CLASSES entry, None if fault-free
+    fault_class: str | None       # spec.fault_classes() entry, None if fault-free
     joint: int | None
     encoder: str | None           # sensor classes only
     onset: float | None
@@ -57,8 +59,10 @@ class RunSpec:
             return None
         kind = self.fault_class.split("_", 1)[1]
         if self.fault_class.startswith("actuator_"):
-            return ActuatorFault(self.joint, kind, self.onset, self.magnitude, **self.extra)
-        return SensorFault(self.joint, self.encoder, kind, self.onset, self.magnitude or 0.0, **self.extra)
+            return fault_kinds.build(ActuatorFault, ACTUATOR, joint=self.joint, kind=kind, t0=self.onset,
+                                     magnitude=self.magnitude, **self.extra)
+        return fault_kinds.build(SensorFault, SENSOR, joint=self.joint, encoder=self.encoder, kind=kind,
+                                 t0=self.onset, magnitude=self.magnitude or 0.0, **self.extra)
 
 
 def draw(campaign: Campaign, seed: int, index: int) -> RunSpec:
@@ -77,7 +81,7 @@ def draw(campaign: Campaign, seed: int, index: int) -> RunSpec:
         extra = {key: float(rng.uniform(*r)) for key, r in sorted(cls.ranges.items())}
         if magnitude is not None:
             magnitude *= sign if cls.signed else 1.0
-            if cls.actuator and cls.kind != "loe":
+            if spec.magnitude_unit(cls.kind_class) == "tau_max":
                 magnitude *= campaign.limits["tau_max"][joint]
         if not fault_free:
             fault = {"fault_class": cls.name, "joint": joint, "encoder": None if cls.actuator else encoder,

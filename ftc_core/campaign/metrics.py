@@ -72,6 +72,8 @@ import math
 
 import numpy as np
 
+from ..sensor_faults import SENSOR
+
 RUN_FIELDS = [  # (name, type): the run-level columns, in order
     ("run", "int"), ("config", "str"), ("fault_free", "bool"), ("fault_class", "str"), ("joint", "str"),
     ("encoder", "str"), ("onset", "float"), ("magnitude", "float"), ("fault_params", "str"),
@@ -244,7 +246,7 @@ def fault_error(sensors, col: int, q: np.ndarray) -> np.ndarray:
 def isolable(robot, campaign, kind: str, joint: int, e: np.ndarray, q: np.ndarray, qd: np.ndarray,
              k0: int) -> bool:
     """See the module docstring: the model-visible torque of the fault error e (N,) from tick k0."""
-    if kind in ("nan", "dropouts", "out_of_range"):
+    if SENSOR[kind].invalid_reading:         # caught by the range check
         return True
     dt = campaign.dt
     window = slice(k0, e.size)

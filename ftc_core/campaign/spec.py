@@ -18,26 +18,50 @@ from ftc_input import InputError, Table, read_toml
 from ftc_input import describe as describe_value
 
 from .. import locate
+from ..faults import ACTUATOR
+from ..sensor_faults import SENSOR
 from ..design import ENCODER_COUNTS_PER_DEGREE, ENCODER_NOISE
 from ..scenario.schema import CONTROLLER_KEYS, display
 from ..scenario.schema import robot as read_robot
 from ..scenario.variants import LABEL
 
-ACTUATOR_CLASSES = ("abrupt", "incipient", "intermittent", "loe")
-SENSOR_CLASSES = ("offset", "drift", "stuck", "gain", "spikes", "dropouts", "nan", "out_of_range")
-CLASSES = tuple(f"actuator_{k}" for k in ACTUATOR_CLASSES) + tuple(f"sensor_{k}" for k in SENSOR_CLASSES)
-# what each class's magnitude means; classes without one (stuck, NaN, dropouts) take none
-MAGNITUDE_UNIT = {"actuator_abrupt": "tau_max", "actuator_incipient": "tau_max",
-                  "actuator_intermittent": "tau_max", "actuator_loe": "rho", "sensor_offset": "rad",
-                  "sensor_drift": "rad/s", "sensor_gain": "relative", "sensor_spikes": "rad",
-                  "sensor_out_of_range": "rad"}
-# the classes' extra ranges (drawn uniformly), and their defaults
-CLASS_RANGES = {"actuator_incipient": {"time_constant": (0.2, 2.0)},
-                "actuator_intermittent": {"period": (0.5, 2.0), "duty": (0.2, 0.8)},
-                "sensor_spikes": {"period": (0.5, 1.5), "duty": (0.02, 0.1)},
-                "sensor_dropouts": {"period": (0.5, 1.5), "duty": (0.02, 0.1)}}
-SIGNED = {"actuator_abrupt", "actuator_incipient", "actuator_intermittent", "sensor_offset",
-          "sensor_drift", "sensor_gain", "sensor_spikes", "sensor_out_of_range"}
+
+
+def _kinds(registry) -> tuple:
+    """The registry's kinds a campaign may draw, in their campaign order."""
+    offered = [k for k in registry if k.campaign is not None]
+    return tuple(k.name for k in sorted(offered, key=lambda k: k.campaign.rank))   # stable: ties by registration
+
+
+def fault_classes() -> dict:
+    """{class name ("actuator_abrupt", "sensor_offset", ...): its kind}, read from the fault
+    kinds' registries now: the classes, their magnitude units, ranges and signs."""
+    return {f"{registry.type}_{name}": registry[name] for registry in (ACTUATOR, SENSOR) for name in _kinds(registry)}
+
+
+def magnitude_unit(kind) -> str | None:
+    """What a class's magnitude means; None for kinds without one (stuck, NaN, dropouts)."""
+    field = kind.magnitude_field()
+    return None if field is None else kind.campaign.unit or field.unit
+
+
+def signed(kind) -> bool:
+    return kind.magnitude_field() is not None if kind.campaign.signed is None else kind.campaign.signed
+
+
+def __getattr__(name):
+    """The tables of the shipped classes, as they were before the registry (read when asked)."""
+    classes = fault_classes()
+    tables = {"ACTUATOR_CLASSES": lambda: _kinds(ACTUATOR), "SENSOR_CLASSES": lambda: _kinds(SENSOR),
+              "CLASSES": lambda: tuple(classes),
+              "MAGNITUDE_UNIT": lambda: {c: magnitude_unit(k) for c, k in classes.items() if magnitude_unit(k)},
+              "CLASS_RANGES": lambda: {c: dict(k.campaign.ranges) for c, k in classes.items() if k.campaign.ranges},
+              "SIGNED": lambda: {c for c, k in classes.items() if signed(k)}}
+    if name in tables:
+        return tables[name]()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 MOTIONS = ("sinusoid", "waypoints", "hold")
 ENCODERS = ("primary", "backup")
 
@@ -84,9 +108,9 @@ def _count(table: _Table, key: str, default: int, low: int) -> int:
 
 @dataclass(frozen=True)
 class FaultClass:
-    name: str                 # one of CLASSES
+    name: str                 # one of fault_classes()
     weight: float
-    magnitude: tuple          # (lo, hi) in MAGNITUDE_UNIT, or () for classes without one
+    magnitude: tuple          # (lo, hi) in magnitude_unit, or () for classes without one
     signed: bool              # draw the sign at random
     ranges: dict              # time_constant / period / duty: (lo, hi)
 
@@ -97,6 +121,10 @@ class FaultClass:
     @property
     def kind(self) -> str:
         return self.name.split("_", 1)[1]
+
+    @property
+    def kind_class(self):
+        return fault_classes()[self.name]
 
 
 @dataclass(frozen=True)
@@ -231,32 +259,31 @@ def _encoders(top: _Table) -> tuple:
 
 
 def _classes(top: _Table, fault_free_fraction: float) -> tuple:
-    section = top.table("classes", CLASSES, {})
+    classes = fault_classes()
+    section = top.table("classes", tuple(classes), {})
     out = []
-    for name in CLASSES:
+    for name, kind in classes.items():
         if name not in section.data:
             continue
-        allowed = ("weight", "signed") + (("magnitude",) if name in MAGNITUDE_UNIT else ()) + \
-            tuple(CLASS_RANGES.get(name, {}))
+        unit, ranges_default = magnitude_unit(kind), kind.campaign.ranges
+        allowed = ("weight", "signed") + (("magnitude",) if unit else ()) + tuple(ranges_default)
         table = _Table(section.data[name], f"{section.where}.{name}", allowed)
         weight = table.number("weight", 1.0, low=0)
         magnitude = ()
-        if name in MAGNITUDE_UNIT:
-            high = {"actuator_loe": 0.95, "actuator_abrupt": 1.0, "actuator_incipient": 1.0,
-                    "actuator_intermittent": 1.0}.get(name)
-            magnitude = _range(table, "magnitude", low=0, high=high)
+        if unit:
+            magnitude = _range(table, "magnitude", low=0, high=kind.campaign.high)
         ranges = {}
-        for key, default in CLASS_RANGES.get(name, {}).items():
+        for key, default in ranges_default.items():
             ranges[key] = _range(table, key, default, low=0, high=1 if key == "duty" else None)
             if ranges[key][0] <= 0:
                 table.fail(key, f"must be > 0, got [{ranges[key][0]:g}, {ranges[key][1]:g}]")
-        signed = table.boolean("signed", name in SIGNED)
-        if signed and name not in SIGNED:
+        sign = table.boolean("signed", signed(kind))
+        if sign and not signed(kind):
             table.fail("signed", f"{name} has no sign")
         if weight > 0:
-            out.append(FaultClass(name, weight, magnitude, signed, ranges))
+            out.append(FaultClass(name, weight, magnitude, sign, ranges))
     if not out and fault_free_fraction < 1:
-        section.fail(CLASSES[0], "no fault class with a weight > 0 (or set fault_free_fraction = 1)")
+        section.fail(next(iter(classes)), "no fault class with a weight > 0 (or set fault_free_fraction = 1)")
     return tuple(out)
 
 
@@ -358,7 +385,7 @@ def describe(campaign: Campaign) -> dict:
             "friction": campaign.friction, "joints": [campaign.joint_names[j] for j in campaign.joints],
             "encoders": list(campaign.encoders), "onset": list(campaign.onset),
             "classes": {c.name: {"weight": c.weight, "magnitude": list(c.magnitude),
-                                 "unit": MAGNITUDE_UNIT.get(c.name), "signed": c.signed,
+                                 "unit": magnitude_unit(c.kind_class), "signed": c.signed,
                                  **{k: list(v) for k, v in c.ranges.items()}} for c in campaign.classes},
             "motion": {"range": campaign.motion_range,
                        **{k: {kk: (list(vv) if isinstance(vv, tuple) else vv) for kk, vv in v.items()}

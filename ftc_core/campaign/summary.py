@@ -25,7 +25,7 @@ from collections import defaultdict
 
 import numpy as np
 
-from .spec import CLASSES
+from .spec import fault_classes
 
 ROC_THRESHOLDS = [float(x) for x in np.geomspace(1e-4, 1.0, 41)]
 SAMPLE_RUNS = 8
@@ -90,7 +90,8 @@ def _group(rows: list[dict]) -> dict:
         "reading_error_at_isolation_p50": _pct([_at(r, "reading_error_at_isolation") for r in sensor], 50),
         "reading_error_at_isolation_p90": _pct([_at(r, "reading_error_at_isolation") for r in sensor], 90),
     }
-    loe = [r for r in rows if r["fault_class"] == "actuator_loe"]
+    scaling = {c for c, k in fault_classes().items() if getattr(k, "scales_torque", False)}  # loss of effectiveness
+    loe = [r for r in rows if r["fault_class"] in scaling]
     if loe:
         out["rho_error_end_le_0.05"] = _count(loe, lambda r: _at(r, "rho_error_end") <= 0.05)
         out["rho_error_end_p50"] = _pct([_at(r, "rho_error_end") for r in loe], 50)
@@ -166,14 +167,15 @@ def summarize(rows: list[dict], campaign) -> dict:
             by_cell[(r["fault_class"], r["joint"], r["encoder"] or "")].append(r)
             if r["encoder"] is not None:
                 split[(r["fault_class"], r["joint"])].append(r)
-        classes = {c: _group(by_class[c]) for c in CLASSES if c in by_class}
+        order = list(fault_classes())
+        classes = {c: _group(by_class[c]) for c in order if c in by_class}
         sensor = [r for r in faulty if r["encoder"] is not None]
         visible = [r for r in sensor if _at(r, "visible")]
         out[config.label] = {
             "fault_free": _fault_free(clean, names),
             "classes": classes,
             "table": [{"class": c, "joint": j, "encoder": e or None, **_group(by_cell[(c, j, e)])}
-                      for c, j, e in sorted(by_cell, key=lambda k: (CLASSES.index(k[0]), names.index(k[1]), k[2]))],
+                      for c, j, e in sorted(by_cell, key=lambda k: (order.index(k[0]), names.index(k[1]), k[2]))],
             "split": [{"class": c, "joint": j,
                        "isolable": _count(rs, lambda r: _at(r, "isolable")),
                        "isolable_correct": _count(rs, lambda r: _at(r, "isolable") and _at(r, "isolation_correct")),
@@ -183,7 +185,7 @@ def summarize(rows: list[dict], campaign) -> dict:
                        "not_isolable_wrong": _count(rs, lambda r: not _at(r, "isolable")
                                                     and _at(r, "isolation_correct") is False)}
                       for (c, j), rs in sorted(split.items(),
-                                               key=lambda kv: (CLASSES.index(kv[0][0]), names.index(kv[0][1])))],
+                                               key=lambda kv: (order.index(kv[0][0]), names.index(kv[0][1])))],
             "roc": {"D": _roc(clean, faulty, names, "D"), "R": _roc(clean, faulty, names, "R"),
                     "configured_threshold": None if config.threshold is None else list(config.threshold)},
             "acceptance": {

@@ -18,14 +18,16 @@ import dash
 from dash import Input, Output, State, ctx, dcc, no_update
 
 from .. import report, scenario
+from ..faults import ACTUATOR
+from ..sensor_faults import SENSOR
 from . import figures, form, layout, runner
 from .models import joints_of, robots
 
 PRESET_VARIANTS = [{"label": "ftc"}, {"label": "no ftc", "adapt_f": "false", "sensor_ftc": "false"},
                    {"label": "fault-free", "faults": "false"}]
-NEW_FAULT = {"actuator": {"type": "actuator", "kind": "abrupt", "t0": "5.0", "magnitude": "5.0"},
-             "sensor": {"type": "sensor", "encoder": "primary", "kind": "offset", "t0": "5.0",
-                        "magnitude": "0.3"}}
+NEW_FAULT = {"actuator": {"type": "actuator", "kind": ACTUATOR.names()[0], "t0": "5.0", "magnitude": "5.0"},
+             "sensor": {"type": "sensor", "encoder": "primary", "kind": SENSOR.names()[0], "t0": "5.0",
+                        "magnitude": "0.3"}}     # a new row: the first registered kind of each type
 FORM_STATE = [State(cid, prop) for cid, prop in layout.FORM.values()]
 FORM_OUTPUT = [Output(cid, prop) for cid, prop in layout.FORM.values()]
 

@@ -13,10 +13,8 @@ import json
 import math
 import re
 import tomllib
-from dataclasses import fields
-
-from ..faults import GROWTHS, KINDS as ACTUATOR_KINDS, ActuatorFault
-from ..sensor_faults import ENCODERS, KINDS as SENSOR_KINDS, SensorFault
+from ..faults import ACTUATOR, GROWTHS
+from ..sensor_faults import ENCODERS, SENSOR
 
 from ..scenario.schema import REFERENCE_TYPES          # the loader's own tables
 from ..scenario.variants import VARIANT_KEYS
@@ -32,11 +30,12 @@ CONTROLLER_SWITCHES = ("friction_comp", "adapt_f", "adapt_rho", "sensor_ftc")
 REFERENCE_COLUMNS = ("joint", "type") + tuple(dict.fromkeys(
     k for _, keys in REFERENCE_TYPES.values() for k in keys))
 FAULT_COLUMNS = tuple(dict.fromkeys(("type", "id", "joint", "encoder", "kind", "t0", "magnitude")   # and every
-                                    + tuple(f.name for m in (ActuatorFault, SensorFault) for f in fields(m))))  # model field
+                                    + ACTUATOR.all_fields() + SENSOR.all_fields() + ("t_end",)))  # kind's field
 VARIANT_COLUMNS = VARIANT_KEYS
-TEXT_COLUMNS = {"joint", "type", "id", "encoder", "kind", "growth", "label"}   # never read as TOML
-CHOICES = {"fault type": ("actuator", "sensor"), "actuator kind": ACTUATOR_KINDS,
-           "sensor kind": SENSOR_KINDS, "encoder": ENCODERS, "growth": GROWTHS,
+TEXT_COLUMNS = {"joint", "type", "id", "encoder", "kind", "label"} | {     # never read as TOML
+    n for r in (ACTUATOR, SENSOR) for n in r.all_fields() if r.field(n).kind == "text"}
+CHOICES = {"fault type": ("actuator", "sensor"), "actuator kind": ACTUATOR.names(),
+           "sensor kind": SENSOR.names(), "encoder": ENCODERS, "growth": GROWTHS,
            "reference type": tuple(REFERENCE_TYPES), "switch": ("true", "false")}
 
 

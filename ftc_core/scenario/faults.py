@@ -1,45 +1,42 @@
 """A scenario's faults: [[faults]] tables and --fault specs, read by one validator.
 
-KIND_FIELDS declares, per fault type and kind, the fields that apply (a field of another
-kind is an error) and MAGNITUDE what its magnitude means and how large it may be; the CLI's
---help is written from the same tables.
+The fault kinds' registries (fault_kinds: faults.ACTUATOR, sensor_faults.SENSOR) declare, per
+fault type and kind, the fields that apply (a field of another kind is an error), their units
+and bounds; the loader, and the CLI's --help, read them.
 """
 from __future__ import annotations
 
 import itertools
-import math
 from dataclasses import dataclass
 
 from ftc_input import Table
 
-from .. import faults as actuator_faults
+from .. import fault_kinds
 from .. import sensor_faults
-from ..faults import ActuatorFault
-from ..sensor_faults import SensorFault
+from ..faults import ACTUATOR, ActuatorFault
+from ..sensor_faults import SENSOR, SensorFault
 from .schema import ScenarioError
 
 COMMON_FIELDS = {"actuator": ("type", "id", "joint", "kind", "t0", "t_end"),
                  "sensor": ("type", "id", "joint", "encoder", "kind", "t0", "t_end")}
-KIND_FIELDS = {
-    "actuator": {"abrupt": ("magnitude",), "incipient": ("magnitude", "growth", "time_constant"),
-                 "intermittent": ("magnitude", "period", "duty", "intervals"), "loe": ("magnitude",)},
-    "sensor": {"offset": ("magnitude",), "drift": ("magnitude",), "spikes": ("magnitude", "period", "duty"),
-               "dropouts": ("period", "duty"), "stuck": (), "gain": ("magnitude",), "nan": (),
-               "out_of_range": ("magnitude",)},
-}
-assert tuple(KIND_FIELDS["actuator"]) == actuator_faults.KINDS and tuple(KIND_FIELDS["sensor"]) == sensor_faults.KINDS
-ADDITIVE_LIMIT = 10.0            # |additive actuator fault| <= 10 tau_max of its joint
-# (type, kind) -> (unit, low, high); None: scaled by the joint's tau_max
-MAGNITUDE = {
-    ("actuator", "abrupt"): ("N m", None, None), ("actuator", "incipient"): ("N m", None, None),
-    ("actuator", "intermittent"): ("N m", None, None), ("actuator", "loe"): ("rho, [0, 1)", 0.0, 1.0),
-    ("sensor", "offset"): ("rad", -2 * math.pi, 2 * math.pi), ("sensor", "drift"): ("rad/s", -10.0, 10.0),
-    ("sensor", "spikes"): ("rad", -2 * math.pi, 2 * math.pi), ("sensor", "gain"): ("relative", -1.0, 10.0),
-    ("sensor", "out_of_range"): ("rad", -100.0, 100.0),
-}
+REGISTRIES = {"actuator": ACTUATOR, "sensor": SENSOR}
+MODELS = {"actuator": ActuatorFault, "sensor": SensorFault}
 FAULT_SPEC_HEADS = {"actuator": ("type", "joint", "kind"), "sensor": ("type", "joint", "encoder", "kind")}
-FAULT_SPEC_ALIASES = {"t": "t0", "mag": "magnitude", "end": "t_end", "tau": "time_constant"}
-FAULT_SPEC_TEXT = ("growth", "id")
+COMMON_ALIASES = {"t": "t0", "end": "t_end"}
+FAULT_SPEC_TEXT = ("id",)      # and every text field of the kinds
+# the order fields are read (and their errors found) in; a kind's own fields come after these
+READ_ORDER = ("magnitude", "growth", "time_constant", "t_end", "period", "duty", "intervals")
+
+
+def kind_fields() -> dict:
+    """{type: {kind: its field names}} from the registries, now."""
+    return {kind_of: {k.name: k.field_names() for k in registry} for kind_of, registry in REGISTRIES.items()}
+
+
+def __getattr__(name):
+    if name == "KIND_FIELDS":        # the registries' kinds and fields when asked
+        return kind_fields()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 @dataclass(frozen=True)
@@ -58,81 +55,70 @@ class Fault:
 
     def active(self, t):
         """Where (on the time grid t) the fault is on: its edges are where this switches."""
-        m = self.model
-        if self.is_sensor:
-            return m.active(t)
-        if m.kind == "intermittent":
-            return m.profile(t) != 0
-        return (t >= m.t0) & (t < m.t_end)
+        return self.model.kind_class.active(self.model, t)
 
     def describe(self) -> str:
-        m = self.model
-        if self.is_sensor:
-            unit = {"drift": " rad/s", "gain": " (relative)"}.get(m.kind, " rad")
-            size = f" {m.magnitude:g}{unit}" if "magnitude" in KIND_FIELDS["sensor"][m.kind] else ""
-            return f"sensor {self.joint} {m.encoder} {m.kind}{size} at {m.t0:g} s"
-        unit = "" if m.kind == "loe" else " N m"
-        return f"actuator {self.joint} {m.kind} {m.magnitude:g}{unit} at {m.t0:g} s"
+        return self.model.kind_class.describe(self.model, self.joint)
 
 
 def kinds_help() -> str:
     """The fault kinds and their fields, for --help."""
     lines = []
-    for kind_of, kinds in KIND_FIELDS.items():
+    for kind_of, registry in REGISTRIES.items():
         heads = ":".join(h.upper() for h in FAULT_SPEC_HEADS[kind_of][1:])
         lines.append(f"{kind_of} faults, --fault {kind_of}:{heads}:t=T[:key=value...] (every kind: t0 "
                      f"alias t, t_end alias end):")
-        for kind, fields in kinds.items():
-            described = [f"magnitude (mag) [{MAGNITUDE[kind_of, kind][0]}]" if f == "magnitude" else
-                         f"{f} (tau)" if f == "time_constant" else f for f in fields]
-            lines.append(f"  {kind:13s} {', '.join(described) or '(no other fields)'}")
+        for kind in registry:
+            described = [f.help() for f in kind.field_objects()]
+            lines.append(f"  {kind.name:13s} {', '.join(described) or '(no other fields)'}")
     return "\n".join(lines)
 
 
 def read_fault(data: dict, where: str, joints, tau_max, duration: float, dt: float, default_id: str,
                cli: bool = False) -> Fault:
     """One fault table, from the file or from parse_fault_spec, checked -> Fault."""
+    fields = kind_fields()
     every = tuple(dict.fromkeys(COMMON_FIELDS["actuator"] + COMMON_FIELDS["sensor"]
-                                + tuple(f for kinds in KIND_FIELDS.values() for fs in kinds.values() for f in fs)))
+                                + tuple(f for kinds in fields.values() for fs in kinds.values() for f in fs)))
     first = Table(data, where, every, ScenarioError)
-    kind_of = first.text("type", choices=tuple(KIND_FIELDS))
-    kind = first.text("kind", choices=tuple(KIND_FIELDS[kind_of]))
-    own = KIND_FIELDS[kind_of][kind]
+    kind_of = first.text("type", choices=tuple(REGISTRIES))
+    registry = REGISTRIES[kind_of]
+    kind = registry[first.text("kind", choices=registry.names())]
+    own = kind.field_names()
     for key in data:
         if key not in COMMON_FIELDS[kind_of] + own:
-            users = [k for k, fs in KIND_FIELDS[kind_of].items() if key in fs]
-            first.fail(key, f"does not apply to {kind_of} kind {kind!r}"
+            users = [k for k, fs in fields[kind_of].items() if key in fs]
+            first.fail(key, f"does not apply to {kind_of} kind {kind.name!r}"
                             + (f" (only to {', '.join(map(repr, users))})" if users else ""))
     table = Table(data, where, COMMON_FIELDS[kind_of] + own, ScenarioError)
     joint = table.choice("joint", joints, "joint")
-    args = {"joint": joint, "kind": kind, "t0": table.number("t0", low=0)}
+    args = {"joint": joint, "kind": kind.name, "t0": table.number("t0", low=0)}
     if args["t0"] >= duration:
         table.fail("t0", f"{args['t0']:g} s is not before the end of the run (duration {duration:g} s)")
-    if "magnitude" in own:
-        unit, low, high = MAGNITUDE[kind_of, kind]
-        if low is None:
-            high = ADDITIVE_LIMIT * float(tau_max[joint])
-            low = -high
-        args["magnitude"] = table.number("magnitude", low=low, high=high)
-    if table.has("growth"):
-        args["growth"] = table.text("growth", choices=actuator_faults.GROWTHS)
-    for name in ("time_constant", "t_end"):
-        if table.has(name):
-            args[name] = table.number(name)
-    if table.has("period"):
-        args["period"] = table.number("period", low=dt)
-    if table.has("duty"):
-        args["duty"] = table.number("duty")
-    if table.has("intervals"):
-        pairs = table.raw("intervals")
-        if not (isinstance(pairs, list) and all(isinstance(p, list) and len(p) == 2 for p in pairs)):
-            table.fail("intervals", "must be a list of [start, end] pairs")
-        args["intervals"] = tuple(Table({"intervals": p}, where, ("intervals",), ScenarioError).numbers("intervals")
-                                  for p in pairs)
+    declared = {f.name: f for f in kind.field_objects()}
+    for name in [n for n in READ_ORDER if n in declared or n == "t_end"] + [n for n in declared if n not in READ_ORDER]:
+        if name == "t_end":
+            if table.has(name):
+                args[name] = table.number(name)
+        elif name == "magnitude" or table.has(name) or declared[name].default is fault_kinds.REQUIRED:
+            args[name] = _read(table, declared[name], float(tau_max[joint]), dt, where)
     if kind_of == "sensor":
         args["encoder"] = table.text("encoder", choices=sensor_faults.ENCODERS)
-    model = table.build(SensorFault if kind_of == "sensor" else ActuatorFault, **args)
+    model = table.build(lambda **kw: fault_kinds.build(MODELS[kind_of], registry, **kw), **args)
     return Fault(table.text("id", default_id), joints[joint], model, cli)
+
+
+def _read(table: Table, f, tau_max: float, dt: float, where: str):
+    """One kind field from the table, within its bounds."""
+    if f.kind == "text":
+        return table.text(f.name, choices=f.choices or None)
+    if f.kind == "intervals":
+        pairs = table.raw(f.name)
+        if not (isinstance(pairs, list) and all(isinstance(p, list) and len(p) == 2 for p in pairs)):
+            table.fail(f.name, "must be a list of [start, end] pairs")
+        return tuple(Table({f.name: p}, where, (f.name,), ScenarioError).numbers(f.name) for p in pairs)
+    low, high = f.bounds(tau_max, dt)
+    return table.number(f.name, low=low, high=high)
 
 
 def parse_fault_spec(spec: str) -> dict:
@@ -149,12 +135,15 @@ def parse_fault_spec(spec: str) -> dict:
     if len(positional) != len(heads) or any("=" not in p for p in named):
         raise ScenarioError(where, None, f"expected {':'.join(heads)}:key=value...")
     table: dict = dict(zip(heads, positional))
+    declared = [r.field(n) for r in REGISTRIES.values() for n in r.all_fields()]    # aliases of either type
+    aliases = COMMON_ALIASES | {f.alias: f.name for f in declared if f.alias}
+    text = FAULT_SPEC_TEXT + tuple(f.name for f in declared if f.kind == "text")
     for item in named:
         key, _, value = (s.strip() for s in item.partition("="))
-        key = FAULT_SPEC_ALIASES.get(key, key)
+        key = aliases.get(key, key)
         if key in table:
             raise ScenarioError(where, key, "given twice")
-        if key in FAULT_SPEC_TEXT:
+        if key in text:
             table[key] = value
             continue
         try:
