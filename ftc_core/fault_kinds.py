@@ -11,7 +11,8 @@ The class declares everything the rest of the toolchain asks of a kind:
                its own is kept in the fault's `params` and read as an attribute (fault.rate)
     check      its own validation of a fault's values (beyond the fields' shared checks)
     profile / apply   its time profile: what fault_arrays / sensor_arrays compute
-    active     where it is on (its edges, marked in plots and used by the metrics)
+    active     where it is on; edges: where that switches (marked in plots, the metrics'
+               recovery windows)
     describe   the one-line text of a fault of this kind
     campaign   a CampaignClass: how campaign SPECs draw it (None: not offered to campaigns)
 
@@ -117,6 +118,12 @@ class FaultKind:
     def active(self, fault, t: np.ndarray) -> np.ndarray:
         """Where (on t) the fault is on: its edges are where this switches."""
         return self.window(fault, t)
+
+    def edges(self, fault, t: np.ndarray) -> list[tuple[float, bool]]:
+        """(instant, on?) of every switch of `active` on the grid t (t[0] if on from the start):
+        the instants plots mark and the recovery metrics start from."""
+        on = self.active(fault, t).astype(int)
+        return [(float(t[k]), bool(on[k])) for k in np.flatnonzero(np.diff(np.concatenate([[0], on])) != 0)]
 
     def size_text(self, fault) -> str:
         m = self.magnitude_field()

@@ -84,14 +84,7 @@ def _rms(x) -> float:
 
 def fault_edges(variant, t: np.ndarray) -> np.ndarray:
     """Sorted instants (on the grid t) at which any fault of the variant switches on or off."""
-    edges = set()
-    for fault in variant.faults:
-        on = fault.active(t)
-        change = np.flatnonzero(np.diff(on.astype(int)) != 0) + 1
-        edges.update(t[change].tolist())
-        if on[0]:
-            edges.add(float(t[0]))
-    return np.array(sorted(edges))
+    return np.array(sorted({te for fault in variant.faults for te, _ in fault.edges(t)}))
 
 
 def recovery_time(t: np.ndarray, error: np.ndarray, edges: np.ndarray, band: float) -> float:

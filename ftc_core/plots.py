@@ -285,12 +285,8 @@ def isolation_instants(run, j: int) -> list[tuple[float, str]]:
 
 def fault_edges(variants, t: np.ndarray) -> list[tuple[float, str]]:
     """(time, 'on' | 'off') of every switch of every fault these variants inject."""
-    edges = set()
-    for f in {f for v in variants for f in v.faults}:
-        on = f.active(t).astype(int)
-        for k in np.flatnonzero(np.diff(np.concatenate([[0], on])) != 0):
-            edges.add((float(t[k]), "on" if on[k] else "off"))
-    return sorted(edges)
+    return sorted({(te, "on" if on else "off") for f in {f for v in variants for f in v.faults}
+                   for te, on in f.edges(t)})
 
 
 def _panel_edges(panel: Panel, variants: dict, t: np.ndarray) -> list[tuple[float, str]]:

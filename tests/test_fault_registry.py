@@ -213,6 +213,8 @@ def test_a_kind_defined_in_a_test_loads_and_simulates(new_kinds, tmp_path):
     assert 0.012 < np.mean(off) < 0.02
     edges = metrics.fault_edges(sc.variants[1], t)
     assert edges.tolist() == [0.5, 1.0]
+    from ftc_core import plots
+    assert plots.fault_edges([sc.variants[1]], t) == [(0.5, "on"), (1.0, "on")]
 
 
 def test_a_new_kinds_fields_are_validated_by_the_loader(new_kinds, tmp_path):
@@ -328,3 +330,24 @@ def test_registry_refuses_a_kind_twice_and_unknown_shared_fields():
     with pytest.raises(ValueError, match="unknown shared field 'slope'"):
         SENSOR.register(type("Bad", (SensorKind,), {"name": "bad", "fields": ("slope",)}))
     assert "bad" not in SENSOR and math.isinf(SENSOR["offset"].campaign.rank) is False
+
+
+def test_the_panel_lists_a_new_kind_and_its_fields(new_kinds, tmp_path):
+    import tomllib
+
+    from ftc_core.panel import form, layout
+
+    choices = {c["if"]["filter_query"]: [o["value"] for o in c["options"]] for c in layout._kind_conditional()}
+    assert choices['{type} eq "actuator"'][-1] == "ramp" and choices['{type} eq "sensor"'][-1] == "scale_drift"
+    assert {"rise", "rate"} <= set(form.fault_columns()) and form.fault_columns()[-1] == "t_end"
+    table = tomllib.loads(SCENARIO)
+    base = {"loop": "tick", "friction": True, "friction_comp": True, "adapt_f": True, "adapt_rho": False,
+            "sensor_ftc": True}
+    back = form.scenario_table(form.form_fields(table, ("waist", "shoulder", "elbow", "wrist_pitch", "wrist_roll"),
+                                                base))
+    assert back["faults"] == table["faults"]
+    path = tmp_path / "panel.toml"
+    path.write_text(form.toml_text(back))
+    faults = scenario.load(path).faults                  # the file the panel saves and validates
+    assert [f.model.kind for f in faults] == ["ramp", "scale_drift"] and faults[0].model.rise == 0.4
+    assert faults[1].model.rate == 0.02

@@ -29,12 +29,25 @@ CONTROLLER_SWITCHES = ("friction_comp", "adapt_f", "adapt_rho", "sensor_ftc")
 # the tables' columns: reference (one row per joint), faults, variants
 REFERENCE_COLUMNS = ("joint", "type") + tuple(dict.fromkeys(
     k for _, keys in REFERENCE_TYPES.values() for k in keys))
-FAULT_COLUMNS = tuple(dict.fromkeys(("type", "id", "joint", "encoder", "kind", "t0", "magnitude")   # and every
-                                    + ACTUATOR.all_fields() + SENSOR.all_fields() + ("t_end",)))  # kind's field
+FAULT_KINDS = {"actuator": ACTUATOR, "sensor": SENSOR}
+
+
+def fault_columns() -> tuple:
+    """The fault table's columns: the common ones, then every registered kind's fields."""
+    return tuple(dict.fromkeys(("type", "id", "joint", "encoder", "kind", "t0", "magnitude")
+                               + ACTUATOR.all_fields() + SENSOR.all_fields() + ("t_end",)))
+
+
+def text_columns() -> set:
+    """Columns never read as TOML: names, and the kinds' text fields."""
+    return {"joint", "type", "id", "encoder", "kind", "label"} | {
+        n for r in FAULT_KINDS.values() for n in r.all_fields() if r.field(n).kind == "text"}
+
+
+FAULT_COLUMNS = fault_columns()        # as registered when the panel was imported
 VARIANT_COLUMNS = VARIANT_KEYS
-TEXT_COLUMNS = {"joint", "type", "id", "encoder", "kind", "label"} | {     # never read as TOML
-    n for r in (ACTUATOR, SENSOR) for n in r.all_fields() if r.field(n).kind == "text"}
-CHOICES = {"fault type": ("actuator", "sensor"), "actuator kind": ACTUATOR.names(),
+TEXT_COLUMNS = text_columns()
+CHOICES = {"fault type": tuple(FAULT_KINDS), "actuator kind": ACTUATOR.names(),
            "sensor kind": SENSOR.names(), "encoder": ENCODERS, "growth": GROWTHS,
            "reference type": tuple(REFERENCE_TYPES), "switch": ("true", "false")}
 
@@ -69,7 +82,7 @@ def _row_table(row: dict, columns) -> dict:
     out = {}
     for key in columns:
         raw = row.get(key)
-        value = (raw.strip() or None) if key in TEXT_COLUMNS and isinstance(raw, str) else cell_value(raw)
+        value = (raw.strip() or None) if key in text_columns() and isinstance(raw, str) else cell_value(raw)
         if value is not None:
             out[key] = value
     return out
@@ -100,7 +113,7 @@ def scenario_table(form: dict) -> dict:
             fields = REFERENCE_TYPES[kind][1] if kind in REFERENCE_TYPES else REFERENCE_COLUMNS[2:]
             reference[row["joint"]] = {"type": kind, **_row_table(row, fields)}
     table["reference"] = reference
-    table["faults"] = [_row_table(row, FAULT_COLUMNS) for row in form.get("faults") or ()]
+    table["faults"] = [_row_table(row, fault_columns()) for row in form.get("faults") or ()]
     table["variants"] = [_row_table(row, VARIANT_COLUMNS) for row in form.get("variants") or ()]
     extras = form.get("extras") or {}
     if claims := kept_claims(extras.get("claims") or [], table["variants"]):

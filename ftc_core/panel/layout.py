@@ -9,8 +9,8 @@ from __future__ import annotations
 from dash import dash_table, dcc, html
 
 from .figures import FIGURES
-from .form import (CHOICES, CONTROLLER_FIELDS, FAULT_COLUMNS, REFERENCE_COLUMNS, SENSING_FIELDS, SWITCHES,
-                   TOP_FIELDS, VARIANT_COLUMNS)
+from .form import (CHOICES, CONTROLLER_FIELDS, FAULT_KINDS, REFERENCE_COLUMNS, SENSING_FIELDS, SWITCHES,
+                   TOP_FIELDS, VARIANT_COLUMNS, fault_columns)
 
 FORM = {"title": ("title", "value"), "robot": ("robot", "value"), "loop": ("loop", "value"),
         "switches": ("switches", "value"), "focus": ("focus", "value"),
@@ -70,9 +70,10 @@ def fault_dropdowns(joints) -> dict:
 
 
 def _kind_conditional():
-    return [{"if": {"column_id": "kind", "filter_query": f'{{type}} eq "{kind}"'},
-             "options": [{"label": o, "value": o} for o in CHOICES[f"{kind} kind"]], "clearable": True}
-            for kind in ("actuator", "sensor")]
+    """The kind column's choices per fault type: the registered kinds (form.FAULT_KINDS)."""
+    return [{"if": {"column_id": "kind", "filter_query": f'{{type}} eq "{kind_of}"'},
+             "options": [{"label": o, "value": o} for o in registry.names()], "clearable": True}
+            for kind_of, registry in FAULT_KINDS.items()]
 
 
 def setup_column(robots, scenarios) -> html.Div:
@@ -111,7 +112,7 @@ def setup_column(robots, scenarios) -> html.Div:
         html.Div(style=BOX, children=[
             html.B("faults"), " ", html.Button("+ actuator fault", id="add-actuator", n_clicks=0),
             html.Button("+ sensor fault", id="add-sensor", n_clicks=0),
-            _table("faults", FAULT_COLUMNS, {}, conditional=_kind_conditional(),
+            _table("faults", fault_columns(), {}, conditional=_kind_conditional(),
                    choice_columns=FAULT_CHOICE_COLUMNS)]),
         html.Div(style=BOX, children=[
             html.B("variants (overlaid; blank: the configuration's)"), " ",

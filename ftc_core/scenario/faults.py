@@ -57,6 +57,10 @@ class Fault:
         """Where (on the time grid t) the fault is on: its edges are where this switches."""
         return self.model.kind_class.active(self.model, t)
 
+    def edges(self, t) -> list[tuple[float, bool]]:
+        """(instant, switched on?) of every edge on the grid t."""
+        return self.model.kind_class.edges(self.model, t)
+
     def describe(self) -> str:
         return self.model.kind_class.describe(self.model, self.joint)
 
