@@ -13,7 +13,7 @@ from ftc_input import Table
 
 from .. import fault_kinds
 from .. import sensor_faults
-from ..faults import ACTUATOR, ActuatorFault
+from ..faults import ACTUATOR, ADDITIVE_LIMIT, ActuatorFault  # noqa: F401 (ADDITIVE_LIMIT: was defined here)
 from ..sensor_faults import SENSOR, SensorFault
 from .schema import ScenarioError
 
@@ -33,9 +33,18 @@ def kind_fields() -> dict:
     return {kind_of: {k.name: k.field_names() for k in registry} for kind_of, registry in REGISTRIES.items()}
 
 
+def magnitudes() -> dict:
+    """{(type, kind): (unit, low, high)} of the kinds with a magnitude; low, high None: within
+    +-ADDITIVE_LIMIT tau_max of the joint (the table this module had before the registry)."""
+    return {(kind_of, k.name): (m.unit, None, None) if m.scale == "tau_max" else (m.unit, m.low, m.high)
+            for kind_of, registry in REGISTRIES.items() for k in registry if (m := k.magnitude_field())}
+
+
 def __getattr__(name):
     if name == "KIND_FIELDS":        # the registries' kinds and fields when asked
         return kind_fields()
+    if name == "MAGNITUDE":
+        return magnitudes()
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
