@@ -1,15 +1,13 @@
 """The firmware entry point <robot>_ftc_tick: one servo tick of sensor and actuator FTC.
 
-Per joint there are two encoders (primary, backup) and one observer per encoder, run on the
-model dynamics with the torque just commanded:
-    e = y - q1,  q1' = q2 + l1 phi1(e),  q2' = a_model + d + l2 phi2(e),  d' = l3 e
-  - the default: a linear extended-state observer (phi(e) = e, poles at -omega_o); d is its
-    estimate of the acceleration the model misses (the equivalent output injection);
-  - super_twisting = 1: the paper's super-twisting observer (Eqs 44-45, phi1 = |e|^1/2 sgn e,
-    phi2 = sgn e, l3 = 0).
+Per joint there are two encoders (primary, backup) and one observer per encoder
+(codegen/observers.py: the linear extended-state observer by default, the paper's
+super-twisting one with super_twisting = 1), run on the model dynamics with the torque just
+commanded; d, its injection, is the acceleration the model misses.
 The tick runs four stages (docs/sensor_ftc.md draws the decision as a state diagram):
-  1. readings: NaN, Inf or outside [q_min - margin, q_max + margin] is invalid; an invalid
-     reading never reaches the torque (its observer coasts on the model);
+  1. readings: NaN, Inf, or outside [q_min - margin, q_max + margin] and more than range_jump
+     from the observer's prediction, is invalid; an invalid reading never reaches the torque
+     (its observer coasts on the model);
   2. residuals: R = y - q1 per encoder, D = y_primary - y_backup, and each observer's d against
      the common baseline the two shared before they disagreed;
   3. decision: |D| > thr_disagree is a detection.  An encoder is blamed only by evidence that a
@@ -32,9 +30,11 @@ from __future__ import annotations
 import sympy as sp
 
 from . import friction as lugre
+from . import observers
 from . import c_init
 from . import control_laws
 from .control_laws import Gains, append_layout, control_law, param_layout as controller_layout
+from .logic import either, flag, guard, select
 from .dynamics import RigidBodyModel, bias, ldl_factor, ldl_substitute
 from .program import Program
 from .trigpoly import exact
@@ -90,27 +90,6 @@ def state_layout(n: int) -> list[dict]:
     return c_init.layout("codegen/ftc_tick.py STATE", STATE, n, CLOCK)
 
 
-def _flag(cond) -> sp.Expr:
-    return sp.Piecewise((1, cond), (0, True))
-
-
-def _guard(c, a, b) -> sp.Expr:
-    """c ? a : b as a real branch: a NaN in the branch not taken never propagates."""
-    return sp.Piecewise((a, c > sp.Rational(1, 2)), (b, True))
-
-
-def _select(c, a, b) -> sp.Expr:
-    """c ? a : b for a 0/1 flag c and finite a, b, as arithmetic: b + c (a - b)."""
-    return b + c * (a - b)
-
-
-def _or(*flags) -> sp.Expr:
-    out = sp.Integer(1)
-    for f in flags:
-        out *= 1 - f
-    return 1 - out
-
-
 def _other_friction(prog, fp, v_other, z_other, dt):
     """The LuGre friction at the non-feeding observer's own velocity, with its own bristle
     state (the feeding observer shares the law's), so that each observer's model holds its
@@ -141,9 +120,9 @@ def _readings(prog, joint, i, y, n, st, par):
         q1 = st["q1" + t][i]
         # NaN fails every comparison and +-Inf the range or the jump: the checks are the
         # finiteness check
-        in_range = _flag(raw >= lo) * _flag(raw <= hi)
-        valid = prog.let(_or(in_range, _flag(sp.Abs(raw - q1) <= par["range_jump"][i])), "ok")
-        e = prog.let(_guard(valid, raw - q1, 0), "R")
+        in_range = flag(raw >= lo) * flag(raw <= hi)
+        valid = prog.let(either(in_range, flag(sp.Abs(raw - q1) <= par["range_jump"][i])), "ok")
+        e = prog.let(guard(valid, raw - q1, 0), "R")
         enc[t] = {"valid": valid, "y": prog.let(q1 + e, "ys"), "R": e}
     return enc
 
@@ -152,15 +131,19 @@ def _estimates(prog, i, enc, st, par):
     """Each observer's correction and its estimate now.  A suspect encoder's observer is not
     corrected (it coasts on the model), so a faulty reading drags neither it nor the torque;
     with sensor FTC off only an invalid reading is held back."""
-    sto = par["super_twisting"]
+    gains = _observer_gains(par, i)
     for t in ENCODERS:
-        e = prog.let(enc[t]["R"] * (1 - enc[t]["freeze"]), "ec")
-        sgn = sp.sign(e)
-        phi1 = prog.let(_select(sto, sp.sqrt(sp.Abs(e)) * sgn, e), "p1")
-        phi2 = prog.let(_select(sto, sgn, e), "p2")
-        enc[t].update(e=e, phi1=phi1, phi2=phi2,
-                      q=prog.let(st["q1" + t][i] + par["dt"] * par["obs_l1"][i] * phi1, "qh"),
-                      v=prog.let(st["q2" + t][i] + par["dt"] * par["obs_l2"][i] * phi2, "vh"))
+        c = observers.correction(prog, prog.let(enc[t]["R"] * (1 - enc[t]["freeze"]), "ec"), gains)
+        q, v = observers.estimate(prog, _observer_state(st, t, i), c, gains, par["dt"])
+        enc[t].update(correction=c, q=q, v=v)
+
+
+def _observer_gains(par, i) -> observers.ObserverGains:
+    return observers.ObserverGains(par["obs_l1"][i], par["obs_l2"][i], par["obs_l3"][i], par["super_twisting"])
+
+
+def _observer_state(st, t: str, i: int) -> observers.ObserverState:
+    return observers.ObserverState(st["q1" + t][i], st["q2" + t][i], st["d" + t][i])
 
 
 def _decide(prog, i, enc, st, par):
@@ -170,43 +153,43 @@ def _decide(prog, i, enc, st, par):
     healthy_pair = (1 - st["failp"][i]) * (1 - st["failb"][i])
     disagree = prog.let(enc["p"]["y"] - enc["b"]["y"], "D")
     # a detection begins at thr_disagree and lasts while |D| > thr_disagree / 2 (no flicker)
-    lasting = _flag(st["ndet"][i] > sp.Rational(1, 2))
-    over = _flag(sp.Abs(disagree) > par["thr_disagree"][i] * (1 - lasting / 2))
+    lasting = flag(st["ndet"][i] > sp.Rational(1, 2))
+    over = flag(sp.Abs(disagree) > par["thr_disagree"][i] * (1 - lasting / 2))
     detect = prog.let(over * both_valid * healthy_pair, "det")
     ndet = prog.let(detect * (st["ndet"][i] + 1), "nd")
     # the baseline is the observers' common model mismatch when the detection began; the
     # mismatch moves with the motion, so the comparison with it is trusted only for a while
-    fresh = _flag(ndet <= par["evidence_window"])
+    fresh = flag(ndet <= par["evidence_window"])
     dev = {t: sp.Abs(st["d" + t][i] - st["base"][i]) for t in ENCODERS}
     residual_gap = prog.let(sp.Abs(enc["p"]["R"]) - sp.Abs(enc["b"]["R"]), "rg")
     injection_gap = prog.let(dev["p"] - dev["b"], "ig")
     # the other observer's model is shifted to first order from the feedback: trusted near it
-    in_range = _flag(sp.Abs(disagree) < par["linear_range"][i])
+    in_range = flag(sp.Abs(disagree) < par["linear_range"][i])
     model_gap = prog.let(sp.Abs(st["dp"][i]) - sp.Abs(st["db"][i]), "mg")
     blame = {}
     for t, sign in (("p", 1), ("b", -1)):
-        fresh_evidence = fresh * _or(_flag(sign * residual_gap > par["thr_residual"][i]),
-                                     _flag(sign * injection_gap > par["thr_injection"][i]))
-        model_evidence = in_range * _flag(sign * model_gap > par["thr_model"][i])
-        blame[t] = prog.let(detect * _or(fresh_evidence, model_evidence), "b" + t)
+        fresh_evidence = fresh * either(flag(sign * residual_gap > par["thr_residual"][i]),
+                                     flag(sign * injection_gap > par["thr_injection"][i]))
+        model_evidence = in_range * flag(sign * model_gap > par["thr_model"][i])
+        blame[t] = prog.let(detect * either(fresh_evidence, model_evidence), "b" + t)
     out = {"D": disagree, "detect": detect, "ndet": ndet,
            "unisolated": prog.let(ftc_on * detect * (1 - blame["p"]) * (1 - blame["b"]), "uni")}
     for t in ENCODERS:
-        suspect = prog.let(_or(1 - enc[t]["valid"], blame[t]), "sus")
-        enc[t]["freeze"] = prog.let(_select(ftc_on, suspect, 1 - enc[t]["valid"]), "frz")
+        suspect = prog.let(either(1 - enc[t]["valid"], blame[t]), "sus")
+        enc[t]["freeze"] = prog.let(select(ftc_on, suspect, 1 - enc[t]["valid"]), "frz")
         cnt = prog.let(suspect * (st["cnt" + t][i] + 1), "cnt")
         failed_before = st["fail" + t][i]
-        new = prog.let((1 - failed_before) * _flag(cnt >= par["persistence"]) * ftc_on, "new")
-        out.update({"cnt" + t: cnt, "new" + t: new, "fail" + t: prog.let(_or(failed_before, new), "fail")})
-    active = prog.let(_or(st["active"][i], out["failp"] * (1 - out["failb"])), "act")
+        new = prog.let((1 - failed_before) * flag(cnt >= par["persistence"]) * ftc_on, "new")
+        out.update({"cnt" + t: cnt, "new" + t: new, "fail" + t: prog.let(either(failed_before, new), "fail")})
+    active = prog.let(either(st["active"][i], out["failp"] * (1 - out["failb"])), "act")
     _estimates(prog, i, enc, st, par)
     # while the active encoder is suspect and the other is not, the other feeds back
-    held = _select(active, enc["b"]["freeze"], enc["p"]["freeze"])
-    spare = _select(active, enc["p"]["freeze"], enc["b"]["freeze"])
-    use_b = prog.let(_select(ftc_on * held * (1 - spare), 1 - active, active), "ub")
+    held = select(active, enc["b"]["freeze"], enc["p"]["freeze"])
+    spare = select(active, enc["p"]["freeze"], enc["b"]["freeze"])
+    use_b = prog.let(select(ftc_on * held * (1 - spare), 1 - active, active), "ub")
     out["use_b"] = use_b
     for key in ("q", "v"):
-        out[key + "fb"] = prog.let(_select(use_b, enc["b"][key], enc["p"][key]), key + "fb")
+        out[key + "fb"] = prog.let(select(use_b, enc["b"][key], enc["p"][key]), key + "fb")
     out["active"] = active
     return out
 
@@ -250,13 +233,13 @@ def ftc_tick(model: RigidBodyModel) -> Program:
     qfb = column("qfb")
     use_b = column("use_b")
     # the raw reading; an invalid one is not kept (the state stays finite) and resets the count
-    fed_valid = [_select(use_b[i], enc[i]["b"]["valid"], enc[i]["p"]["valid"]) for i in range(n)]
-    y_raw = [_guard(use_b[i], y[n + i], y[i]) for i in range(n)]
-    y_fed = [prog.let(_guard(fed_valid[i], y_raw[i], st["y_fed"][i]), "yf") for i in range(n)]
+    fed_valid = [select(use_b[i], enc[i]["b"]["valid"], enc[i]["p"]["valid"]) for i in range(n)]
+    y_raw = [guard(use_b[i], y[n + i], y[i]) for i in range(n)]
+    y_fed = [prog.let(guard(fed_valid[i], y_raw[i], st["y_fed"][i]), "yf") for i in range(n)]
     nfrozen = [prog.let(fed_valid[i] * sp.Piecewise((st["nfrozen"][i] + 1, sp.Abs(y_fed[i] - st["y_fed"][i]) <= 0),
                                                     (0, True)), "nfz") for i in range(n)]
-    inside = [_flag(sp.Abs(qfb[i] - ref[i]) <= par["adapt_deadzone"][i]) for i in range(n)]
-    frozen = [_flag(nfrozen[i] >= par["frozen_ticks"]) for i in range(n)]
+    inside = [flag(sp.Abs(qfb[i] - ref[i]) <= par["adapt_deadzone"][i]) for i in range(n)]
+    frozen = [flag(nfrozen[i] >= par["frozen_ticks"]) for i in range(n)]
     law = control_law(prog, model, qfb, column("vfb"), ref, xc, g, dt,
                       adapt_gate=sp.Matrix([(1 - d["unisolated"]) * (1 - frozen[i]) for i, d in enumerate(dec)]),
                       rho_gate=sp.Matrix([1 - inside[i] for i in range(n)]))
@@ -276,7 +259,7 @@ def ftc_tick(model: RigidBodyModel) -> Program:
     rhs = prog.let_matrix(law.tau - bias(prog, model, vfb) - g.friction_comp * law.friction_hat, "ra")
     acc_fb = ldl_substitute(prog, factor, rhs)
     pick = lambda key, t: sp.Matrix([enc[i][t][key] for i in range(n)])
-    other = {key: sp.Matrix([_select(use_b[i], enc[i]["p"][key], enc[i]["b"][key]) for i in range(n)])
+    other = {key: sp.Matrix([select(use_b[i], enc[i]["p"][key], enc[i]["b"][key]) for i in range(n)])
              for key in ("q", "v")}
     other_friction = [_other_friction(prog, joint.friction, other["v"][i], st["z_other"][i], dt)
                       for i, joint in enumerate(robot.joints)]
@@ -284,21 +267,21 @@ def ftc_tick(model: RigidBodyModel) -> Program:
     shift = prog.let_matrix(model.gravity_jacobian_times(prog, qfb - other["q"])
                             + g.friction_comp * friction_change, "dg")
     acc_other = prog.let_matrix(acc_fb + ldl_substitute(prog, factor, shift), "ao")
-    acc = {"p": sp.Matrix([_select(use_b[i], acc_other[i], acc_fb[i]) for i in range(n)]),
-           "b": sp.Matrix([_select(use_b[i], acc_fb[i], acc_other[i]) for i in range(n)])}
+    acc = {"p": sp.Matrix([select(use_b[i], acc_other[i], acc_fb[i]) for i in range(n)]),
+           "b": sp.Matrix([select(use_b[i], acc_fb[i], acc_other[i]) for i in range(n)])}
 
     nxt = {k: [] for k, _, _ in STATE}
     base_k = dt / par["baseline_tau"]
     for i in range(n):
         e, d = enc[i], dec[i]
         for t in ENCODERS:
-            q1, q2, dh = st["q1" + t][i], st["q2" + t][i], st["d" + t][i]
-            nxt["q1" + t].append(q1 + dt * (q2 + par["obs_l1"][i] * e[t]["phi1"]))
-            nxt["q2" + t].append(q2 + dt * (acc[t][i] + dh + par["obs_l2"][i] * e[t]["phi2"]))
-            nxt["d" + t].append(dh + dt * par["obs_l3"][i] * e[t]["e"])
+            x = observers.advance(_observer_state(st, t, i), acc[t][i], e[t]["correction"], _observer_gains(par, i), dt)
+            nxt["q1" + t].append(x.q1)
+            nxt["q2" + t].append(x.q2)
+            nxt["d" + t].append(x.d)
             nxt["cnt" + t].append(d["cnt" + t])
             nxt["fail" + t].append(d["fail" + t])
-            nxt["tfail" + t].append(_select(d["new" + t], st["time"][0], st["tfail" + t][i]))
+            nxt["tfail" + t].append(select(d["new" + t], st["time"][0], st["tfail" + t][i]))
         # the baseline follows the observers' mean while they agree and holds once they disagree
         mean_d = (st["dp"][i] + st["db"][i]) / 2
         nxt["base"].append(st["base"][i] + (1 - d["detect"]) * base_k * (mean_d - st["base"][i]))
@@ -312,8 +295,8 @@ def ftc_tick(model: RigidBodyModel) -> Program:
         act, d = dec[i]["active"], dec[i]
         for key in ("q1", "q2", "d"):
             vp, vb = prog.let(nxt[key + "p"][i], key + "p"), prog.let(nxt[key + "b"][i], key + "b")
-            nxt[key + "p"][i] = _select(d["failp"] * act, vb, vp)
-            nxt[key + "b"][i] = _select(d["failb"] * (1 - act), vp, vb)
+            nxt[key + "p"][i] = select(d["failp"] * act, vb, vp)
+            nxt[key + "b"][i] = select(d["failb"] * (1 - act), vp, vb)
     for e in control_laws.state_layout(n):
         nxt[e["name"]] = list(law.xc_next[e["offset"]:e["offset"] + e["size"], 0])
     s_next = sp.Matrix([v for k, _, _ in STATE for v in nxt[k]] + [st["time"][0] + dt])

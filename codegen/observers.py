@@ -1,0 +1,66 @@
+"""The per-encoder observer of the firmware tick, run on the model dynamics:
+
+    e = y - q1,  q1' = q2 + l1 phi1(e),  q2' = a_model + d + l2 phi2(e),  d' = l3 e
+
+  - linear extended-state observer (super_twisting = 0): phi1 = phi2 = e, poles at -omega_o
+    (ftc_core.design.linear_observer_gains); d estimates the acceleration the model misses
+    (the equivalent output injection);
+  - the paper's super-twisting observer (super_twisting = 1, Eqs 44-45): phi1 = |e|^1/2 sgn e,
+    phi2 = sgn e, l3 = 0.
+The choice is a parameter of the generated code (one C function serves both).  Explicit
+Euler over the servo period: `estimate` is the corrected estimate now (what the feedback
+reads), `advance` the state one period on."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy as sp
+
+from .logic import select
+from .program import Program
+
+
+@dataclass(frozen=True)
+class ObserverGains:
+    """One joint's gains and the observer's kind (0/1 super_twisting)."""
+    l1: sp.Expr
+    l2: sp.Expr
+    l3: sp.Expr
+    super_twisting: sp.Expr
+
+
+@dataclass(frozen=True)
+class ObserverState:
+    q1: sp.Expr       # position estimate, rad
+    q2: sp.Expr       # velocity estimate, rad/s
+    d: sp.Expr        # unmodelled acceleration, rad/s^2
+
+
+@dataclass(frozen=True)
+class Correction:
+    """The output error the observer is corrected by (0 while its reading is held back) and
+    its injections phi1(e), phi2(e)."""
+    e: sp.Expr
+    phi1: sp.Expr
+    phi2: sp.Expr
+
+
+def correction(prog: Program, e: sp.Expr, gains: ObserverGains) -> Correction:
+    """phi1(e), phi2(e) of the chosen observer for the output error e (already let-bound)."""
+    sgn = sp.sign(e)
+    phi1 = prog.let(select(gains.super_twisting, sp.sqrt(sp.Abs(e)) * sgn, e), "p1")
+    phi2 = prog.let(select(gains.super_twisting, sgn, e), "p2")
+    return Correction(e, phi1, phi2)
+
+
+def estimate(prog: Program, x: ObserverState, c: Correction, gains: ObserverGains, dt) -> tuple:
+    """(q, v): the estimate after this tick's correction, before the model's acceleration."""
+    return (prog.let(x.q1 + dt * gains.l1 * c.phi1, "qh"),
+            prog.let(x.q2 + dt * gains.l2 * c.phi2, "vh"))
+
+
+def advance(x: ObserverState, acceleration, c: Correction, gains: ObserverGains, dt) -> ObserverState:
+    """The state one period on, with the model's acceleration at this tick."""
+    return ObserverState(x.q1 + dt * (x.q2 + gains.l1 * c.phi1),
+                         x.q2 + dt * (acceleration + x.d + gains.l2 * c.phi2),
+                         x.d + dt * gains.l3 * c.e)
