@@ -22,7 +22,7 @@ from ftc_input import FieldError
 from ftc_core import fault_kinds, metrics, scenario
 from ftc_core.campaign import draw, spec
 from ftc_core.fault_kinds import CampaignClass, Field
-from ftc_core.faults import ACTUATOR, ActuatorFault, ActuatorKind, fault_arrays
+from ftc_core.faults import ACTUATOR, RHO_MAX, ActuatorFault, ActuatorKind, fault_arrays
 from ftc_core.scenario import ScenarioError
 from ftc_core.scenario.faults import Fault
 from ftc_core.sensor_faults import SENSOR, SensorFault, SensorKind, sensor_arrays
@@ -109,13 +109,34 @@ def record() -> dict:
     return out
 
 
+# Entries that go through libm's exp (the exponential incipient growth, and the sum of all
+# actuator faults, which holds it): their last bits depend on the machine's libm code path
+# (seen with glibc's FMA/AVX2 paths off), so they are checked against the closed form and
+# the composition instead of the recording's hash.
+LIBM_KEYS = {f"actuator/{name}/{grid}/{what}" for name in ("incipient_exp",) for grid in ("t", "t2")
+             for what in ("profile", "arrays")} | {"actuator/all/t2/arrays", "actuator/all/t/arrays"}
+
+
 def test_shipped_kinds_are_bit_for_bit_what_main_recorded(monkeypatch):
     monkeypatch.chdir(ROOT)
     recorded = json.loads(RECORDED.read_text())
     now = record()
     assert sorted(now) == sorted(recorded)
-    differ = [k for k in recorded if now[k] != recorded[k]]
+    differ = [k for k in recorded if k not in LIBM_KEYS and now[k] != recorded[k]]
     assert not differ, differ
+
+
+@pytest.mark.parametrize("grid", [T, T2])
+def test_the_exponential_growth_is_its_closed_form_and_faults_add_up(grid):
+    kw = ACT["incipient_exp"]
+    expected = np.where(grid >= kw["t0"], kw["magnitude"] * -np.expm1(-(grid - kw["t0"]) / kw["time_constant"]), 0.0)
+    np.testing.assert_allclose(ActuatorFault(**kw).profile(grid), expected, rtol=1e-15, atol=1e-15 * abs(kw["magnitude"]))
+    faults = [ActuatorFault(**k) for k in ACT.values()] + [ActuatorFault(2, "loe", 1.0, 0.9)]
+    additive, rho = fault_arrays(faults, grid, 3)
+    parts = [fault_arrays([f], grid, 3) for f in faults]
+    np.testing.assert_allclose(additive, sum(p[0] for p in parts), rtol=0, atol=1e-12)
+    kept = np.prod([1 - p[1] for p in parts], axis=0)
+    np.testing.assert_allclose(rho, np.minimum(1 - kept, RHO_MAX), rtol=0, atol=1e-12)
 
 
 # --- the seam: two kinds defined here alone ----------------------------------------------------
