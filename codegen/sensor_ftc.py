@@ -1,0 +1,198 @@
+"""The sensor FTC of one joint in the firmware tick, in five stages (docs/sensor_ftc.md):
+
+    validate -> form_residuals -> isolate -> observe -> select_feedback
+
+Each stage takes the joint's parameters and state (codegen/tick_state.py) and the records of
+the stages before it, binds its values in the tick's Program and gives a frozen record.  The
+observers are corrected after isolation: a suspect encoder's observer is not corrected (it
+coasts on the model), so a faulty reading drags neither it nor the torque.  The order of the
+stages is the order of the generated C."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy as sp
+
+from . import observers
+from .logic import either, flag, guard, select
+from .program import Program
+from .tick_state import JointMemory, JointParams, Pair, per_encoder
+from .trigpoly import exact
+
+
+@dataclass(frozen=True)
+class EncoderReading:
+    """An encoder's reading after validation."""
+    valid: sp.Expr       # 0/1
+    y: sp.Expr           # the reading it may use: its observer's prediction when invalid
+    residual: sp.Expr    # R = y - q1, 0 when invalid
+
+
+@dataclass(frozen=True)
+class Residuals:
+    """The joint's disagreement, its detection and the blame tests' gaps (primary minus backup)."""
+    disagreement: sp.Expr     # D = y_primary - y_backup
+    detected: sp.Expr         # 0/1, |D| beyond thr_disagree (hysteresis), both valid, neither failed
+    ticks_detected: sp.Expr   # ticks the detection has lasted, 0 without one
+    residual_gap: sp.Expr     # |R_p| - |R_b|
+    injection_gap: sp.Expr    # |d_p - baseline| - |d_b - baseline|
+    model_gap: sp.Expr        # |d_p| - |d_b|
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """What isolation decided about one encoder this tick."""
+    held_back: sp.Expr        # 0/1: its reading does not correct its observer (suspect, or invalid)
+    count: sp.Expr            # consecutive suspect ticks
+    newly_failed: sp.Expr     # 0/1: latched failed at this tick
+    failed: sp.Expr           # 0/1: latched failed
+
+
+@dataclass(frozen=True)
+class Isolation:
+    """The joint's isolation: a verdict per encoder, which encoder is active, and whether a
+    detection blames neither."""
+    verdicts: Pair[Verdict]
+    unisolated: sp.Expr       # 0/1
+    active: sp.Expr           # 0/1: 1 the backup
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """An observer's correction and its corrected estimate now."""
+    correction: observers.Correction
+    q: sp.Expr
+    v: sp.Expr
+
+
+@dataclass(frozen=True)
+class Feedback:
+    """What the law is fed back for the joint."""
+    q: sp.Expr
+    v: sp.Expr
+    use_b: sp.Expr            # 0/1: 1 the backup's observer feeds back
+
+
+@dataclass(frozen=True)
+class JointSensing:
+    """Every stage's record for one joint: what the rest of the tick reads."""
+    readings: Pair[EncoderReading]
+    residuals: Residuals
+    isolation: Isolation
+    estimates: Pair[Estimate]
+    feedback: Feedback
+
+
+def sense(prog: Program, joint, readings: Pair, memory: JointMemory, params: JointParams) -> JointSensing:
+    """The five stages for one joint (`joint`: its description, with q_min, q_max) from its two
+    raw readings; gives every stage's record."""
+    validated = validate(prog, joint, readings, memory, params)
+    residuals = form_residuals(prog, validated, memory, params)
+    isolation = isolate(prog, validated, residuals, memory, params)
+    estimates = observe(prog, validated, isolation, memory, params)
+    return JointSensing(validated, residuals, isolation, estimates,
+                        select_feedback(prog, isolation, estimates, params))
+
+
+def validate(prog: Program, joint, readings: Pair, memory: JointMemory, params: JointParams) -> Pair[EncoderReading]:
+    """Stage 1: takes the raw readings (NaN, Inf allowed); gives per encoder its validity, the
+    reading it may use (the observer's prediction when invalid) and its residual R.
+
+    A reading is valid when it is finite and inside the joint's range (with a margin), or
+    when it is beyond the range but within range_jump of its observer's prediction: an
+    encoder that has followed its joint out of the range tells the truth (a joint running
+    away behind a stuck reading does this), while an out-of-range fault jumps there.  Such a
+    reading is then judged like any other, by the disagreement and the blame tests, which
+    report it unisolated when nothing tells the encoders apart; it is not declared failed on
+    the range alone."""
+    low, high = exact(joint.q_min) - params.range_margin, exact(joint.q_max) + params.range_margin
+
+    def one(raw, encoder) -> EncoderReading:
+        predicted = encoder.observer.q1
+        # NaN fails every comparison and +-Inf the range or the jump: the checks are the
+        # finiteness check
+        in_range = flag(raw >= low) * flag(raw <= high)
+        valid = prog.let(either(in_range, flag(sp.Abs(raw - predicted) <= params.range_jump)), "ok")
+        residual = prog.let(guard(valid, raw - predicted, 0), "R")
+        return EncoderReading(valid, prog.let(predicted + residual, "ys"), residual)
+    return per_encoder(one, readings, memory.encoders)
+
+
+def form_residuals(prog: Program, readings: Pair[EncoderReading], memory: JointMemory, params: JointParams) -> Residuals:
+    """Stage 2, the residuals: takes the validated readings; gives D, the detection and the
+    gaps between the encoders' residuals, injections against the baseline, and injections."""
+    primary, backup = memory.encoders
+    both_valid = readings.primary.valid * readings.backup.valid
+    healthy_pair = (1 - primary.failed) * (1 - backup.failed)
+    disagreement = prog.let(readings.primary.y - readings.backup.y, "D")
+    # a detection begins at thr_disagree and lasts while |D| > thr_disagree / 2 (no flicker)
+    lasting = flag(memory.ticks_detected > sp.Rational(1, 2))
+    over = flag(sp.Abs(disagreement) > params.thr_disagree * (1 - lasting / 2))
+    detected = prog.let(over * both_valid * healthy_pair, "det")
+    ticks_detected = prog.let(detected * (memory.ticks_detected + 1), "nd")
+    deviation = per_encoder(lambda encoder: sp.Abs(encoder.observer.d - memory.baseline), memory.encoders)
+    residual_gap = prog.let(sp.Abs(readings.primary.residual) - sp.Abs(readings.backup.residual), "rg")
+    injection_gap = prog.let(deviation.primary - deviation.backup, "ig")
+    model_gap = prog.let(sp.Abs(primary.observer.d) - sp.Abs(backup.observer.d), "mg")
+    return Residuals(disagreement, detected, ticks_detected, residual_gap, injection_gap, model_gap)
+
+
+def isolate(prog: Program, readings: Pair[EncoderReading], residuals: Residuals, memory: JointMemory,
+            params: JointParams) -> Isolation:
+    """Stage 3: takes the readings and residuals; gives the blame's verdicts, the latches and
+    the active encoder.
+
+    An encoder is blamed only by evidence that a healthy encoder cannot produce (ftc_tick.py's
+    docstring): a residual or injection gap beyond its threshold while the baseline is fresh,
+    or a model gap beyond thr_model while |D| is within the linear range.  Suspect (blamed or
+    invalid) for `persistence` consecutive ticks -> latched failed."""
+    ftc_on = params.sensor_ftc
+    # the baseline is the observers' common model mismatch when the detection began; the
+    # mismatch moves with the motion, so the comparison with it is trusted only for a while
+    fresh = flag(residuals.ticks_detected <= params.evidence_window)
+    # the other observer's model is shifted to first order from the feedback: trusted near it
+    in_linear_range = flag(sp.Abs(residuals.disagreement) < params.linear_range)
+
+    def blame(sign: int, hint: str) -> sp.Expr:
+        fresh_evidence = fresh * either(flag(sign * residuals.residual_gap > params.thr_residual),
+                                        flag(sign * residuals.injection_gap > params.thr_injection))
+        model_evidence = in_linear_range * flag(sign * residuals.model_gap > params.thr_model)
+        return prog.let(residuals.detected * either(fresh_evidence, model_evidence), hint)
+    blamed = Pair(blame(1, "bp"), blame(-1, "bb"))
+    unisolated = prog.let(ftc_on * residuals.detected * (1 - blamed.primary) * (1 - blamed.backup), "uni")
+
+    def verdict(reading: EncoderReading, blamed_now, encoder) -> Verdict:
+        suspect = prog.let(either(1 - reading.valid, blamed_now), "sus")
+        held_back = prog.let(select(ftc_on, suspect, 1 - reading.valid), "frz")
+        count = prog.let(suspect * (encoder.count + 1), "cnt")
+        newly_failed = prog.let((1 - encoder.failed) * flag(count >= params.persistence) * ftc_on, "new")
+        return Verdict(held_back, count, newly_failed, prog.let(either(encoder.failed, newly_failed), "fail"))
+    verdicts = per_encoder(verdict, readings, blamed, memory.encoders)
+    active = prog.let(either(memory.active, verdicts.primary.failed * (1 - verdicts.backup.failed)), "act")
+    return Isolation(verdicts, unisolated, active)
+
+
+def observe(prog: Program, readings: Pair[EncoderReading], isolation: Isolation, memory: JointMemory,
+            params: JointParams) -> Pair[Estimate]:
+    """Stage 4: takes the readings and the verdicts; gives each observer's correction and its
+    estimate now.  A held-back reading does not correct its observer; with sensor FTC off
+    only an invalid reading is held back."""
+    gains = params.observer_gains
+
+    def one(reading: EncoderReading, verdict: Verdict, encoder) -> Estimate:
+        correction = observers.correction(prog, prog.let(reading.residual * (1 - verdict.held_back), "ec"), gains)
+        q, v = observers.estimate(prog, encoder.observer, correction, gains, params.dt)
+        return Estimate(correction, q, v)
+    return per_encoder(one, readings, isolation.verdicts, memory.encoders)
+
+
+def select_feedback(prog: Program, isolation: Isolation, estimates: Pair[Estimate], params: JointParams) -> Feedback:
+    """Stage 5: takes the verdicts and the estimates; gives the feedback.  The active
+    encoder's observer feeds back, but while its reading is held back and the other's is not,
+    the other's does."""
+    active, verdicts = isolation.active, isolation.verdicts
+    held = select(active, verdicts.backup.held_back, verdicts.primary.held_back)
+    spare = select(active, verdicts.primary.held_back, verdicts.backup.held_back)
+    use_b = prog.let(select(params.sensor_ftc * held * (1 - spare), 1 - active, active), "ub")
+    q = prog.let(select(use_b, estimates.backup.q, estimates.primary.q), "qfb")
+    return Feedback(q, prog.let(select(use_b, estimates.backup.v, estimates.primary.v), "vfb"), use_b)
