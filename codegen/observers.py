@@ -38,29 +38,30 @@ class ObserverState:
 
 @dataclass(frozen=True)
 class Correction:
-    """The output error the observer is corrected by (0 while its reading is held back) and
+    """The output error e the observer is corrected by (0 while its reading is held back) and
     its injections phi1(e), phi2(e)."""
-    e: sp.Expr
+    error: sp.Expr
     phi1: sp.Expr
     phi2: sp.Expr
 
 
-def correction(prog: Program, e: sp.Expr, gains: ObserverGains) -> Correction:
+def correction(prog: Program, error: sp.Expr, gains: ObserverGains) -> Correction:
     """phi1(e), phi2(e) of the chosen observer for the output error e (already let-bound)."""
-    sgn = sp.sign(e)
-    phi1 = prog.let(select(gains.super_twisting, sp.sqrt(sp.Abs(e)) * sgn, e), "p1")
-    phi2 = prog.let(select(gains.super_twisting, sgn, e), "p2")
-    return Correction(e, phi1, phi2)
+    sgn = sp.sign(error)
+    phi1 = prog.let(select(gains.super_twisting, sp.sqrt(sp.Abs(error)) * sgn, error), "p1")
+    phi2 = prog.let(select(gains.super_twisting, sgn, error), "p2")
+    return Correction(error, phi1, phi2)
 
 
-def estimate(prog: Program, x: ObserverState, c: Correction, gains: ObserverGains, dt) -> tuple:
+def estimate(prog: Program, state: ObserverState, correction: Correction, gains: ObserverGains, dt) -> tuple:
     """(q, v): the estimate after this tick's correction, before the model's acceleration."""
-    return (prog.let(x.q1 + dt * gains.l1 * c.phi1, "qh"),
-            prog.let(x.q2 + dt * gains.l2 * c.phi2, "vh"))
+    return (prog.let(state.q1 + dt * gains.l1 * correction.phi1, "qh"),
+            prog.let(state.q2 + dt * gains.l2 * correction.phi2, "vh"))
 
 
-def advance(x: ObserverState, acceleration, c: Correction, gains: ObserverGains, dt) -> ObserverState:
+def advance(state: ObserverState, acceleration, correction: Correction, gains: ObserverGains,
+            dt) -> ObserverState:
     """The state one period on, with the model's acceleration at this tick."""
-    return ObserverState(x.q1 + dt * (x.q2 + gains.l1 * c.phi1),
-                         x.q2 + dt * (acceleration + x.d + gains.l2 * c.phi2),
-                         x.d + dt * gains.l3 * c.e)
+    return ObserverState(state.q1 + dt * (state.q2 + gains.l1 * correction.phi1),
+                         state.q2 + dt * (acceleration + state.d + gains.l2 * correction.phi2),
+                         state.d + dt * gains.l3 * correction.error)

@@ -113,7 +113,11 @@ def _blocks(s: sp.Matrix, layout: list[dict]) -> dict:
 def joint_memory(s: sp.Matrix, layout: list[dict], i: int) -> JointMemory:
     """Joint i's view of the tick state s (`layout`: the tick's state_layout)."""
     block = _blocks(s, layout)
-    value = lambda name: block[name][i]
+
+    def value(name: str) -> sp.Expr:
+        if name not in block:
+            raise ValueError(f"{WHERE} STATE: no entry {name!r} (codegen/tick_state.py reads it)")
+        return block[name][i]
     encoders = Pair(*(EncoderMemory(ObserverState(*(value(stem + t) for stem in OBSERVER_STEMS)),
                                     *(value(stem + t) for stem in ENCODER_STEMS)) for t in ENCODER_SUFFIXES))
     return JointMemory(encoders, **{field: value(name) for field, name in JOINT_NAMES.items()})
