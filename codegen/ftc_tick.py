@@ -251,8 +251,8 @@ def advance(prog: Program, memory: JointMemory, sensing: JointSensing, fed: FedR
     """One joint's state after dt (but the law's own): both observers advanced on their model
     acceleration (a failed encoder's observer re-seeded from the active one: finite, and
     ready), the latches and counts of isolation (`time`: the clock, when a latch is new), and
-    the baseline, which follows the
-    observers' mean while they agree and holds once they disagree."""
+    the baseline, which follows the observers' mean while they agree and holds once they
+    disagree."""
     gains, isolation = params.observer_gains, sensing.isolation
     advanced = per_encoder(lambda encoder, estimate, acceleration: observers.advance(
         encoder.observer, acceleration, estimate.correction, gains, params.dt),
@@ -286,10 +286,11 @@ def _diagnostics(law: control_laws.ControlTick, sensing: list[JointSensing], mem
     """The diag output, in DIAG's order."""
     e1, e2, tau_demand, saturated = (law.diag[k * n:(k + 1) * n, 0] for k in range(4))
     column = lambda value: sp.Matrix([value(joint) for joint in sensing])
-    deviation = [sp.Matrix([encoder(memory).observer.d - memory.baseline for memory in memories])
-                 for encoder in (lambda memory: memory.encoders.primary, lambda memory: memory.encoders.backup)]
+    # each observer's injection against the baseline, at the tick's start
+    eta_p = sp.Matrix([memory.encoders.primary.observer.d - memory.baseline for memory in memories])
+    eta_b = sp.Matrix([memory.encoders.backup.observer.d - memory.baseline for memory in memories])
     return sp.Matrix.vstack(column(lambda joint: joint.readings.primary.residual),
-                            column(lambda joint: joint.readings.backup.residual), *deviation,
+                            column(lambda joint: joint.readings.backup.residual), eta_p, eta_b,
                             column(lambda joint: joint.residuals.disagreement),
                             column(lambda joint: joint.residuals.detected),
                             column(lambda joint: joint.isolation.active),

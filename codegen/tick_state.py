@@ -3,8 +3,9 @@
 codegen/ftc_tick.py declares the layouts (the manifest's and the runtime's names: q1p, cntp,
 thr_disagree, ...); the records here read the vectors p and s by those layouts, so a stage
 writes `params.thr_disagree` and `memory.primary.count` rather than indexing by name, and
-`pack_state` writes the state after the tick back in the layout's order.  A layout entry the
-records do not know, or a record field the layout lacks, stops the generation with one line."""
+`pack_state` writes the state after the tick back in the layout's order.  A state entry the
+records do not know, or a record field the layouts lack, stops the generation with one line (a
+new parameter is read once JointParams has a field of its name)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
