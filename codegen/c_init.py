@@ -22,11 +22,19 @@ import math
 from . import c_math
 
 # initial value -> (C expression of joint i, meaning)
+# (an observer must start finite: a NaN there would stay for good, so a non-finite first
+# reading gives way to the other encoder's, and to 0 when neither is finite; the tick then
+# judges the readings as at any tick)
 INITIAL_SOURCES = {
-    "primary": ("y[i]", "the first primary reading"),
-    "backup": (None, "the first backup reading"),          # y[NQ + i], written with the prefix
-    "velocity": ("qd ? qd[i] : 0.0", "the measured velocity (0 without one: at rest)"),
+    "primary": (None, "the first primary reading (the backup's if it is not finite, else 0)"),
+    "backup": (None, "the first backup reading (the primary's if it is not finite, else 0)"),
+    "velocity": ("(qd && isfinite(qd[i])) ? qd[i] : 0.0",
+                 "the measured velocity (0 without a finite one: at rest)"),
 }
+FIRST_READING = ("/* an encoder's first reading when finite, else the other encoder's, else 0 */\n"
+                 "static casadi_real ftc_first_reading(casadi_real own, casadi_real other) {\n"
+                 "  return isfinite(own) ? own : isfinite(other) ? other : 0.0;\n"
+                 "}\n")
 FUNCTIONS = {  # short name: (C parameters, doc)
     "controller_init": ("casadi_real* xc", "controller_step's state xc (NC) before its first tick: "
                         "each entry's declared start value (manifest controller.state_layout)"),
@@ -70,8 +78,9 @@ def size(entries: list[dict]) -> int:
 def _value(prefix: str, initial) -> str:
     if isinstance(initial, float):
         return repr(initial)
-    if initial == "backup":
-        return f"y[{prefix.upper()}_NQ + i]"
+    if initial in ("primary", "backup"):
+        own, other = "y[i]", f"y[{prefix.upper()}_NQ + i]"
+        return f"ftc_first_reading({own}, {other})" if initial == "primary" else f"ftc_first_reading({other}, {own})"
     return INITIAL_SOURCES[initial][0]
 
 
@@ -132,7 +141,7 @@ def source(prefix: str, meta: dict) -> str | None:
     if "controller" not in meta:
         return None
     ctrl = meta["controller"]
-    code = "\n".join([f'#include "{prefix}.h"', ""] + _controller(prefix, ctrl["state_layout"])
+    code = "\n".join([f'#include "{prefix}.h"', "", FIRST_READING] + _controller(prefix, ctrl["state_layout"])
                      + _tick(prefix, meta["nq"], ctrl["tick"]["state"], ctrl["state_layout"]))
     code = c_math.portable(code)
     return c_math.prelude(prefix, code) + code

@@ -164,7 +164,8 @@ class Robot:
         Parameters
         ----------
         y : array_like, (2n,)
-            The first readings [primary, backup], rad (NaN/Inf are kept as read).
+            The first readings [primary, backup], rad.  A NaN/Inf reading starts its observer at
+            the other encoder's reading (0 when neither is finite).
         qd : array_like, (n,), optional
             The measured joint velocities, rad/s; 0 if omitted (the arm at rest).
 

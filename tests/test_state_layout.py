@@ -34,7 +34,9 @@ def declared(entries: list[dict], size: int, y, qd) -> np.ndarray:
     """The state the declaration describes, read from the manifest's layout (not typed here)."""
     n = len(qd) if qd is not None else len(y) // 2
     out = np.full(size, np.nan)
-    sources = {"primary": lambda: y[:n], "backup": lambda: y[n:],
+    first = lambda own, other: np.where(np.isfinite(own), own, np.where(np.isfinite(other), other, 0.0))
+    y = np.asarray(y, dtype=float)
+    sources = {"primary": lambda: first(y[:n], y[n:]), "backup": lambda: first(y[n:], y[:n]),
                "velocity": lambda: np.zeros(n) if qd is None else qd}
     for e in entries:
         init = e["initial"]
@@ -68,12 +70,20 @@ def test_generated_init_sets_every_entry_to_its_declared_start_value(arm):
     assert np.array_equal(arm.controller_init(), xc)
 
 
-def test_init_keeps_a_non_finite_first_reading_as_the_firmware_reads_it(robot):
-    y = np.zeros(2 * robot.n)
-    y[1] = np.nan
+def test_a_non_finite_first_reading_starts_its_observer_at_the_other_encoders(robot):
+    """An observer must start finite (a NaN in its state would stay): a NaN or Inf first
+    reading gives way to the other encoder's reading, and to 0 when neither is finite; the
+    tick then judges the readings as at any tick."""
+    tick = robot.manifest["controller"]["tick"]
+    at = {e["name"]: e["offset"] for e in tick["state"]}
+    n = robot.n
+    y = np.linspace(0.1, 0.2, 2 * n)
+    y[1], y[n + 2], y[3], y[n + 3] = np.nan, np.inf, -np.inf, np.nan
     s = robot.ftc_tick_init(y)
-    q1p = robot.manifest["controller"]["tick"]["state"][0]
-    assert q1p["name"] == "q1p" and np.isnan(s[q1p["offset"] + 1])
+    assert np.isfinite(s).all()
+    assert s[at["q1p"] + 1] == y[n + 1] and s[at["q1b"] + 2] == y[2]
+    assert s[at["q1p"] + 3] == 0.0 and s[at["q1b"] + 3] == 0.0
+    assert s[at["q1p"] + 0] == y[0] and s[at["q1b"] + 0] == y[n]
     with pytest.raises(ValueError, match="argument 'y': expected shape"):
         robot.ftc_tick_init(np.zeros(robot.n))
     with pytest.raises(ValueError, match="argument 'qd': non-finite"):
