@@ -29,6 +29,11 @@ typedef char ed7220c_casadi_real_is_float_or_double[sizeof(casadi_real) == sizeo
 
 #include "ed7220c.h"
 
+/* an encoder's first reading when finite, else the other encoder's, else 0 */
+static casadi_real ftc_first_reading(casadi_real own, casadi_real other) {
+  return isfinite(own) ? own : isfinite(other) ? other : FTC_R(0.0);
+}
+
 /* controller_step's state xc (NC) before its first tick: each entry's declared start value (manifest controller.state_layout). */
 void ed7220c_controller_init(casadi_real* xc) {
   casadi_int i;
@@ -43,11 +48,11 @@ void ed7220c_controller_init(casadi_real* xc) {
 void ed7220c_ftc_tick_init(const casadi_real* y, const casadi_real* qd, casadi_real* s) {
   casadi_int i;
   for (i = 0; i < ED7220C_NQ; ++i) {
-    s[ED7220C_S_Q1P + i] = y[i];  /* the first primary reading */
-    s[ED7220C_S_Q2P + i] = qd ? qd[i] : FTC_R(0.0);  /* the measured velocity (0 without one: at rest) */
+    s[ED7220C_S_Q1P + i] = ftc_first_reading(y[i], y[ED7220C_NQ + i]);  /* the first primary reading (the backup's if it is not finite, else 0) */
+    s[ED7220C_S_Q2P + i] = (qd && isfinite(qd[i])) ? qd[i] : FTC_R(0.0);  /* the measured velocity (0 without a finite one: at rest) */
     s[ED7220C_S_DP + i] = FTC_R(0.0);
-    s[ED7220C_S_Q1B + i] = y[ED7220C_NQ + i];  /* the first backup reading */
-    s[ED7220C_S_Q2B + i] = qd ? qd[i] : FTC_R(0.0);  /* the measured velocity (0 without one: at rest) */
+    s[ED7220C_S_Q1B + i] = ftc_first_reading(y[ED7220C_NQ + i], y[i]);  /* the first backup reading (the primary's if it is not finite, else 0) */
+    s[ED7220C_S_Q2B + i] = (qd && isfinite(qd[i])) ? qd[i] : FTC_R(0.0);  /* the measured velocity (0 without a finite one: at rest) */
     s[ED7220C_S_DB + i] = FTC_R(0.0);
     s[ED7220C_S_Z_OTHER + i] = FTC_R(0.0);
     s[ED7220C_S_Y_FED + i] = FTC_R(0.0);
