@@ -7,7 +7,7 @@ class below (fault_kinds explains the registry): adding a kind is adding a class
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field, fields as dataclass_fields
 from typing import Sequence
 
 import numpy as np
@@ -184,21 +184,55 @@ class SensorFault(KindParams):
 class SensorArrays:
     """Per tick and encoder column ([primary 0..n-1, backup 0..n-1]): the sensor model's inputs."""
 
-    gain: np.ndarray
-    offset: np.ndarray
-    stuck: np.ndarray
-    invalid: np.ndarray
+    gain: np.ndarray = field(metadata={"healthy": 1.0})
+    offset: np.ndarray = field(metadata={"healthy": 0.0})
+    stuck: np.ndarray = field(metadata={"healthy": 0.0})
+    invalid: np.ndarray = field(metadata={"healthy": 0.0})
+
+
+_HEALTHY = {f.name: f.metadata["healthy"] for f in dataclass_fields(SensorArrays)}   # each field without a fault
+_SHARED: dict = {}          # (field, shape) -> its healthy array, read-only, shared
+
+
+def _healthy(name: str, shape: tuple) -> np.ndarray:
+    """The healthy array of a field no fault writes: made once per shape and shared read-only,
+    so a run does not fill (and page in) four fresh arrays per call."""
+    key = (name, shape)
+    if key not in _SHARED:
+        if len(_SHARED) >= 16:
+            _SHARED.clear()
+        array = np.full(shape, _HEALTHY[name])
+        array.setflags(write=False)
+        _SHARED[key] = array
+    return _SHARED[key]
+
+
+class _Written:
+    """What a kind's apply() writes into: each field is made, healthy, when first used."""
+
+    def __init__(self, shape: tuple):
+        self.shape, self.made = shape, {}
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        if name not in _HEALTHY:
+            raise AttributeError(name)
+        if name not in self.made:
+            self.made[name] = np.full(self.shape, _HEALTHY[name])
+        return self.made[name]
 
 
 def sensor_arrays(faults: Sequence[SensorFault], t: np.ndarray, n: int) -> SensorArrays:
+    """The sensor model's inputs at times t for n joints; the fields no fault writes are shared
+    read-only arrays."""
     shape = (t.size, 2 * n)
-    out = SensorArrays(np.ones(shape), np.zeros(shape), np.zeros(shape), np.zeros(shape))
+    out = _Written(shape)
     for f in faults:
         if f.joint >= n:
             raise ValueError(f"sensor fault joint {f.joint}: robot has {n} joints")
         col = f.joint + (n if f.encoder == "backup" else 0)
         f.kind_class.apply(f, t, f.active(t), out, col)
-    return out
+    return SensorArrays(**{name: out.made[name] if name in out.made else _healthy(name, shape)
+                           for name in _HEALTHY})
 
 
 def __getattr__(name):
