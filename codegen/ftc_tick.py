@@ -49,30 +49,9 @@ from .dynamics import RigidBodyModel, bias, ldl_factor, ldl_substitute
 from .observers import ObserverState
 from .program import Program
 from .sensor_ftc import JointSensing, sense
-from .tick_state import (EncoderMemory, JointMemory, JointParams, Pair, clock, joint_memory, joint_params,
-                         law_state, pack_state, per_encoder)
+from .tick_state import (TICK_FLAG_PARAMS, TICK_JOINT_PARAMS, EncoderMemory, JointMemory, JointParams, Pair, clock,
+                         joint_memory, joint_params, law_state, pack_state, per_encoder)
 
-TICK_JOINT_PARAMS = [
-    ("obs_l1", "1/s", "observer position gain l1 (super-twisting: lambda, rad^0.5/s)"),
-    ("obs_l2", "1/s^2", "observer velocity gain l2 (super-twisting: alpha, rad/s^2)"),
-    ("obs_l3", "1/s^3", "observer disturbance gain l3 (0 for the super-twisting observer)"),
-    ("thr_residual", "rad", "blame: |R| of an encoder beyond the other's by this much"),
-    ("thr_disagree", "rad", "detection: |y_primary - y_backup| beyond this"),
-    ("thr_injection", "rad/s^2", "blame: |d - baseline| of an observer beyond the other's by this much"),
-    ("thr_model", "rad/s^2", "blame: |d| of an observer beyond the other's by this much (the model's bound)"),
-    ("linear_range", "rad", "the model test blames only while |D| is below this (first-order model shift)"),
-    ("range_margin", "rad", "readings outside [q_min - margin, q_max + margin] are invalid ..."),
-    ("range_jump", "rad", "... unless within this of their observer's prediction (the joint is there)"),
-    ("adapt_deadzone", "rad", "rho_hat adapts only while |q_fb - q_d| exceeds this"),
-]
-TICK_FLAG_PARAMS = [
-    ("persistence", "ticks", "consecutive blamed ticks before an encoder is latched failed"),
-    ("evidence_window", "ticks", "the injection test blames only this long after a detection begins"),
-    ("frozen_ticks", "ticks", "f_hat holds once the feeding reading is unchanged this long"),
-    ("baseline_tau", "s", "time constant of the observers' common injection baseline"),
-    ("super_twisting", "0/1", "observer: 1 the paper's super-twisting, 0 the linear extended-state"),
-    ("sensor_ftc", "0/1", "isolation and switching on (off: the primary always feeds back)"),
-]
 # The tick's state, (name, unit, initial: codegen/c_init.py): n values each, then the clock.
 # At the first tick both observers sit at their encoder's reading with the measured velocity,
 # nothing is estimated, detected or failed (tfail -1: never), and the law starts as

@@ -1,14 +1,15 @@
 """The firmware tick's parameters and state as typed records, one per joint.
 
-codegen/ftc_tick.py declares the layouts (the manifest's and the runtime's names: q1p, cntp,
-thr_disagree, ...); the records here read the vectors p and s by those layouts, so a stage
-writes `params.thr_disagree` and `memory.primary.count` rather than indexing by name, and
-`pack_state` writes the state after the tick back in the layout's order.  A state entry the
-records do not know, or a record field the layouts lack, stops the generation with one line (a
-new parameter is read once JointParams has a field of its name)."""
+The tick's own parameters are declared here (TICK_JOINT_PARAMS, TICK_FLAG_PARAMS: the
+manifest's and the runtime's names), and JointParams has a field per declared name; its state
+is declared in codegen/ftc_tick.py (STATE: q1p, cntp, ...).  The records read the vectors p and
+s by the layouts, so a stage writes `params.thr_disagree` and `memory.primary.count` rather than
+indexing by name, and `pack_state` writes the state after the tick back in the layout's order.
+A state entry the records do not know, or a parameter the layout lacks, stops the generation
+with one line."""
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, make_dataclass
 from typing import Callable, Generic, TypeVar
 
 import sympy as sp
@@ -37,33 +38,41 @@ def per_encoder(fn: Callable[..., T], *pairs: Pair) -> Pair[T]:
     return Pair(primary, fn(*(pair.backup for pair in pairs)))
 
 
-@dataclass(frozen=True)
-class JointParams:
-    """One joint's sensor-FTC parameters: TICK_JOINT_PARAMS at the joint's index, the
-    TICK_FLAG_PARAMS shared by all joints (ftc_tick.py documents each), and the servo period."""
-    obs_l1: sp.Expr
-    obs_l2: sp.Expr
-    obs_l3: sp.Expr
-    thr_residual: sp.Expr
-    thr_disagree: sp.Expr
-    thr_injection: sp.Expr
-    thr_model: sp.Expr
-    linear_range: sp.Expr
-    range_margin: sp.Expr
-    range_jump: sp.Expr
-    adapt_deadzone: sp.Expr
-    persistence: sp.Expr
-    evidence_window: sp.Expr
-    frozen_ticks: sp.Expr
-    baseline_tau: sp.Expr
-    super_twisting: sp.Expr
-    sensor_ftc: sp.Expr
-    dt: sp.Expr
+# The tick's parameters beyond the controller's, (name, unit, meaning): per joint, then the
+# flags shared by all joints (ftc_tick.param_layout appends them to the controller's layout).
+TICK_JOINT_PARAMS = [
+    ("obs_l1", "1/s", "observer position gain l1 (super-twisting: lambda, rad^0.5/s)"),
+    ("obs_l2", "1/s^2", "observer velocity gain l2 (super-twisting: alpha, rad/s^2)"),
+    ("obs_l3", "1/s^3", "observer disturbance gain l3 (0 for the super-twisting observer)"),
+    ("thr_residual", "rad", "blame: |R| of an encoder beyond the other's by this much"),
+    ("thr_disagree", "rad", "detection: |y_primary - y_backup| beyond this"),
+    ("thr_injection", "rad/s^2", "blame: |d - baseline| of an observer beyond the other's by this much"),
+    ("thr_model", "rad/s^2", "blame: |d| of an observer beyond the other's by this much (the model's bound)"),
+    ("linear_range", "rad", "the model test blames only while |D| is below this (first-order model shift)"),
+    ("range_margin", "rad", "readings outside [q_min - margin, q_max + margin] are invalid ..."),
+    ("range_jump", "rad", "... unless within this of their observer's prediction (the joint is there)"),
+    ("adapt_deadzone", "rad", "rho_hat adapts only while |q_fb - q_d| exceeds this"),
+]
+TICK_FLAG_PARAMS = [
+    ("persistence", "ticks", "consecutive blamed ticks before an encoder is latched failed"),
+    ("evidence_window", "ticks", "the injection test blames only this long after a detection begins"),
+    ("frozen_ticks", "ticks", "f_hat holds once the feeding reading is unchanged this long"),
+    ("baseline_tau", "s", "time constant of the observers' common injection baseline"),
+    ("super_twisting", "0/1", "observer: 1 the paper's super-twisting, 0 the linear extended-state"),
+    ("sensor_ftc", "0/1", "isolation and switching on (off: the primary always feeds back)"),
+]
 
-    @property
-    def observer_gains(self) -> ObserverGains:
-        """The joint's observer gains and kind."""
-        return ObserverGains(self.obs_l1, self.obs_l2, self.obs_l3, self.super_twisting)
+
+def _observer_gains(params) -> ObserverGains:
+    """The joint's observer gains and kind."""
+    return ObserverGains(params.obs_l1, params.obs_l2, params.obs_l3, params.super_twisting)
+
+
+# One joint's sensor-FTC parameters, a field per declared name: TICK_JOINT_PARAMS at the
+# joint's index, the TICK_FLAG_PARAMS shared by all joints, and the servo period dt.
+JointParams = make_dataclass(
+    "JointParams", [(name, sp.Expr) for name, _, _ in TICK_JOINT_PARAMS + TICK_FLAG_PARAMS] + [("dt", sp.Expr)],
+    frozen=True, namespace={"observer_gains": property(_observer_gains)})
 
 
 @dataclass(frozen=True)
@@ -103,7 +112,7 @@ def joint_params(p: sp.Matrix, layout: list[dict], i: int, n: int, dt) -> JointP
     values = {e["name"]: p[e["offset"] + (i if e["size"] == n else 0), 0] for e in layout if e["name"] in wanted}
     missing = wanted - set(values)
     if missing:
-        raise ValueError(f"{WHERE} TICK_JOINT_PARAMS/TICK_FLAG_PARAMS: no entry {sorted(missing)[0]!r}")
+        raise ValueError(f"{WHERE} param_layout: no entry {sorted(missing)[0]!r} (codegen/tick_state.py TICK_JOINT_PARAMS)")
     return JointParams(**values, dt=dt)
 
 

@@ -47,7 +47,7 @@ def test_a_layout_entry_without_a_record_field_is_one_line():
     with pytest.raises(ValueError, match=r"^codegen/ftc_tick.py STATE: entry 'spare' has no field"):
         tick_state.pack_state(extra, memories, sp.zeros(3 * N, 1), control_laws.state_layout(N), 0)
     params = ftc_tick.param_layout(N)
-    with pytest.raises(ValueError, match=r"^codegen/ftc_tick.py TICK_JOINT_PARAMS/TICK_FLAG_PARAMS: no entry 'range_jump'"):
+    with pytest.raises(ValueError, match=r"^codegen/ftc_tick.py param_layout: no entry 'range_jump' \(codegen/tick_state.py TICK_JOINT_PARAMS\)"):
         tick_state.joint_params(vector("p", params), [e for e in params if e["name"] != "range_jump"], 0, N, 1)
 
 
