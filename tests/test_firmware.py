@@ -67,13 +67,18 @@ def build(tmp_path_factory):
     return out
 
 
-@pytest.fixture(scope="module")
-def arm(build):
-    """The Cortex-M4F ELFs; skips when the cross toolchain is missing and cannot be installed."""
-    proc = make(build, "firmware-toolchain", check=False)
+def _need_cross_toolchain(folder) -> None:
+    """Skips the test when the cross toolchain is missing and cannot be installed."""
+    proc = make(folder, "firmware-toolchain", check=False)
     if proc.returncode != 0:
         pytest.skip("no arm-none-eabi-gcc + newlib and no way to install them: "
                     + (proc.stdout + proc.stderr).strip().splitlines()[-1])
+
+
+@pytest.fixture(scope="module")
+def arm(build):
+    """The Cortex-M4F ELFs; skips when the cross toolchain is missing and cannot be installed."""
+    _need_cross_toolchain(build)
     make(build, "firmware-arm")
     if HAS_TICK:
         make(build, "firmware-arm", "FW_LAW_KIND=ftc_tick")
@@ -414,10 +419,7 @@ def ur5_build(tmp_path_factory):
 @pytest.fixture(scope="module")
 def ur5_arm(ur5_build):
     """The UR5's Cortex-M4F ELFs of both laws (each with make's no-double-maths check)."""
-    proc = make(ur5_build, "firmware-toolchain", check=False)
-    if proc.returncode != 0:
-        pytest.skip("no arm-none-eabi-gcc + newlib and no way to install them: "
-                    + (proc.stdout + proc.stderr).strip().splitlines()[-1])
+    _need_cross_toolchain(ur5_build)
     make(ur5_build, f"FW_ROBOT={UR5}", "firmware-arm")
     make(ur5_build, f"FW_ROBOT={UR5}", "firmware-arm", "FW_LAW_KIND=ftc_tick")
     return ur5_build
