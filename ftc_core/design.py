@@ -211,10 +211,11 @@ LINEAR_RANGE = 0.25          # rad: |D| up to which the model test may blame
 RANGE_MARGIN = 0.2           # rad beyond a joint's range where a reading becomes suspect ...
 # ... and how far from its observer's prediction such a reading may be and still be the
 # joint's true angle: an encoder that followed its joint out of the range (a joint running away
-# behind a stuck reading) is off its prediction by the observer's tracking lag, mrad in normal
-# motion and a few 0.1 rad at a runaway's accelerations; an out-of-range fault jumps there (the
-# campaign's lie 7-10 rad beyond the range).  Without it the healthy encoder of a runaway
-# joint was latched failed in 9 of 2000 campaign runs.
+# behind a stuck reading) is off its prediction by the observer's tracking lag (measured below
+# 1 mrad on the elbow running away at 11.6 rad/s behind a stuck primary,
+# tests/test_sensor_ftc.py), while an out-of-range fault jumps there (the campaign's lie
+# 7-10 rad beyond the range).  Without it, the healthy encoder of a runaway joint is latched
+# failed on the range alone.
 RANGE_JUMP = 1.0
 OBSERVERS = ("linear", "super_twisting")
 OBSERVER_BANDWIDTH = 80.0     # rad/s, the linear observers' triple pole
