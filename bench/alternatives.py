@@ -17,12 +17,12 @@ PYTHON_LOOP_SECONDS = 1.0
 
 class LambdifiedModel:
     """The same model through `sympy.lambdify`: M, C, G from the Lagrangian model with
-    s_i -> sin q_i, c_i -> cos q_i, and the LuGre terms of codegen/friction.py."""
+    s_i -> sin q_i, c_i -> cos q_i, and the friction models' terms of codegen/friction.py."""
 
     def __init__(self, robot_file: Path):
         import sympy as sp
 
-        from codegen import friction as lugre
+        from codegen.friction import joint_states, state_count
         from codegen.lagrange import derive_lagrange
         from codegen.robot_description import load_robot
 
@@ -31,15 +31,14 @@ class LambdifiedModel:
         self.n = n = desc.n
         q = sp.symbols(f"q0:{n}", real=True)
         qd = sp.symbols(f"qd0:{n}", real=True)
-        z = sp.symbols(f"z0:{n}", real=True)
+        z = sp.symbols(f"z0:{state_count(desc.joints)}", real=True)
         trig = {s: sp.sin(qi) for s, qi in zip(model.trig.sin_symbols, q)}
         trig.update({c: sp.cos(qi) for c, qi in zip(model.trig.cos_symbols, q)})
         force, zdot = [], []
-        for i, joint in enumerate(desc.joints):
-            p = joint.friction
-            zd = lugre.bristle_rate(p, qd[i], z[i], lugre.stribeck(p, qd[i]))
-            zdot.append(zd)
-            force.append(lugre.friction_force(p, qd[i], z[i], zd))
+        for i, (joint, zi) in enumerate(zip(desc.joints, joint_states(z, desc.joints))):
+            terms = joint.friction.at(qd[i], zi)
+            zdot.extend(terms.rate)
+            force.append(terms.force)
         opts = dict(modules="numpy", cse=True)
         self.mass = sp.lambdify([q], model.mass_expr().xreplace(trig), **opts)
         self.coriolis = sp.lambdify([q, qd], model.coriolis_expr(sp.Matrix(qd)).xreplace(trig), **opts)
@@ -65,7 +64,7 @@ class LambdifiedModel:
 def measure_lambdify(robot, motion: Motion, lam: LambdifiedModel, calls: int, repeats: int,
                      fd_py_us: float, fd_raw_us: float, setup_s: float) -> Row:
     n = robot.n
-    q, qd, z = motion.q0, 0.3 * np.ones(n), 1e-4 * np.ones(n)
+    q, qd, z = motion.q0, 0.3 * np.ones(n), 1e-4 * np.ones(robot.nz)
     tau = robot.gravity(q)
     err = np.abs(lam.forward_dynamics(q, qd, tau, z) - robot.forward_dynamics(q, qd, tau, z)).max()
     us = per_call_us(lambda: lam.forward_dynamics(q, qd, tau, z), calls, repeats)

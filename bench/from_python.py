@@ -53,7 +53,7 @@ def measure_python(robot, motion: Motion, case: ClosedLoopCase, ftc_case: FtcCas
     """Single calls from Python of every generated function and of the peers, timed in one
     interleaved run; our batch forms per point; Pinocchio's batch as a Python loop."""
     n = robot.n
-    q, qd, z = motion.q0, 0.3 * np.ones(n), 1e-4 * np.ones(n)
+    q, qd, z = motion.q0, 0.3 * np.ones(n), 1e-4 * np.ones(robot.nz)
     tau = robot.gravity(q)
     points = function_inputs(robot, case, ftc_case, INPUT_TICKS[len(INPUT_TICKS) // 2])
     ours = {"robot.mass_matrix": lambda: robot.mass_matrix(q),

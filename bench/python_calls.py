@@ -35,7 +35,7 @@ def main(folder: str, robot_file: str, calls: int) -> None:
     pin = Pinocchio(load_robot(robot_file))
     n = robot.n
     q = (robot.limits.q_min + robot.limits.q_max) / 2 + 0.1
-    qd, z = 0.3 * np.ones(n), 1e-4 * np.ones(n)
+    qd, z = 0.3 * np.ones(n), 1e-4 * np.ones(robot.nz)
     tau = robot.gravity(q)
     model, data = pin.model, pin.data
     crba, aba = pin.pin.crba, pin.pin.aba

@@ -56,17 +56,22 @@ def _initial(where: str, name: str, initial, per_joint: bool):
     return float(initial)
 
 
-def layout(where: str, rows, n: int, scalars=()) -> list[dict]:
-    """The entries of a state declared as (name, unit, initial) rows: `rows` n values each,
-    then `scalars` one value each; `where` names the declaration in errors."""
+def layout(where: str, rows, n: int, scalars=(), sizes: dict | None = None) -> list[dict]:
+    """The entries of a state declared as (name, unit, initial) rows: `rows` n values each
+    (`sizes`: a row's own size, e.g. one per friction state), then `scalars` one value each;
+    `where` names the declaration in errors.  A scalar entry says so ("scalar": true)."""
     out, offset, seen = [], 0, set()
-    for group, size in ((rows, n), (scalars, 1)):
+    sizes = sizes or {}
+    for group, scalar in ((rows, False), (scalars, True)):
         for name, unit, initial in group:
             if name in seen:
                 raise ValueError(f"{where}: state entry {name!r} declared twice")
             seen.add(name)
+            size = 1 if scalar else sizes.get(name, n)
+            if not scalar and size != n and isinstance(initial, str):
+                raise ValueError(f"{where}: state entry {name!r}: initial {initial!r} needs one value per joint")
             out.append({"name": name, "offset": offset, "size": size, "unit": unit,
-                        "initial": _initial(where, name, initial, group is rows)})
+                        "initial": _initial(where, name, initial, not scalar)} | ({"scalar": True} if scalar else {}))
             offset += size
     return out
 
@@ -88,7 +93,20 @@ def _note(initial) -> str:
     return "" if isinstance(initial, float) else f"  /* {INITIAL_SOURCES[initial][1]} */"
 
 
-def _controller(prefix: str, entries: list[dict]) -> list[str]:
+def _other_rows(prefix: str, array: str, macro: str, entries: list[dict], n: int, nz: int) -> list[str]:
+    """The rows of nz values (one per friction state) when nz != n: a loop of their own."""
+    up = prefix.upper()
+    rows = [e for e in entries if not e.get("scalar") and e["size"] != n]
+    if any(e["size"] != nz for e in rows):
+        raise ValueError(f"{prefix}: a state row of {rows[0]['size']} values is neither NQ ({n}) nor NZ ({nz})")
+    if not rows:
+        return []
+    return ([f"  for (i = 0; i < {up}_NZ; ++i) {{"]
+            + [f"    {array}[{up}_{macro}_{e['name'].upper()} + i] = {_value(prefix, e['initial'])};" for e in rows]
+            + ["  }"])
+
+
+def _controller(prefix: str, entries: list[dict], n: int, nz: int) -> list[str]:
     up = prefix.upper()
     lines = [f"/* {FUNCTIONS['controller_init'][1]}. */",
              f"void {prefix}_controller_init({FUNCTIONS['controller_init'][0]}) {{",
@@ -98,11 +116,12 @@ def _controller(prefix: str, entries: list[dict]) -> list[str]:
         if isinstance(e["initial"], str):
             raise ValueError(f"codegen/control_laws.py: state entry {e['name']!r}: the controller's start "
                              "values are numbers (controller_init has no inputs)")
-        lines.append(f"    xc[{up}_C_{e['name'].upper()} + i] = {_value(prefix, e['initial'])};")
-    return lines + ["  }", "}", ""]
+        if e["size"] == n:
+            lines.append(f"    xc[{up}_C_{e['name'].upper()} + i] = {_value(prefix, e['initial'])};")
+    return lines + ["  }"] + _other_rows(prefix, "xc", "C", entries, n, nz) + ["}", ""]
 
 
-def _tick(prefix: str, n: int, entries: list[dict], law: list[dict]) -> list[str]:
+def _tick(prefix: str, n: int, nz: int, entries: list[dict], law: list[dict]) -> list[str]:
     """The tick's init: the law's part of its state is the controller's (controller_init)."""
     up = prefix.upper()
     names = [e["name"] for e in entries]
@@ -116,9 +135,9 @@ def _tick(prefix: str, n: int, entries: list[dict], law: list[dict]) -> list[str
              "  casadi_int i;",
              f"  for (i = 0; i < {up}_NQ; ++i) {{"]
     lines += [f"    s[{up}_S_{e['name'].upper()} + i] = {_value(prefix, e['initial'])};{_note(e['initial'])}"
-              for e in own if e["size"] == n]
-    lines += ["  }"]
-    lines += [f"  s[{up}_S_{e['name'].upper()}] = {_value(prefix, e['initial'])};" for e in own if e["size"] != n]
+              for e in own if e["size"] == n and not e.get("scalar")]
+    lines += ["  }"] + _other_rows(prefix, "s", "S", own, n, nz)
+    lines += [f"  s[{up}_S_{e['name'].upper()}] = {_value(prefix, e['initial'])};" for e in own if e.get("scalar")]
     lines += [f"  {prefix}_controller_init(s + {up}_S_{law[0]['name'].upper()});  "
               f"/* the law's state [{', '.join(e['name'] for e in law)}] */", "}", ""]
     return lines
@@ -141,8 +160,9 @@ def source(prefix: str, meta: dict) -> str | None:
     if "controller" not in meta:
         return None
     ctrl = meta["controller"]
-    code = "\n".join([f'#include "{prefix}.h"', "", FIRST_READING] + _controller(prefix, ctrl["state_layout"])
-                     + _tick(prefix, meta["nq"], ctrl["tick"]["state"], ctrl["state_layout"]))
+    n, nz = meta["nq"], meta["nz"]
+    code = "\n".join([f'#include "{prefix}.h"', "", FIRST_READING] + _controller(prefix, ctrl["state_layout"], n, nz)
+                     + _tick(prefix, n, nz, ctrl["tick"]["state"], ctrl["state_layout"]))
     code = c_math.portable(code)
     return c_math.prelude(prefix, code) + code
 

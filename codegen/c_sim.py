@@ -339,6 +339,17 @@ def _drawn_inputs(prefix: str, noises: list[tuple[str, str, str, str]]) -> tuple
     return setup, tick
 
 
+# The encoder model of both loops (the example firmware's host plant, examples/firmware/host/
+# sim_plant.c, has its own copy, held to this one by its SIL test against ftc_core.simulate).
+ENCODER = [
+    "/* An encoder's reading of an angle: the nearest multiple of quantum (0: not quantised). */",
+    "static casadi_real ftc_encoder(casadi_real angle, casadi_real quantum) {",
+    "  return quantum > 0 ? quantum * floor(angle / quantum + 0.5) : angle;",
+    "}",
+    "",
+]
+
+
 def _closed_loop(prefix: str, uncertain: bool) -> list[str]:
     up, ctrl = prefix.upper(), f"{prefix}_controller_step"
     setup, tick = _drawn_inputs(prefix, [("q_noise", "q_noise_std", "position", f"{up}_NQ"),
@@ -358,7 +369,7 @@ def _closed_loop(prefix: str, uncertain: bool) -> list[str]:
         f"    const casadi_real* xc = k ? io->xc + (k - 1) * {up}_NC : io->xc0;",
         f"    for (i = 0; i < {up}_NQ; ++i) {{",
         f"      casadi_real reading = x[i] + io->q_noise[k * {up}_NQ + i];",
-        "      q_meas[i] = io->q_quantum > 0 ? io->q_quantum * floor(reading / io->q_quantum + 0.5) : reading;",
+        "      q_meas[i] = ftc_encoder(reading, io->q_quantum);",
         f"      v_meas[i] = x[{up}_NQ + i] + io->v_noise[k * {up}_NQ + i];",
         "    }",
         f"    carg[0] = q_meas; carg[1] = v_meas; carg[2] = io->ref + k * 3 * {up}_NQ;",
@@ -390,7 +401,7 @@ def _ftc_loop(prefix: str, uncertain: bool) -> list[str]:
         f"    for (i = 0; i < 2 * {up}_NQ; ++i) {{",
         f"      casadi_int at = k * 2 * {up}_NQ + i;",
         f"      casadi_real reading = io->gain[at] * (x[i % {up}_NQ] + io->noise[at]) + io->offset[at];",
-        "      if (io->q_quantum > 0) reading = io->q_quantum * floor(reading / io->q_quantum + 0.5);",
+        "      reading = ftc_encoder(reading, io->q_quantum);",
         f"      if (io->stuck[at] > 0.5) reading = k ? y[i - 2 * {up}_NQ] : io->y0 ? io->y0[i] : x[i % {up}_NQ];",
         "      y[i] = io->invalid[at] > 0.5 ? NAN : reading;",
         "    }",
@@ -424,7 +435,7 @@ def source(prefix: str, functions: list[ca.Function]) -> str:
     names = {f.name() for f in functions}
     uncertain = f"{prefix}_uncertain_plant_step" in names
     if {f"{prefix}_controller_step", f"{prefix}_ftc_tick"} & names:
-        lines += _references(prefix)
+        lines += _references(prefix) + ENCODER
     if f"{prefix}_controller_step" in names:
         lines += _closed_loop(prefix, uncertain)
     if f"{prefix}_ftc_tick" in names:

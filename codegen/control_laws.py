@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import sympy as sp
 
 from . import c_init
-from . import friction as lugre
+from .friction import joint_states, naming, state_count
 from .dynamics import RigidBodyModel, ldl_factor, ldl_substitute, mass_symbols, trig_assignments
 from .lagrange import LagrangeModel
 from .program import Program
@@ -41,21 +41,25 @@ JOINT_PARAMS = [
     ("tau_max", "N m", "torque saturation"),
 ]
 FLAG_PARAMS = [
-    ("friction_comp", "0/1", "LuGre friction compensation on"),
+    ("friction_comp", "0/1", "friction compensation on (each joint's friction model)"),
     ("adapt_f", "0/1", "additive-fault adaptation on"),
     ("adapt_rho", "0/1", "loss-of-effectiveness adaptation on"),
 ]
 
-# The law's state, (name, unit, initial: codegen/c_init.py): one value per joint, in this order.
-# It starts with no estimate: bristles relaxed, no additive fault, no loss of effectiveness.
+# The law's state, (name, unit, initial: codegen/c_init.py): one value per joint, in this order
+# (z_hat: one per friction state, FRICTION_ROWS).  It starts with no estimate: friction states
+# relaxed, no additive fault, no loss of effectiveness.
 STATE = [
     ("z_hat", "rad", 0), ("f_hat", "N m", 0), ("rho_hat", "1", 0),
 ]
+FRICTION_ROWS = ("z_hat",)
 
 
-def state_layout(n: int) -> list[dict]:
-    """Offsets and start values of the law's state xc."""
-    return c_init.layout("codegen/control_laws.py STATE", STATE, n)
+def state_layout(n: int, nz: int | None = None) -> list[dict]:
+    """Offsets and start values of the law's state xc; nz: the friction states' count (n
+    when omitted, one per joint as LuGre has)."""
+    sizes = {name: n if nz is None else nz for name in FRICTION_ROWS}
+    return c_init.layout("codegen/control_laws.py STATE", STATE, n, sizes=sizes)
 
 
 def state_names() -> str:
@@ -160,22 +164,21 @@ def control_law(prog: Program, model: RigidBodyModel, q, v, ref, xc, g: Gains, d
     adaptation with projection, exact LuGre observer update.  The trig symbols of q are
     assigned here.  adapt_gate, rho_gate: per joint 0/1, 0 holds that joint's f_hat, rho_hat
     (the firmware tick's conditions); None: adapt everywhere."""
-    n = model.robot.n
+    n, joints = model.robot.n, model.robot.joints
     q_d, qd_d, qdd_d = ref[:n, 0], ref[n:2 * n, 0], ref[2 * n:, 0]
-    z_hat, f_hat, rho_hat = (xc[e["offset"]:e["offset"] + e["size"], 0] for e in state_layout(n))
+    z_hat, f_hat, rho_hat = (xc[e["offset"]:e["offset"] + e["size"], 0]
+                             for e in state_layout(n, state_count(joints)))
     trig_assignments(prog, model, q)
     m = mass_symbols(prog, model)
     e1, e2, alpha1, alpha1_dot = tracking_errors(q, v, q_d, qd_d, qdd_d, g)
     e1, e2 = prog.let_matrix(e1, "e1"), prog.let_matrix(e2, "e2")
     alpha1, alpha1_dot = prog.let_matrix(alpha1, "al"), prog.let_matrix(alpha1_dot, "ald")
     f_model, z_next = [], []
-    for i, joint in enumerate(model.robot.joints):
-        fp = joint.friction
-        gi = prog.let(lugre.stribeck(fp, v[i]), "g")
-        a = prog.let(lugre.bristle_rate_coefficient(fp, v[i], gi), "a")
-        zd = prog.let(v[i] - a * z_hat[i], "zd")
-        f_model.append(prog.let(lugre.friction_force(fp, v[i], z_hat[i], zd), "fh"))
-        z_next.append(lugre.bristle_update(fp, v[i], z_hat[i], gi, a, dt))
+    name = naming(prog, stribeck="g", rate_coefficient="a", rate="zd", force="fh")
+    for i, (joint, zi) in enumerate(zip(joints, joint_states(z_hat, joints))):
+        terms = joint.friction.at(v[i], zi, name)
+        f_model.append(terms.force)
+        z_next.extend(terms.update(dt))
     friction_model = sp.Matrix(f_model)
     tau_c = prog.let_matrix(feedback_torque(
         model.law_torque(prog, m, v, alpha1, alpha1_dot), g.friction_comp * friction_model, f_hat,
@@ -205,7 +208,7 @@ def controller_step(model: RigidBodyModel) -> Program:
     q = prog.input("q", n, "rad", "measured joint positions")
     v = prog.input("qd", n, "rad/s", "joint velocity (measured or estimated)")
     ref = prog.input("ref", 3 * n, "rad, rad/s, rad/s^2", "reference [q_d, qd_d, qdd_d]")
-    xc_layout = state_layout(n)
+    xc_layout = state_layout(n, state_count(model.robot.joints))
     xc_units = ", ".join(e["unit"] for e in xc_layout)
     xc = prog.input("xc", c_init.size(xc_layout), xc_units, f"controller state {state_names()}")
     p = prog.input("p", param_count(n), "mixed", "parameters (layout in the manifest)")

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import sympy as sp
 
-from . import friction as lugre
+from .friction import joint_states, naming, state_count
 from .lagrange import LagrangeModel
 from .recursive import RecursiveModel
 from .program import Program
@@ -67,35 +67,50 @@ def energy(model: RigidBodyModel) -> Program:
     prog = Program("energy", "Kinetic, potential and bristle energy (for balances and tests)")
     n = model.robot.n
     q, qd = _joint_inputs(prog, n)
-    z = prog.input("z", n, "rad", "LuGre bristle states")
+    z = friction_state_input(prog, model)
     trig_assignments(prog, model, q)
     kinetic = (qd.T * mass_symbols(prog, model) * qd)[0] / 2
-    bristle = sum(lugre.exact(j.friction.sigma0) * z[i] ** 2 / 2 for i, j in enumerate(model.robot.joints))
-    prog.output("E", sp.Matrix([kinetic, model.potential_energy(prog), bristle]), "J",
-                "[kinetic, potential, bristle spring sum 1/2 sigma0 z^2]")
+    joints = model.robot.joints
+    stored = sum(j.friction.energy(zi) for j, zi in zip(joints, joint_states(z, joints)))
+    prog.output("E", sp.Matrix([kinetic, model.potential_energy(prog), stored]), "J",
+                "[kinetic, potential, friction states' (LuGre: bristle spring sum 1/2 sigma0 z^2)]")
     return prog
 
 
-def lugre_terms(prog: Program, model: RigidBodyModel, qd: sp.Matrix, z: sp.Matrix):
-    """Named z' and F per joint."""
+def friction_state_input(prog: Program, model: RigidBodyModel) -> sp.Matrix:
+    """The input z: every joint's friction states (codegen/friction.py), joint after joint."""
+    return prog.input("z", state_count(model.robot.joints), "rad", "friction states (LuGre: bristle deflections)")
+
+
+def friction_terms(prog: Program, model: RigidBodyModel, qd: sp.Matrix, z: sp.Matrix):
+    """Named z' (every joint's states, joint after joint) and F (per joint)."""
     zdot, force = [], []
-    for i, joint in enumerate(model.robot.joints):
-        p = joint.friction
-        g = prog.let(lugre.stribeck(p, qd[i]), "g")
-        zd = prog.let(lugre.bristle_rate(p, qd[i], z[i], g), "zd")
-        zdot.append(zd)
-        force.append(prog.let(lugre.friction_force(p, qd[i], z[i], zd), "f"))
+    joints = model.robot.joints
+    name = naming(prog, stribeck="g", rate="zd", force="f")
+    for i, (joint, zi) in enumerate(zip(joints, joint_states(z, joints))):
+        terms = joint.friction.at(qd[i], zi, name)
+        zdot.extend(terms.rate)
+        force.append(terms.force)
     return sp.Matrix(zdot), sp.Matrix(force)
 
 
 def friction(model: RigidBodyModel) -> Program:
-    prog = Program("friction", "LuGre friction per joint: bristle rate z' and torque F")
+    prog = Program("friction", "Friction per joint: the friction states' rate z' and torque F")
     n = model.robot.n
     qd = prog.input("qd", n, "rad/s", "joint velocities")
-    z = prog.input("z", n, "rad", "LuGre bristle states")
-    zdot, force = lugre_terms(prog, model, qd, z)
-    prog.output("zdot", zdot, "rad/s", "bristle state derivative")
+    z = friction_state_input(prog, model)
+    zdot, force = friction_terms(prog, model, qd, z)
+    prog.output("zdot", zdot, "rad/s", "friction state derivative (LuGre: bristle)")
     prog.output("F", force, "N m", "friction torque (opposes motion)")
+    return prog
+
+
+def steady_friction(model: RigidBodyModel) -> Program:
+    prog = Program("steady_friction", "Friction per joint once its states sit at their fixed point for "
+                   "the velocity (LuGre: sgn(v) g(v) + sigma2 v), for analyses of what the model can see")
+    qd = prog.input("qd", model.robot.n, "rad/s", "joint velocities")
+    prog.output("F", sp.Matrix([j.friction.steady_force(qd[i]) for i, j in enumerate(model.robot.joints)]),
+                "N m", "steady-state friction torque (opposes motion)")
     return prog
 
 
@@ -132,7 +147,7 @@ def bias(prog: Program, model: RigidBodyModel, qd: sp.Matrix) -> sp.Matrix:
 
 
 def friction_torque(prog: Program, model: RigidBodyModel, qd: sp.Matrix, z: sp.Matrix) -> sp.Matrix:
-    return lugre_terms(prog, model, qd, z)[1]
+    return friction_terms(prog, model, qd, z)[1]
 
 
 def forward_dynamics(model: RigidBodyModel) -> Program:
@@ -140,8 +155,8 @@ def forward_dynamics(model: RigidBodyModel) -> Program:
     n = model.robot.n
     q, qd = _joint_inputs(prog, n)
     tau = prog.input("tau", n, "N m", "joint torque (command plus any actuator fault)")
-    z = prog.input("z", n, "rad", "LuGre bristle states")
-    scale = prog.input("friction", 1, "1", "1 = LuGre friction on, 0 = frictionless")[0]
+    z = friction_state_input(prog, model)
+    scale = prog.input("friction", 1, "1", "1 = friction on (each joint's model), 0 = frictionless")[0]
     trig_assignments(prog, model, q)
     factor = ldl_factor(prog, mass_symbols(prog, model))
     rhs = prog.let_matrix(tau - bias(prog, model, qd) - scale * friction_torque(prog, model, qd, z), "r")

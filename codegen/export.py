@@ -204,6 +204,7 @@ def _header(prefix: str, casadi_header: str, meta: dict, functions: list[ca.Func
     lines = [f"#ifndef {up}_H", f"#define {up}_H", "",
              f"#define {up}_NQ {meta['nq']}  /* joints */",
              f"#define {up}_NX {meta['nx']}  /* plant state [q, qd, z] */",
+             f"#define {up}_NZ {meta['nz']}  /* friction states z, joint after joint */",
              f"#define {up}_PLANT_SUBSTEPS {meta['plant']['substeps']}",
              f"/* initialisers, one value per joint in order {', '.join(j['name'] for j in joints)} */"]
     for key in ("q_min", "q_max", "qd_max", "tau_max"):

@@ -39,7 +39,7 @@ from dataclasses import dataclass, fields
 
 import sympy as sp
 
-from . import friction as lugre
+from .friction import naming, state_count, state_offsets
 from . import observers
 from . import c_init
 from . import control_laws
@@ -49,10 +49,11 @@ from .dynamics import RigidBodyModel, bias, ldl_factor, ldl_substitute
 from .observers import ObserverState
 from .program import Program
 from .sensor_ftc import JointSensing, sense
-from .tick_state import (TICK_FLAG_PARAMS, TICK_JOINT_PARAMS, EncoderMemory, JointMemory, JointParams, Pair, clock,
+from .tick_state import (FRICTION_FIELDS, TICK_FLAG_PARAMS, TICK_JOINT_PARAMS, EncoderMemory, JointMemory, JointParams, Pair, clock,
                          joint_memory, joint_params, law_state, pack_state, per_encoder)
 
-# The tick's state, (name, unit, initial: codegen/c_init.py): n values each, then the clock.
+# The tick's state, (name, unit, initial: codegen/c_init.py): n values each (z_other: one per
+# friction state, FRICTION_ROWS), then the clock.
 # At the first tick both observers sit at their encoder's reading with the measured velocity,
 # nothing is estimated, detected or failed (tfail -1: never), and the law starts as
 # controller_step does (its own STATE, in one piece).
@@ -67,6 +68,7 @@ ISOLATION_STATE = [
 ]
 STATE = OBSERVER_STATE + control_laws.STATE + ISOLATION_STATE
 CLOCK = [("time", "s", 0)]
+FRICTION_ROWS = FRICTION_FIELDS + control_laws.FRICTION_ROWS
 DIAG = ["Rp", "Rb", "etap", "etab", "D", "detected", "active", "failp", "failb", "unisolated", "e1", "e2",
         "tau_demand", "saturated"]
 
@@ -76,9 +78,11 @@ def param_layout(n: int) -> list[dict]:
     return append_layout(controller_layout(n), n, TICK_JOINT_PARAMS, TICK_FLAG_PARAMS)
 
 
-def state_layout(n: int) -> list[dict]:
-    """Offsets and start values of the tick's state s."""
-    return c_init.layout("codegen/ftc_tick.py STATE", STATE, n, CLOCK)
+def state_layout(n: int, nz: int | None = None) -> list[dict]:
+    """Offsets and start values of the tick's state s; nz: the friction states' count (n when
+    omitted, one per joint as LuGre has)."""
+    sizes = {name: n if nz is None else nz for name in FRICTION_ROWS}
+    return c_init.layout("codegen/ftc_tick.py STATE", STATE, n, CLOCK, sizes=sizes)
 
 
 @dataclass(frozen=True)
@@ -100,42 +104,48 @@ class FedReading:
 
 @dataclass(frozen=True)
 class ObserverModel:
-    """Each observer's model acceleration, and the non-feeding observer's bristle state after dt."""
+    """Each observer's model acceleration, and the non-feeding observer's friction states after dt."""
     accelerations: list[Pair]   # per joint, per encoder
-    z_other_next: list[sp.Expr]
+    z_other_next: list[tuple]   # per joint
 
 
 def ftc_tick(model: RigidBodyModel) -> Program:
     """The tick as a Program: the sensor FTC of each joint (codegen/sensor_ftc.py), the law at
     its feedback, the observers' model acceleration, and the state one period on."""
-    n = model.robot.n
+    n, joints = model.robot.n, model.robot.joints
+    nz = state_count(joints)
     prog = Program("ftc_tick", "One servo tick: encoder validation, two observers, residuals, "
                    "isolation and switching, adaptive backstepping")
-    inputs = _declare_inputs(prog, n)
-    layout, states = param_layout(n), state_layout(n)
+    inputs = _declare_inputs(prog, n, nz)
+    layout, states = param_layout(n), state_layout(n, nz)
     params = [joint_params(inputs.p, layout, i, n, inputs.dt) for i in range(n)]
-    memories = [joint_memory(inputs.s, states, i) for i in range(n)]
+    memories = [joint_memory(inputs.s, states, i, slots) for i, slots in enumerate(_friction_slots(joints))]
     sensing = [sense(prog, joint, Pair(inputs.y[i], inputs.y[n + i]), memories[i], params[i])
                for i, joint in enumerate(model.robot.joints)]
     gains = Gains.from_vector(inputs.p, n)
     fed = feeding_readings(prog, inputs.y, sensing, memories)
-    law = run_law(prog, model, inputs, sensing, fed, params, gains)
+    law = run_law(prog, model, inputs, states, sensing, fed, params, gains)
     observer_model = observer_accelerations(prog, model, law, sensing, memories, gains, inputs.dt)
     time = clock(inputs.s, states)
     after = [advance(prog, memories[i], sensing[i], fed[i], observer_model.accelerations[i],
                      observer_model.z_other_next[i], params[i], time) for i in range(n)]
     prog.output("tau", law.tau, "N m", "saturated joint torque command (finite for any reading)")
-    prog.output("s_next", pack_state(states, after, law.xc_next, control_laws.state_layout(n), time + inputs.dt),
+    prog.output("s_next", pack_state(states, after, law.xc_next, control_laws.state_layout(n, nz), time + inputs.dt),
                 "mixed", "tick state after dt")
     prog.output("diag", _diagnostics(law, sensing, memories, n), "mixed", "[" + ", ".join(DIAG) + "]")
     return prog
 
 
-def _declare_inputs(prog: Program, n: int) -> TickInputs:
+def _friction_slots(joints) -> list[tuple[int, int]]:
+    """Per joint, its friction states' (first index, count) in a friction row."""
+    return [(offset, joint.friction.states) for offset, joint in zip(state_offsets(joints), joints)]
+
+
+def _declare_inputs(prog: Program, n: int, nz: int) -> TickInputs:
     y = prog.input("y", 2 * n, "rad", "encoder readings [primary, backup] (NaN/Inf allowed)",
                    nonfinite_ok=True)
     ref = prog.input("ref", 3 * n, "rad, rad/s, rad/s^2", "reference [q_d, qd_d, qdd_d]")
-    s = prog.input("s", c_init.size(state_layout(n)), "mixed", "tick state (layout in the manifest)")
+    s = prog.input("s", c_init.size(state_layout(n, nz)), "mixed", "tick state (layout in the manifest)")
     p = prog.input("p", sum(e["size"] for e in param_layout(n)), "mixed", "parameters (layout in the manifest)")
     return TickInputs(y, ref, s, p, prog.input("dt", 1, "s", "servo period")[0])
 
@@ -156,7 +166,7 @@ def feeding_readings(prog: Program, y: sp.Matrix, sensing: list[JointSensing],
     return [FedReading(*joint) for joint in zip(y_fed, unchanged)]
 
 
-def run_law(prog: Program, model: RigidBodyModel, inputs: TickInputs, sensing: list[JointSensing],
+def run_law(prog: Program, model: RigidBodyModel, inputs: TickInputs, states: list[dict], sensing: list[JointSensing],
             fed: list[FedReading], params: list[JointParams], gains: Gains) -> control_laws.ControlTick:
     """The law of control_laws.py at the feedback; gives its torque, state after dt and M.
 
@@ -174,7 +184,8 @@ def run_law(prog: Program, model: RigidBodyModel, inputs: TickInputs, sensing: l
     frozen = [flag(fed[i].ticks_unchanged >= params[i].frozen_ticks) for i in range(n)]
     adapt_gate = sp.Matrix([(1 - joint.isolation.unisolated) * (1 - frozen[i]) for i, joint in enumerate(sensing)])
     return control_law(prog, model, q_fb, sp.Matrix([joint.feedback.v for joint in sensing]), inputs.ref,
-                       law_state(inputs.s, state_layout(n), control_laws.state_layout(n)), gains, inputs.dt,
+                       law_state(inputs.s, states, control_laws.state_layout(n, state_count(model.robot.joints))),
+                       gains, inputs.dt,
                        adapt_gate=adapt_gate, rho_gate=sp.Matrix([1 - inside[i] for i in range(n)]))
 
 
@@ -184,7 +195,7 @@ def observer_accelerations(prog: Program, model: RigidBodyModel, law: control_la
     """Each observer's model acceleration: at the feedback for the feeding encoder's
     observer (M, C, G and F_hat shared with the law, one LDL^T); the other observer's adds the
     gravity change to its own estimate to first order, M^-1 dG/dq (q_fb - q_other), and the
-    change to the LuGre friction at its own velocity with its own bristle state, so that each
+    change to the friction at its own velocity with its own friction states, so that each
     observer judges its own encoder against the model (for the feeding observer that change
     is zero, so it is formed once).  The observers take the torque commanded, not the law's
     estimate of what reaches the joint ((1 - rho_hat) tau + f_hat): an actuator fault then
@@ -213,16 +224,13 @@ def observer_accelerations(prog: Program, model: RigidBodyModel, law: control_la
 
 
 def _other_friction(prog, friction, v_other, z_other, dt):
-    """The LuGre friction at the non-feeding observer's own velocity, with its own bristle
-    state (the feeding observer shares the law's), so that each observer's model holds its
-    joint by stiction at rest and slides it in motion as the plant does.  Returns (F, z after
-    dt); z advances by implicit Euler, (z + dt v) / (1 + dt a), stable with the exact steady
-    state and one exp cheaper than the law's exact update."""
-    stribeck = prog.let(lugre.stribeck(friction, v_other), "go")
-    rate = prog.let(lugre.bristle_rate_coefficient(friction, v_other, stribeck), "ao")
-    z_rate = prog.let(v_other - rate * z_other, "zdo")
-    return (prog.let(lugre.friction_force(friction, v_other, z_other, z_rate), "fo"),
-            (z_other + dt * v_other) / (1 + dt * rate))
+    """The friction at the non-feeding observer's own velocity, with its own friction states
+    (the feeding observer shares the law's), so that each observer's model holds its joint by
+    stiction at rest and slides it in motion as the plant does.  Returns (F, z after dt); z
+    advances by the model's implicit update, stable with the exact steady state and cheaper
+    than the law's exact one."""
+    terms = friction.at(v_other, z_other, naming(prog, stribeck="go", rate_coefficient="ao", rate="zdo", force="fo"))
+    return terms.force, terms.implicit_update(dt)
 
 
 def advance(prog: Program, memory: JointMemory, sensing: JointSensing, fed: FedReading, accelerations: Pair,

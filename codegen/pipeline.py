@@ -14,6 +14,7 @@ from pathlib import Path
 
 import ftc_input
 
+from .friction import state_count
 from .progress import Progress, stage
 from .robot_description import RobotDescription, RobotFileError, load_robot
 
@@ -73,7 +74,9 @@ def is_fresh(robot: RobotDescription, out_dir: Path) -> bool:
 
 def metadata(robot: RobotDescription) -> dict:
     from .c_sim import NOISE_DOC, NOISE_STREAMS, loop_layouts, reference_layout
+    from .plant import state_layout as plant_state
 
+    nz = state_count(robot.joints)
     return {
         "robot": robot.name,
         "source": display_source(robot.source),
@@ -82,30 +85,32 @@ def metadata(robot: RobotDescription) -> dict:
         "generator": {"ftc_codegen": GENERATOR_VERSION, "sympy": version("sympy"),
                       "casadi": version("casadi")},
         "nq": robot.n,
-        "nx": 3 * robot.n,
+        "nx": 2 * robot.n + nz,
+        "nz": nz,
         "gravity": list(robot.gravity),
-        "plant": {"substeps": PLANT_SUBSTEPS,
-                  "scheme": "Strang split: exact LuGre bristle half-steps around an "
-                            "explicit-midpoint rigid-body step, zero-order-hold torque"},
+        "plant": {"substeps": PLANT_SUBSTEPS, "state": plant_state(robot),
+                  "scheme": "Strang split: exact half-steps of the friction states (LuGre: bristles) around "
+                            "an explicit-midpoint rigid-body step, zero-order-hold torque"},
         "joints": [{"name": j.name, "q_min": j.q_min, "q_max": j.q_max, "qd_max": j.qd_max,
                     "tau_max": j.tau_max,
-                    "friction": {k: getattr(j.friction, k) for k in
-                                 ("sigma0", "sigma1", "sigma2", "fc", "fs", "vs", "stribeck_exponent")}}
+                    "friction": {"model": j.friction.kind, "states": j.friction.states,
+                                 "breakaway": j.friction.breakaway, **j.friction.values()}}
                    for j in robot.joints],
-        "controller": controller_metadata(robot.n),
+        "controller": controller_metadata(robot.n, nz),
         "sim": {"loops": loop_layouts(), "noise": NOISE_DOC, "noise_streams": NOISE_STREAMS,
                 "references": reference_layout()},
     }
 
 
-def controller_metadata(n: int) -> dict:
+def controller_metadata(n: int, nz: int) -> dict:
     from . import c_init, ftc_tick
     from .control_laws import param_count, param_layout, state_layout, state_names
 
     tick_params = ftc_tick.param_layout(n)
-    tick_state = ftc_tick.state_layout(n)
+    tick_state = ftc_tick.state_layout(n, nz)
+    law_state = state_layout(n, nz)
     return {"params": param_layout(n), "param_count": param_count(n),
-            "state": state_names(), "state_size": c_init.size(state_layout(n)), "state_layout": state_layout(n),
+            "state": state_names(), "state_size": c_init.size(law_state), "state_layout": law_state,
             "diag": "[e1, e2, tau_demand, saturated]", "diag_size": 4 * n,
             "tick": {"params": tick_params, "param_count": sum(e["size"] for e in tick_params),
                      "state": tick_state, "state_size": c_init.size(tick_state),
@@ -147,6 +152,7 @@ def build_programs(robot: RobotDescription, progress: Progress = None, formulati
         ("controller_step", lambda: control_laws.controller_step(model)),
         ("error_dynamics", lambda: control_laws.error_dynamics(model, programs["forward_dynamics"])),
         ("ftc_tick", lambda: ftc_tick.ftc_tick(inlined(model))),
+        ("steady_friction", lambda: dynamics.steady_friction(model)),
     ]
     if uncertain_plant.supported(model):
         builders.insert(7, ("uncertain_plant_step",

@@ -32,6 +32,10 @@ import numpy as np
 
 from ftc_input import REQUIRED, InputError, Table, read_toml
 
+from .friction import DEFAULT_MODEL, MODELS, FrictionModel
+
+Friction = FrictionModel   # a joint's friction: an instance of one of codegen.friction.MODELS
+
 __all__ = [
     "RobotFileError",
     "Friction",
@@ -46,19 +50,6 @@ __all__ = [
 class RobotFileError(InputError):
     """A robot description file is unreadable, not TOML, or fails validation
     (an ftc_input.InputError: where, field, message)."""
-
-
-@dataclass(frozen=True)
-class Friction:
-    """Joint-side LuGre friction parameters (Canudas de Wit et al. 1995)."""
-
-    sigma0: float  # bristle stiffness, N m / rad
-    sigma1: float  # bristle damping, N m s / rad
-    sigma2: float  # viscous friction, N m s / rad
-    fc: float  # Coulomb level, N m
-    fs: float  # static (stiction) level, N m
-    vs: float  # Stribeck velocity, rad / s
-    stribeck_exponent: float
 
 
 @dataclass(frozen=True)
@@ -133,8 +124,6 @@ QD_MAX = 100.0  # rad/s
 TAU_MAX = 1e5  # N m
 ARMATURE_MAX = 1e3  # kg m^2
 GRAVITY_MAX = 100.0  # m/s^2, each component
-FRICTION_MAX = {"sigma0": 1e9, "sigma1": 1e6, "sigma2": 1e6, "fc": 1e5, "fs": 1e5, "vs": 100.0,
-                "stribeck_exponent": 10.0}
 
 _IDENTIFIER = re.compile(r"[a-z][a-z0-9_]*")
 # Names end up as C identifiers and in the generated maths, so C keywords, the C maths
@@ -156,7 +145,6 @@ TOP_KEYS = ("robot", "joints")
 ROBOT_KEYS = ("name", "gravity")
 JOINT_KEYS = ("name", "a", "alpha_deg", "d", "theta_offset_deg", "mass", "com", "inertia",
               "armature", "q_min", "q_max", "qd_max", "tau_max", "friction")
-FRICTION_KEYS = ("sigma0", "sigma1", "sigma2", "fc", "fs", "vs", "stribeck_exponent")
 
 
 def _is_identifier(value: Any) -> bool:
@@ -194,17 +182,21 @@ def physical_inertia(inertia: tuple[float, ...]) -> str | None:
     return None
 
 
-def _read_friction(joint: Table, where: str) -> Friction:
-    table = joint.table("friction", FRICTION_KEYS, where=f"{where}.friction")
-    low = {"sigma0": "above", "sigma1": "low", "sigma2": "low", "fc": "above", "fs": None, "vs": "above",
-           "stribeck_exponent": "above"}
-    values = {}
-    for key in FRICTION_KEYS:
-        bound = {low[key]: 0.0} if low[key] else {}
-        values[key] = table.number(key, high=FRICTION_MAX[key], **bound)
-    if not values["fs"] >= values["fc"]:
-        table.fail("fs", f"must be >= fc ({values['fc']!r}), got {values['fs']!r}")
-    return Friction(**values)
+def _read_friction(joint: Table, where: str) -> FrictionModel:
+    """[joints.friction]: `model` (default DEFAULT_MODEL) and that model's parameters, each
+    checked against its schema (codegen.friction)."""
+    raw = joint.raw("friction")
+    kind = raw.get("model", DEFAULT_MODEL) if isinstance(raw, dict) else DEFAULT_MODEL
+    model = MODELS.get(kind) if isinstance(kind, str) else None
+    keys = ("model",) + (tuple(p.name for p in model.parameters) if model else tuple(raw))
+    table = joint.table("friction", keys, where=f"{where}.friction")
+    table.text("model", DEFAULT_MODEL, choices=tuple(MODELS))
+    values = {p.name: table.number(p.name, **p.bounds()) for p in model.parameters}
+    friction = model(**values)
+    problem = friction.check()
+    if problem:
+        table.fail(*problem)
+    return friction
 
 
 def _read_joint(raw: Any, index: int, source: str) -> Joint:

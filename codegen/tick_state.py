@@ -89,7 +89,7 @@ class JointMemory:
     """One joint's tick state, but the law's own (z_hat, f_hat, rho_hat: the law reads and
     writes it as its vector xc)."""
     encoders: Pair[EncoderMemory]
-    z_other: sp.Expr          # the non-feeding observer's LuGre bristle state
+    z_other: tuple            # the non-feeding observer's friction states (LuGre: its bristle)
     y_fed: sp.Expr            # the last valid reading fed back
     ticks_unchanged: sp.Expr  # ticks it has not changed (nfrozen)
     baseline: sp.Expr         # the observers' common injection baseline (base)
@@ -100,6 +100,7 @@ class JointMemory:
 # JointMemory's fields (but encoders) -> the layout's names; EncoderMemory's -> their stems
 JOINT_NAMES = {"z_other": "z_other", "y_fed": "y_fed", "ticks_unchanged": "nfrozen", "baseline": "base",
                "ticks_detected": "ndet", "active": "active"}
+FRICTION_FIELDS = ("z_other",)     # layout names whose entries are per friction state, not per joint
 OBSERVER_STEMS = ("q1", "q2", "d")
 ENCODER_STEMS = ("cnt", "fail", "tfail")
 CLOCK_NAME = "time"
@@ -120,14 +121,19 @@ def _blocks(s: sp.Matrix, layout: list[dict]) -> dict:
     return {e["name"]: s[e["offset"]:e["offset"] + e["size"], 0] for e in layout}
 
 
-def joint_memory(s: sp.Matrix, layout: list[dict], i: int) -> JointMemory:
-    """Joint i's view of the tick state s (`layout`: the tick's state_layout)."""
+def joint_memory(s: sp.Matrix, layout: list[dict], i: int, friction_slots: tuple[int, int] | None = None) -> JointMemory:
+    """Joint i's view of the tick state s (`layout`: the tick's state_layout; friction_slots:
+    its friction states' first index and count in z_other, default (i, 1))."""
     block = _blocks(s, layout)
+    first, count = friction_slots or (i, 1)
 
-    def value(name: str) -> sp.Expr:
+    def entry(name: str) -> sp.Matrix:
         if name not in block:
             raise ValueError(f"{WHERE} STATE: no entry {name!r} (codegen/tick_state.py reads it)")
-        return block[name][i]
+        return block[name]
+
+    def value(name: str):
+        return tuple(entry(name)[first:first + count]) if name in FRICTION_FIELDS else entry(name)[i]
     encoders = Pair(*(EncoderMemory(ObserverState(*(value(stem + t) for stem in OBSERVER_STEMS)),
                                     *(value(stem + t) for stem in ENCODER_STEMS)) for t in ENCODER_SUFFIXES))
     return JointMemory(encoders, **{field: value(name) for field, name in JOINT_NAMES.items()})
@@ -162,6 +168,8 @@ def pack_state(layout: list[dict], joints: list[JointMemory], law_state: sp.Matr
             values.append(time)
         elif name in law:
             values.extend(law[name])
+        elif name in FRICTION_FIELDS:
+            values.extend(value for joint in named for value in joint[name])
         elif name in named[0]:
             values.extend(joint[name] for joint in named)
         else:

@@ -89,7 +89,7 @@ def uncertain_plant_step(model: LagrangeModel, substeps: int) -> Program:
     n = model.robot.n
     prog = Program("uncertain_plant_step", f"One servo period of the plant with model error: plant_step "
                    "with per-link mass, inertia and friction factors (simulation hosts only)")
-    x, tau, dt, on = plant_inputs(prog, n)
+    x, tau, dt, on = plant_inputs(prog, model.robot)
     scale = prog.input("scale", 3 * n, "1", "the plant's [mass, inertia, friction] per link over the "
                        "model's (1: the model)")
     scaled = ScaledModel(model, scale[:n, 0], scale[n:2 * n, 0])

@@ -46,10 +46,10 @@ def identifier(name: str) -> str:
 
 
 def _default_friction(damping: float, friction: float):
-    from .robot_description import Friction
+    from .friction import LuGre
 
     fc = max(friction, MIN_COULOMB)
-    return Friction(sigma0=fc / PRESLIDING, sigma1=0.0, sigma2=max(damping, 0.0), fc=fc, fs=fc,
+    return LuGre(sigma0=fc / PRESLIDING, sigma1=0.0, sigma2=max(damping, 0.0), fc=fc, fs=fc,
                     vs=STRIBECK_VELOCITY, stribeck_exponent=2.0)
 
 

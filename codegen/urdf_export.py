@@ -18,6 +18,12 @@ from xml.sax.saxutils import quoteattr
 from .robot_description import RobotDescription
 
 
+
+def _dynamics_line(friction) -> str:
+    """URDF's <dynamics>: the friction model's viscous and Coulomb levels."""
+    damping, coulomb = friction.urdf_dynamics()
+    return f'    <dynamics damping="{damping!r}" friction="{coulomb!r}"/>'
+
 def _rpy(r) -> tuple[float, float, float]:
     """Roll, pitch, yaw of a rotation matrix R = Rz(yaw) Ry(pitch) Rx(roll)."""
     r = [[float(x) for x in row] for row in r]
@@ -57,7 +63,7 @@ def to_urdf(robot: RobotDescription) -> str:
             f'    <axis xyz="{_numbers(chain_joint.axis)}"/>',
             f'    <limit lower="{joint.q_min!r}" upper="{joint.q_max!r}" effort="{joint.tau_max!r}" '
             f'velocity="{joint.qd_max!r}"/>',
-            f'    <dynamics damping="{joint.friction.sigma2!r}" friction="{joint.friction.fc!r}"/>',
+            _dynamics_line(joint.friction),
             f"    <!-- armature {joint.armature!r} kg m^2 (URDF has no field for it) -->",
             "  </joint>",
         ]

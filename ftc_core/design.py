@@ -169,11 +169,18 @@ def linearize(robot, params: ControllerParams, ref_point, dt: float | None = Non
     return sys if dt is None else (sys, control.c2d(sys, dt))
 
 
+def breakaway(robot) -> np.ndarray:
+    """Per joint, N m: the largest torque its friction holds at rest (LuGre: Fs), from the
+    manifest's friction model."""
+    return np.array([j["friction"]["breakaway"] for j in robot.manifest["joints"]])
+
+
 def unknown_input_bound(robot, disturbance=None, samples: int = 256) -> np.ndarray:
     """f+ per joint, rad/s^2: the largest acceleration a torque disturbance d (per joint,
-    default 2 Fs + 10 % tau_max: friction-model error plus small unmodelled torques) can
+    default 2 Fs + 10 % tau_max, Fs the breakaway torque: friction-model error plus small
+    unmodelled torques) can
     cause, max over configurations of sum_j |M^-1_ij| d_j."""
-    fs = np.array([j["friction"]["fs"] for j in robot.manifest["joints"]])
+    fs = breakaway(robot)
     d = 2 * fs + 0.1 * robot.limits.tau_max if disturbance is None else np.asarray(disturbance, float)
     inv = np.linalg.inv(robot.mass_matrix(configurations(robot, samples)))
     return np.max(np.abs(inv) @ d, axis=0)
@@ -184,7 +191,7 @@ def own_friction_error(robot, samples: int = 256) -> np.ndarray:
     friction causes on it, max over configurations of M^-1_jj.  The other joints' friction
     errors reach both of its observers alike and cancel in their comparison; its own differs
     between two observers at different velocities."""
-    fs = np.array([j["friction"]["fs"] for j in robot.manifest["joints"]])
+    fs = breakaway(robot)
     inv = np.linalg.inv(robot.mass_matrix(configurations(robot, samples)))
     return FRICTION_UNCERTAINTY * fs * np.max(np.diagonal(inv, axis1=1, axis2=2), axis=0)
 

@@ -43,6 +43,10 @@ class Robot:
         self.name: str = self.manifest["robot"]
         self.n: int = self.manifest["nq"]
         self.nx: int = self.manifest["nx"]
+        self.nz: int = self.manifest["nz"]      # friction states, joint after joint
+        # x = [q, qd, z]: each part's slice of the plant state (manifest plant.state)
+        self.plant_slices: dict[str, slice] = {e["name"]: slice(e["offset"], e["offset"] + e["size"])
+                                               for e in self.manifest["plant"]["state"]}
         joints = self.manifest["joints"]
         self.joint_names: tuple[str, ...] = tuple(j["name"] for j in joints)
         self.limits = JointLimits(*(np.array([j[k] for j in joints])
@@ -52,8 +56,8 @@ class Robot:
         # {name without the robot prefix: function}, called as f(*inputs, out=None) (one point,
         # or k points when input 0 has a leading axis) and f.batch(...); see ftc_core/extension.c
         self.functions = extension.load(library, self.name).functions
-        self._zeros = np.zeros(self.n)
-        self._zeros.flags.writeable = False
+        self._relaxed = np.zeros(self.nz)     # friction states at rest
+        self._relaxed.flags.writeable = False
         self._rollout = self.c_function("plant_rollout")
         self._rollout.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int, ctypes.c_double,
                                   ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
@@ -240,34 +244,50 @@ class Robot:
             Joint angles, rad; k points give k results in one C call.
         qd : array_like, (n,) or (k, n)
             Joint velocities, rad/s.
-        z : array_like, (n,) or (k, n), optional
-            LuGre bristle states, rad; zeros if omitted.
+        z : array_like, (nz,) or (k, nz), optional
+            Friction states (LuGre: bristle deflections), rad; zeros if omitted.
 
         Returns
         -------
         ndarray, (3,) or (k, 3)
-            [kinetic, potential, bristle] energy in J.
+            [kinetic, potential, friction states'] energy in J (LuGre: the bristle springs').
         """
-        return self.functions["energy"](q, qd, self._zeros if z is None else z)
+        return self.functions["energy"](q, qd, self._relaxed if z is None else z)
 
     def friction(self, qd, z):
-        """The LuGre friction of every joint.
+        """The friction of every joint (its model: the robot file's, LuGre by default).
 
         Parameters
         ----------
         qd : array_like, (n,) or (k, n)
             Joint velocities, rad/s.
-        z : array_like, (n,) or (k, n)
-            LuGre bristle states, rad.
+        z : array_like, (nz,) or (k, nz)
+            Friction states (LuGre: bristle deflections), rad.
 
         Returns
         -------
         z_dot : ndarray
-            The bristle rate, rad/s.
+            The friction states' rate (LuGre: the bristles'), rad/s.
         F : ndarray
             The friction torque, N m.
         """
         return self.functions["friction"](qd, z)
+
+    def steady_friction(self, qd):
+        """The friction of every joint once its states sit at their fixed point for qd (LuGre:
+        sgn(qd) g(qd) + sigma2 qd), what an analysis of the model can count on.
+
+        Parameters
+        ----------
+        qd : array_like, (n,) or (k, n)
+            Joint velocities, rad/s.
+
+        Returns
+        -------
+        ndarray, (n,) or (k, n)
+            The friction torque, N m.
+        """
+        return self.functions["steady_friction"](qd)
 
     def forward_dynamics(self, q, qd, tau, z, friction: bool | float = True):
         """The joint accelerations M^-1 (tau - C qd - G - F), by an LDL^T solve.
@@ -280,10 +300,10 @@ class Robot:
             Joint velocities, rad/s.
         tau : array_like, (n,) or (k, n)
             Joint torques, N m.
-        z : array_like, (n,) or (k, n)
-            LuGre bristle states, rad.
+        z : array_like, (nz,) or (k, nz)
+            Friction states (LuGre: bristle deflections), rad.
         friction : bool or float, optional
-            Whether LuGre friction acts (1) or not (0).
+            Whether friction acts (1) or not (0).
 
         Returns
         -------
@@ -354,16 +374,22 @@ class Robot:
         ----------
         q : array_like, (n,)
             Joint angles, rad.
-        qd, z : array_like, (n,), optional
-            Joint velocities (rad/s) and bristle states (rad); zeros if omitted.
+        qd : array_like, (n,), optional
+            Joint velocities, rad/s; zeros if omitted.
+        z : array_like, (nz,), optional
+            Friction states (LuGre: bristle deflections), rad; zeros if omitted.
 
         Returns
         -------
         ndarray, (nx,)
-            x = [q, qd, z].
+            x = [q, qd, z] (plant_slices: each part's slice).
         """
-        parts = [q, np.zeros(self.n) if qd is None else qd, np.zeros(self.n) if z is None else z]
-        return np.concatenate([check_input(n, p, (self.n,)) for n, p in zip(("q", "qd", "z"), parts)])
+        x = np.zeros(self.nx)
+        for name, part in (("q", q), ("qd", qd), ("z", z)):
+            where = self.plant_slices[name]
+            if part is not None or name == "q":
+                x[where] = check_input(name, part, (where.stop - where.start,))
+        return x
 
 
 def load(robot: str | Path = "ed7220c", generated=()) -> Robot:

@@ -308,6 +308,7 @@ def test_a_campaign_class_of_a_new_kind_validates_and_draws(new_kinds, tmp_path)
 OTHER_MEANINGS = {
     ("campaign/metrics.py", "loe"): "the tick's rho block / FtcResult.loe",
     ("controller.py", "offset"): "the C layout's entry offset",
+    ("robot.py", "offset"): "the plant state layout's entry offset",
     ("simulate.py", "offset"): "the C layout's entry offset; SensorArrays' column",
     ("simulate.py", "loe"): "the loop's rho input",
     ("simulate.py", "gain"): "SensorArrays' column",

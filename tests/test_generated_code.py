@@ -61,7 +61,7 @@ def test_manifest_describes_every_function():
     assert manifest["source_sha256"] == hashlib.sha256(ED7220C_TOML.read_bytes()).hexdigest()
     names = {f"ed7220c_{x}" for x in ("mass_matrix", "coriolis_matrix", "gravity", "energy", "friction",
                                        "forward_dynamics", "plant_step", "uncertain_plant_step", "controller_step",
-                                       "error_dynamics", "ftc_tick")}
+                                       "error_dynamics", "ftc_tick", "steady_friction")}
     assert set(manifest["functions"]) == names
     header = (GEN / "ed7220c.h").read_text()
     init = manifest["init"]["functions"]       # the states' start values (codegen/c_init.py)

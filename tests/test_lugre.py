@@ -27,6 +27,17 @@ def test_steady_state_force_is_stribeck_curve_plus_viscous(robot):
     assert np.all(slow < p["fs"] + p["sigma2"] * 0.01 + 1e-9)
 
 
+def test_steady_friction_is_the_settled_friction_force(robot):
+    """The generated steady_friction (the model's fixed point, what the campaign's isolability
+    analysis counts on) equals the friction force once the states have settled."""
+    speeds = np.array([-0.8, -0.05, -0.01, 0.01, 0.05, 1.0])
+    v = np.tile(speeds[:, None], (1, robot.n))
+    zdot, force = settle_bristles(robot, v)
+    assert np.max(np.abs(zdot)) < 1e-9
+    np.testing.assert_allclose(robot.steady_friction(v), force, rtol=1e-7)   # the settling residual
+    assert np.all(robot.steady_friction(np.zeros(robot.n)) == 0)
+
+
 def test_presliding_displacement_shows_hysteresis_bounded_by_fs(robot):
     """x(t) = A sin(2 pi t), A half the Coulomb deflection: a spring-like loop with area, |F| <= Fs."""
     p = params(robot)

@@ -225,12 +225,6 @@ def chatter(tau: np.ndarray, window: int) -> np.ndarray:
     return np.sqrt(np.mean((tau[:, lo:lo + avg.shape[1]] - avg) ** 2, axis=1))
 
 
-def steady_friction(v: np.ndarray, f: dict) -> np.ndarray:
-    """Steady-state LuGre friction sgn(v) g(v) + sigma2 v (z at its fixed point)."""
-    g = f["fc"] + (f["fs"] - f["fc"]) * np.exp(-np.abs(v / f["vs"]) ** f["stribeck_exponent"])
-    return np.sign(v) * g + f["sigma2"] * v
-
-
 def fault_error(sensors, col: int, q: np.ndarray) -> np.ndarray:
     """The sensor fault's own reading error on the true angle q (N,), without noise."""
     e = (sensors.gain[:, col] - 1) * q + sensors.offset[:, col]
@@ -255,9 +249,10 @@ def isolable(robot, campaign, kind: str, joint: int, e: np.ndarray, q: np.ndarra
     q_read[:, joint] += e_w
     tau_max = np.array(campaign.limits["tau_max"])
     dg = np.abs(robot.gravity(q_read) - robot.gravity(q_w)) / tau_max
-    f = robot.manifest["joints"][joint]["friction"]
     de = np.gradient(e_w, dt) if e_w.size > 1 else np.zeros_like(e_w)
-    df = np.abs(steady_friction(qd_w[:, joint] + de, f) - steady_friction(qd_w[:, joint], f)) / tau_max[joint]
+    qd_read = qd_w.copy()
+    qd_read[:, joint] += de
+    df = np.abs(robot.steady_friction(qd_read)[:, joint] - robot.steady_friction(qd_w)[:, joint]) / tau_max[joint]
     visible = (dg.max(axis=1) >= campaign.detection["isolable_torque"]) | \
               (df >= campaign.detection["isolable_torque"])
     return _first_stretch(visible, int(round(campaign.detection["visible_time"] / dt))) is not None
