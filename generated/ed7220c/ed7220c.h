@@ -6,6 +6,7 @@
 
 #define ED7220C_NQ 5  /* joints */
 #define ED7220C_NX 15  /* plant state [q, qd, z] */
+#define ED7220C_NZ 5  /* friction states z, joint after joint */
 #define ED7220C_PLANT_SUBSTEPS 1
 /* initialisers, one value per joint in order waist, shoulder, elbow, wrist_pitch, wrist_roll */
 #define ED7220C_Q_MIN {-2.7053, -2.1817, -2.2689, -0.6981, -3.1416}
@@ -28,7 +29,7 @@
 #define ED7220C_P_GAMMA_RHO 35  /* 5 x 1/(N m rad): loss-of-effectiveness gain: rho_hat' = -gamma_rho tau e2 */
 #define ED7220C_P_RHO_MAX 40  /* 5 x 1: projection bound 0 <= rho_hat <= rho_max < 1 */
 #define ED7220C_P_TAU_MAX 45  /* 5 x N m: torque saturation */
-#define ED7220C_P_FRICTION_COMP 50  /* 1 x 0/1: LuGre friction compensation on */
+#define ED7220C_P_FRICTION_COMP 50  /* 1 x 0/1: friction compensation on (each joint's friction model) */
 #define ED7220C_P_ADAPT_F 51  /* 1 x 0/1: additive-fault adaptation on */
 #define ED7220C_P_ADAPT_RHO 52  /* 1 x 0/1: loss-of-effectiveness adaptation on */
 #define ED7220C_NS 106  /* ftc_tick state; offsets: */
@@ -343,6 +344,27 @@ int ed7220c_ftc_tick_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 void ed7220c_ftc_tick_casadi_version(int* major, int* minor, int* patch);
 int ed7220c_ftc_tick_casadi_int_size(void);
 int ed7220c_ftc_tick_casadi_real_size(void);
+int ed7220c_steady_friction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int ed7220c_steady_friction_checkout(void);
+void ed7220c_steady_friction_release(int mem);
+void ed7220c_steady_friction_incref(void);
+void ed7220c_steady_friction_decref(void);
+casadi_int ed7220c_steady_friction_n_in(void);
+casadi_int ed7220c_steady_friction_n_out(void);
+casadi_real ed7220c_steady_friction_default_in(casadi_int i);
+const char* ed7220c_steady_friction_name_in(casadi_int i);
+const char* ed7220c_steady_friction_name_out(casadi_int i);
+const casadi_int* ed7220c_steady_friction_sparsity_in(casadi_int i);
+const casadi_int* ed7220c_steady_friction_sparsity_out(casadi_int i);
+int ed7220c_steady_friction_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int ed7220c_steady_friction_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define ed7220c_steady_friction_SZ_ARG 1
+#define ed7220c_steady_friction_SZ_RES 1
+#define ed7220c_steady_friction_SZ_IW 0
+#define ed7220c_steady_friction_SZ_W 0
+void ed7220c_steady_friction_casadi_version(int* major, int* minor, int* patch);
+int ed7220c_steady_friction_casadi_int_size(void);
+int ed7220c_steady_friction_casadi_real_size(void);
 #ifdef __cplusplus
 } /* extern "C" */
 #endif
@@ -417,6 +439,7 @@ int ed7220c_uncertain_plant_step_batch(casadi_int count, const casadi_real** arg
 int ed7220c_controller_step_batch(casadi_int count, const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w);
 int ed7220c_error_dynamics_batch(casadi_int count, const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w);
 int ed7220c_ftc_tick_batch(casadi_int count, const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w);
+int ed7220c_steady_friction_batch(casadi_int count, const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w);
 /* controller_step's state xc (NC) before its first tick: each entry's declared start value (manifest controller.state_layout) */
 void ed7220c_controller_init(casadi_real* xc);
 /* ftc_tick's state s (NS) before its first tick from the first readings y (2 NQ, [primary, backup]) and measured velocities qd (NQ; NULL: 0): each entry's declared start value (manifest controller.tick.state) */

@@ -130,6 +130,11 @@ static int ftc_reference_records(const casadi_real* records, const casadi_real**
   return 0;
 }
 
+/* An encoder's reading of an angle: the nearest multiple of quantum (0: not quantised). */
+static casadi_real ftc_encoder(casadi_real angle, casadi_real quantum) {
+  return quantum > 0 ? quantum * floor(angle / quantum + 0.5) : angle;
+}
+
 /* io->steps servo ticks: measure (noise, quantisation), control, fault, plant. */
 int ed7220c_closed_loop(const ed7220c_closed_loop_io* io, casadi_int* iw, casadi_real* w) {
   const casadi_real* carg[ed7220c_controller_step_SZ_ARG];
@@ -152,7 +157,7 @@ int ed7220c_closed_loop(const ed7220c_closed_loop_io* io, casadi_int* iw, casadi
     const casadi_real* xc = k ? io->xc + (k - 1) * ED7220C_NC : io->xc0;
     for (i = 0; i < ED7220C_NQ; ++i) {
       casadi_real reading = x[i] + io->q_noise[k * ED7220C_NQ + i];
-      q_meas[i] = io->q_quantum > 0 ? io->q_quantum * floor(reading / io->q_quantum + 0.5) : reading;
+      q_meas[i] = ftc_encoder(reading, io->q_quantum);
       v_meas[i] = x[ED7220C_NQ + i] + io->v_noise[k * ED7220C_NQ + i];
     }
     carg[0] = q_meas; carg[1] = v_meas; carg[2] = io->ref + k * 3 * ED7220C_NQ;
@@ -193,7 +198,7 @@ int ed7220c_ftc_loop(const ed7220c_ftc_loop_io* io, casadi_int* iw, casadi_real*
     for (i = 0; i < 2 * ED7220C_NQ; ++i) {
       casadi_int at = k * 2 * ED7220C_NQ + i;
       casadi_real reading = io->gain[at] * (x[i % ED7220C_NQ] + io->noise[at]) + io->offset[at];
-      if (io->q_quantum > 0) reading = io->q_quantum * floor(reading / io->q_quantum + 0.5);
+      reading = ftc_encoder(reading, io->q_quantum);
       if (io->stuck[at] > 0.5) reading = k ? y[i - 2 * ED7220C_NQ] : io->y0 ? io->y0[i] : x[i % ED7220C_NQ];
       y[i] = io->invalid[at] > 0.5 ? NAN : reading;
     }
@@ -418,6 +423,22 @@ int ed7220c_ftc_tick_batch(casadi_int count, const casadi_real** arg, casadi_rea
     r[1] = res[1] + k * 106;
     r[2] = res[2] + k * 70;
     if (ed7220c_ftc_tick(a, r, iw, w, 0)) return 1;
+  }
+  return 0;
+}
+
+/* ed7220c_steady_friction at count points: input i and output j hold count consecutive blocks. */
+int ed7220c_steady_friction_batch(casadi_int count, const casadi_real** arg, casadi_real** res,
+    casadi_int* iw, casadi_real* w) {
+  const casadi_real* a[ed7220c_steady_friction_SZ_ARG];
+  casadi_real* r[ed7220c_steady_friction_SZ_RES];
+  casadi_int k, i;
+  for (i = 0; i < ed7220c_steady_friction_SZ_ARG; ++i) a[i] = 0;
+  for (i = 0; i < ed7220c_steady_friction_SZ_RES; ++i) r[i] = 0;
+  for (k = 0; k < count; ++k) {
+    a[0] = arg[0] + k * 5;
+    r[0] = res[0] + k * 5;
+    if (ed7220c_steady_friction(a, r, iw, w, 0)) return 1;
   }
   return 0;
 }

@@ -6,6 +6,7 @@
 
 #define UR5_NQ 6  /* joints */
 #define UR5_NX 18  /* plant state [q, qd, z] */
+#define UR5_NZ 6  /* friction states z, joint after joint */
 #define UR5_PLANT_SUBSTEPS 1
 /* initialisers, one value per joint in order shoulder_pan_joint, shoulder_lift_joint, elbow_joint, wrist_1_joint, wrist_2_joint, wrist_3_joint */
 #define UR5_Q_MIN {-6.28318530718, -6.28318530718, -3.14159265359, -6.28318530718, -6.28318530718, -6.28318530718}
@@ -28,7 +29,7 @@
 #define UR5_P_GAMMA_RHO 42  /* 6 x 1/(N m rad): loss-of-effectiveness gain: rho_hat' = -gamma_rho tau e2 */
 #define UR5_P_RHO_MAX 48  /* 6 x 1: projection bound 0 <= rho_hat <= rho_max < 1 */
 #define UR5_P_TAU_MAX 54  /* 6 x N m: torque saturation */
-#define UR5_P_FRICTION_COMP 60  /* 1 x 0/1: LuGre friction compensation on */
+#define UR5_P_FRICTION_COMP 60  /* 1 x 0/1: friction compensation on (each joint's friction model) */
 #define UR5_P_ADAPT_F 61  /* 1 x 0/1: additive-fault adaptation on */
 #define UR5_P_ADAPT_RHO 62  /* 1 x 0/1: loss-of-effectiveness adaptation on */
 #define UR5_NS 127  /* ftc_tick state; offsets: */
@@ -322,6 +323,27 @@ int ur5_ftc_tick_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *
 void ur5_ftc_tick_casadi_version(int* major, int* minor, int* patch);
 int ur5_ftc_tick_casadi_int_size(void);
 int ur5_ftc_tick_casadi_real_size(void);
+int ur5_steady_friction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int ur5_steady_friction_checkout(void);
+void ur5_steady_friction_release(int mem);
+void ur5_steady_friction_incref(void);
+void ur5_steady_friction_decref(void);
+casadi_int ur5_steady_friction_n_in(void);
+casadi_int ur5_steady_friction_n_out(void);
+casadi_real ur5_steady_friction_default_in(casadi_int i);
+const char* ur5_steady_friction_name_in(casadi_int i);
+const char* ur5_steady_friction_name_out(casadi_int i);
+const casadi_int* ur5_steady_friction_sparsity_in(casadi_int i);
+const casadi_int* ur5_steady_friction_sparsity_out(casadi_int i);
+int ur5_steady_friction_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int ur5_steady_friction_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define ur5_steady_friction_SZ_ARG 1
+#define ur5_steady_friction_SZ_RES 1
+#define ur5_steady_friction_SZ_IW 0
+#define ur5_steady_friction_SZ_W 0
+void ur5_steady_friction_casadi_version(int* major, int* minor, int* patch);
+int ur5_steady_friction_casadi_int_size(void);
+int ur5_steady_friction_casadi_real_size(void);
 #ifdef __cplusplus
 } /* extern "C" */
 #endif
@@ -395,6 +417,7 @@ int ur5_plant_step_batch(casadi_int count, const casadi_real** arg, casadi_real*
 int ur5_controller_step_batch(casadi_int count, const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w);
 int ur5_error_dynamics_batch(casadi_int count, const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w);
 int ur5_ftc_tick_batch(casadi_int count, const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w);
+int ur5_steady_friction_batch(casadi_int count, const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w);
 /* controller_step's state xc (NC) before its first tick: each entry's declared start value (manifest controller.state_layout) */
 void ur5_controller_init(casadi_real* xc);
 /* ftc_tick's state s (NS) before its first tick from the first readings y (2 NQ, [primary, backup]) and measured velocities qd (NQ; NULL: 0): each entry's declared start value (manifest controller.tick.state) */

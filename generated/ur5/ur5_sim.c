@@ -130,6 +130,11 @@ static int ftc_reference_records(const casadi_real* records, const casadi_real**
   return 0;
 }
 
+/* An encoder's reading of an angle: the nearest multiple of quantum (0: not quantised). */
+static casadi_real ftc_encoder(casadi_real angle, casadi_real quantum) {
+  return quantum > 0 ? quantum * floor(angle / quantum + 0.5) : angle;
+}
+
 /* io->steps servo ticks: measure (noise, quantisation), control, fault, plant. */
 int ur5_closed_loop(const ur5_closed_loop_io* io, casadi_int* iw, casadi_real* w) {
   const casadi_real* carg[ur5_controller_step_SZ_ARG];
@@ -152,7 +157,7 @@ int ur5_closed_loop(const ur5_closed_loop_io* io, casadi_int* iw, casadi_real* w
     const casadi_real* xc = k ? io->xc + (k - 1) * UR5_NC : io->xc0;
     for (i = 0; i < UR5_NQ; ++i) {
       casadi_real reading = x[i] + io->q_noise[k * UR5_NQ + i];
-      q_meas[i] = io->q_quantum > 0 ? io->q_quantum * floor(reading / io->q_quantum + 0.5) : reading;
+      q_meas[i] = ftc_encoder(reading, io->q_quantum);
       v_meas[i] = x[UR5_NQ + i] + io->v_noise[k * UR5_NQ + i];
     }
     carg[0] = q_meas; carg[1] = v_meas; carg[2] = io->ref + k * 3 * UR5_NQ;
@@ -194,7 +199,7 @@ int ur5_ftc_loop(const ur5_ftc_loop_io* io, casadi_int* iw, casadi_real* w) {
     for (i = 0; i < 2 * UR5_NQ; ++i) {
       casadi_int at = k * 2 * UR5_NQ + i;
       casadi_real reading = io->gain[at] * (x[i % UR5_NQ] + io->noise[at]) + io->offset[at];
-      if (io->q_quantum > 0) reading = io->q_quantum * floor(reading / io->q_quantum + 0.5);
+      reading = ftc_encoder(reading, io->q_quantum);
       if (io->stuck[at] > 0.5) reading = k ? y[i - 2 * UR5_NQ] : io->y0 ? io->y0[i] : x[i % UR5_NQ];
       y[i] = io->invalid[at] > 0.5 ? NAN : reading;
     }
@@ -400,6 +405,22 @@ int ur5_ftc_tick_batch(casadi_int count, const casadi_real** arg, casadi_real** 
     r[1] = res[1] + k * 127;
     r[2] = res[2] + k * 84;
     if (ur5_ftc_tick(a, r, iw, w, 0)) return 1;
+  }
+  return 0;
+}
+
+/* ur5_steady_friction at count points: input i and output j hold count consecutive blocks. */
+int ur5_steady_friction_batch(casadi_int count, const casadi_real** arg, casadi_real** res,
+    casadi_int* iw, casadi_real* w) {
+  const casadi_real* a[ur5_steady_friction_SZ_ARG];
+  casadi_real* r[ur5_steady_friction_SZ_RES];
+  casadi_int k, i;
+  for (i = 0; i < ur5_steady_friction_SZ_ARG; ++i) a[i] = 0;
+  for (i = 0; i < ur5_steady_friction_SZ_RES; ++i) r[i] = 0;
+  for (k = 0; k < count; ++k) {
+    a[0] = arg[0] + k * 6;
+    r[0] = res[0] + k * 6;
+    if (ur5_steady_friction(a, r, iw, w, 0)) return 1;
   }
   return 0;
 }
