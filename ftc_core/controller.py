@@ -1,127 +1,224 @@
-"""Controller parameters: the vector the generated controller_step reads, by name.
+"""Controller parameters: the vectors the generated controller_step and ftc_tick read, by name.
 
-The layout (name, offset, size, unit) comes from the manifest, so firmware and Python
-agree by construction.  Default gains come from design.gains_for_bandwidth.
+ControllerParams and TickParams are not typed here: they are built, when this module is
+imported, from the parameter layouts of the manifest (controller.params and
+controller.tick.params, declared once in codegen/control_laws.py and codegen/tick_state.py).
+Each entry (name, size, unit, doc) becomes a field: an array of one value per joint where the
+entry is nq long, a scalar where it is 1 long (bool for the unit "0/1", int for "ticks", float
+otherwise), documented with the entry's meaning and unit.  The layouts come from a built-in
+model's manifest (every model has the same names; `vector` checks that the robot's layout is the
+one the class was built from, so a model of another codegen is refused in one line).
+
+The manifest does not carry the scalars' defaults and the bounds `vector` checks yet (issue 14
+asks for both with each entry's declaration): they are NOT_IN_MANIFEST below, and an entry's own
+"default" or "bounds" in the manifest takes their place.  Default gains come from
+design.gains_for_bandwidth, the tick's from design.tick_params.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+import json
+from dataclasses import dataclass, field, make_dataclass, replace
 
 import numpy as np
 
-JOINT_FIELDS = ("k1", "k2", "inertia", "lam", "gamma_f", "leak_f", "f_max", "gamma_rho", "rho_max",
-                "tau_max")
-FLAG_FIELDS = ("friction_comp", "adapt_f", "adapt_rho")
+from . import locate
+
+_SCALAR_TYPES = {"0/1": bool, "ticks": int}      # by unit; any other unit: float
+_BOUND_TEXT = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}
+REQUIRED = object()                               # an entry without a default
+
+# What the manifest does not carry yet: each scalar's default, and the bounds (gt, ge, lt, le)
+# the Lyapunov proof, the projections and the tick assume.  An entry that is neither here nor
+# given a default by the manifest is required; without bounds only its finiteness is checked.
+# tests/test_state_layout.py allows parameter names in ftc_core only here, and only while the
+# manifest's entry lacks the "default" or "bounds" given.
+NOT_IN_MANIFEST = {
+    "k1": {"bounds": {"gt": 0}}, "k2": {"bounds": {"gt": 0}}, "inertia": {"bounds": {"gt": 0}},
+    "lam": {"bounds": {"ge": 0}}, "gamma_f": {"bounds": {"ge": 0}}, "leak_f": {"bounds": {"ge": 0}},
+    "f_max": {"bounds": {"ge": 0}}, "gamma_rho": {"bounds": {"ge": 0}},
+    "rho_max": {"bounds": {"ge": 0, "lt": 1}}, "tau_max": {"bounds": {"gt": 0}},
+    "friction_comp": {"default": True}, "adapt_f": {"default": True}, "adapt_rho": {"default": False},
+    "obs_l1": {"bounds": {"gt": 0}}, "obs_l2": {"bounds": {"gt": 0}}, "obs_l3": {"bounds": {"ge": 0}},
+    "thr_residual": {"bounds": {"gt": 0}}, "thr_disagree": {"bounds": {"gt": 0}},
+    "thr_injection": {"bounds": {"gt": 0}}, "thr_model": {"bounds": {"gt": 0}},
+    "persistence": {"default": 5, "bounds": {"ge": 1}}, "evidence_window": {"default": 100},
+    "frozen_ticks": {"default": 50, "bounds": {"ge": 1}}, "baseline_tau": {"default": 0.02, "bounds": {"gt": 0}},
+    "super_twisting": {"default": False}, "sensor_ftc": {"default": True},
+}
 
 
-def _with(params, joint_fields, n: int, changes: dict):
+@dataclass(frozen=True)
+class Entry:
+    """One parameter of a layout, as the runtime reads it from the manifest."""
+
+    name: str
+    unit: str
+    doc: str
+    per_joint: bool               # nq values (an array field), else one (a scalar field)
+    kind: type                    # the field's type: np.ndarray, or bool / int / float
+    default: object = REQUIRED
+    bounds: dict = field(default_factory=dict)   # {"gt" | "ge" | "lt" | "le": value}
+
+
+def reference_manifest() -> tuple[dict, str]:
+    """(manifest, where) of the built-in model the parameter classes are built from."""
+    root = locate.model_roots()[-1]
+    for path in sorted(root.glob("*/manifest.json")):
+        manifest = json.loads(path.read_text())
+        if manifest.get("nq", 0) >= 2:           # with one joint, per-joint entries look like scalars
+            return manifest, str(path)
+    raise RuntimeError(f"ftc_core.controller: no built-in model with 2 or more joints in {root} to read "
+                       "the parameter layouts (controller.params) from")
+
+
+def entries_of(layout: list[dict], nq: int, where: str) -> tuple[Entry, ...]:
+    """The runtime's view of a manifest parameter layout."""
+    out = []
+    for e in layout:
+        if e["size"] not in (1, nq):
+            raise ValueError(f"{where}: parameter '{e['name']}': size {e['size']} is neither nq = {nq} nor 1")
+        per_joint = e["size"] == nq
+        extra = NOT_IN_MANIFEST.get(e["name"], {})
+        default = e.get("default", extra.get("default", REQUIRED))
+        kind = np.ndarray if per_joint else _SCALAR_TYPES.get(e["unit"], float)
+        if default is not REQUIRED and not per_joint:
+            default = kind(default)
+        out.append(Entry(e["name"], e["unit"], e["doc"], per_joint, kind, default,
+                         dict(e.get("bounds", extra.get("bounds", {})))))
+    return tuple(out)
+
+
+def _doc_lines(entries) -> list[str]:
+    lines = []
+    for e in entries:
+        shape = "ndarray, (n,)" if e.per_joint else e.kind.__name__
+        default = "" if e.default is REQUIRED else f", optional (default {e.default!r})"
+        bounds = "".join(f", {_BOUND_TEXT[k]} {v:g}" for k, v in e.bounds.items())
+        lines += [f"{e.name} : {shape}{default}", f"    {e.doc} [{e.unit}{bounds}]"]
+    return lines
+
+
+class _Packer:
+    """Packs a parameter object into a layout's vector, checking every value: size, finiteness and
+    bounds, vectorised over the whole vector (the arrays of bounds are made once per layout)."""
+
+    def __init__(self, entries: tuple[Entry, ...], layout: list[dict], labels: list[str], where: str):
+        names = [e["name"] for e in layout]
+        if names != [e.name for e in entries]:
+            built = [e.name for e in entries]
+            extra, missing = sorted(set(names) - set(built)), sorted(set(built) - set(names))
+            differ = f"extra {extra}, missing {missing}" if extra or missing else "another order"
+            raise ValueError(f"manifest {where}: {differ} against the layout ftc_core's parameters were built from "
+                             f"({_WHERE}): a model of another codegen, regenerate it")
+        self.layout, self.entries, self.labels = layout, entries, labels
+        self.sizes = [e["size"] for e in layout]
+        self.size = sum(self.sizes)
+        self.starts = np.cumsum([0] + self.sizes[:-1])
+        if any(e["offset"] != s for e, s in zip(layout, self.starts)):
+            raise ValueError(f"{where}: parameter offsets are not consecutive")
+        limit = {k: np.full(self.size, np.inf if k in ("lt", "le") else -np.inf) for k in _BOUND_TEXT}
+        for entry, start, size in zip(entries, self.starts, self.sizes):
+            for k, v in entry.bounds.items():
+                limit[k][start:start + size] = v
+        self.gt, self.ge, self.lt, self.le = (limit[k] for k in ("gt", "ge", "lt", "le"))
+
+    def pack(self, values: list) -> np.ndarray:
+        parts = [np.asarray(v, dtype=float).reshape(-1) for v in values]
+        if any(part.size != size for part, size in zip(parts, self.sizes)):
+            self._fail(values, parts)
+        p = np.concatenate(parts)
+        if not (np.isfinite(p).all() and (p > self.gt).all() and (p >= self.ge).all() and (p < self.lt).all()
+                and (p <= self.le).all()):
+            self._fail(values, parts)
+        return p
+
+    def _fail(self, values, parts):
+        """Raise the one-line error of the first entry that is wrong."""
+        for entry, label, value, part, size in zip(self.entries, self.labels, values, parts, self.sizes):
+            if part.size != size or not np.all(np.isfinite(part)):
+                raise ValueError(f"{label} parameter '{entry.name}': expected {size} finite values, got {part}")
+            for k, v in entry.bounds.items():
+                ok = {"gt": part > v, "ge": part >= v, "lt": part < v, "le": part <= v}[k]
+                if not np.all(ok):
+                    raise ValueError(f"{label} parameter '{entry.name}': must be {_BOUND_TEXT[k]} {v:g}, got {value}")
+        raise AssertionError("unreachable")          # pragma: no cover
+
+
+def _packer(cls, layout: list[dict]) -> _Packer:
+    """The class's packer for `layout` (a robot's manifest list), made once per layout."""
+    packer = cls._packers.get(id(layout))
+    if packer is None or packer.layout is not layout:
+        if len(cls._packers) >= 64:
+            cls._packers.clear()
+        packer = cls._packers[id(layout)] = _Packer(cls._entries, layout, cls._labels, cls._where)
+    return packer
+
+
+def _with(self, **changes):
     """replace() with per-joint fields given as scalars or sequences broadcast to n values."""
-    fixed = {k: (np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy() if k in joint_fields else v)
+    n = np.size(getattr(self, next(e.name for e in self._own if e.per_joint)))
+    fixed = {k: (np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy() if k in self._joint_fields else v)
              for k, v in changes.items()}
-    return replace(params, **fixed)
+    return replace(self, **fixed)
 
 
-@dataclass(frozen=True)
-class ControllerParams:
-    """Per-joint arrays (see the manifest's controller.params for units) and on/off flags."""
-
-    k1: np.ndarray
-    k2: np.ndarray
-    inertia: np.ndarray
-    lam: np.ndarray
-    gamma_f: np.ndarray
-    leak_f: np.ndarray
-    f_max: np.ndarray
-    gamma_rho: np.ndarray
-    rho_max: np.ndarray
-    tau_max: np.ndarray
-    friction_comp: bool = True
-    adapt_f: bool = True
-    adapt_rho: bool = False
-
-    def with_(self, **changes) -> "ControllerParams":
-        """A copy with some fields changed (scalars broadcast to every joint)."""
-        return _with(self, JOINT_FIELDS, self.k1.size, changes)
-
-    def vector(self, layout: list[dict]) -> np.ndarray:
-        """Pack into the generated controller's parameter vector, checking every value."""
-        size = sum(e["size"] for e in layout)
-        p = np.empty(size)
-        for entry in layout:
-            value = np.asarray(getattr(self, entry["name"]), dtype=float).reshape(-1)
-            if value.size != entry["size"] or not np.all(np.isfinite(value)):
-                raise ValueError(f"controller parameter '{entry['name']}': expected {entry['size']} "
-                                 f"finite values, got {value}")
-            p[entry["offset"]:entry["offset"] + entry["size"]] = value
-        self.check()
-        return p
-
-    def check(self) -> None:
-        """Signs and ranges the Lyapunov proof and the projections assume."""
-        for name in ("k1", "k2", "inertia", "tau_max"):
-            if np.any(getattr(self, name) <= 0):
-                raise ValueError(f"controller parameter '{name}': must be > 0, got {getattr(self, name)}")
-        for name in ("lam", "gamma_f", "leak_f", "f_max", "gamma_rho", "rho_max"):
-            if np.any(getattr(self, name) < 0):
-                raise ValueError(f"controller parameter '{name}': must be >= 0, got {getattr(self, name)}")
-        if np.any(self.rho_max >= 1):
-            raise ValueError(f"controller parameter 'rho_max': must be < 1, got {self.rho_max}")
+def _make(name: str, doc: str, entries: tuple[Entry, ...], where: str, namespace: dict, first=()) -> type:
+    own = tuple(e for e in entries if not any(e.name == c.name for c in getattr(first, "_entries", ())))
+    fields = ([("controller", first)] if first else []) + [
+        (e.name, e.kind) if e.default is REQUIRED else (e.name, e.kind, field(default=e.default)) for e in own]
+    params = "\n".join((["controller : ControllerParams", "    The law's parameters (the layout's first entries)."]
+                        if first else []) + _doc_lines(own))
+    cls = make_dataclass(name, fields, frozen=True, namespace={
+        **namespace, "__doc__": f"{doc}\n\nParameters\n----------\n{params}\n",
+        "_entries": entries, "_own": own, "_where": where, "_packers": {},
+        "_labels": ["controller" if first and e not in own else "tick" if first else "controller" for e in entries],
+        "_joint_fields": frozenset(e.name for e in own if e.per_joint),
+        "with_": _with})
+    cls.__module__ = __name__                      # (make_dataclass's module= is Python 3.12's)
+    cls.with_.__doc__ = "A copy with some fields changed (scalars broadcast to every joint)."
+    return cls
 
 
-TICK_JOINT_FIELDS = ("obs_l1", "obs_l2", "obs_l3", "thr_residual", "thr_disagree", "thr_injection",
-                     "thr_model", "linear_range", "range_margin", "range_jump", "adapt_deadzone")
+_MANIFEST, _WHERE = reference_manifest()
+_CONTROLLER_ENTRIES = entries_of(_MANIFEST["controller"]["params"], _MANIFEST["nq"], f"{_WHERE} controller.params")
+_TICK_ENTRIES = entries_of(_MANIFEST["controller"]["tick"]["params"], _MANIFEST["nq"],
+                           f"{_WHERE} controller.tick.params")
 
 
-@dataclass(frozen=True)
-class TickParams:
-    """Parameters of the firmware tick: the controller's, then observer and isolation ones.
+def _controller_vector(self, layout: list[dict]) -> np.ndarray:
+    """Pack into the generated controller's parameter vector (the manifest's controller.params),
+    checking every value: its size, finiteness and bounds."""
+    return _packer(type(self), layout).pack([getattr(self, e.name) for e in self._entries])
 
-    Defaults (design.tick_params): a linear extended-state observer per encoder with its
-    poles at -80 rad/s, thresholds derived from the encoder resolution and noise (detection,
-    the adaptation dead zone) and from the model's uncertainty (blame), 5 consecutive blamed
-    ticks (5 ms) to latch an encoder.  design.tick_params(..., threshold=0.22, observer="super_twisting") is the paper's
-    configuration."""
 
-    controller: ControllerParams
-    obs_l1: np.ndarray
-    obs_l2: np.ndarray
-    obs_l3: np.ndarray
-    thr_residual: np.ndarray
-    thr_disagree: np.ndarray
-    thr_injection: np.ndarray
-    thr_model: np.ndarray
-    linear_range: np.ndarray
-    range_margin: np.ndarray
-    range_jump: np.ndarray
-    adapt_deadzone: np.ndarray
-    persistence: int = 5
-    evidence_window: int = 100
-    frozen_ticks: int = 50
-    baseline_tau: float = 0.02
-    super_twisting: bool = False
-    sensor_ftc: bool = True
+ControllerParams = _make(
+    "ControllerParams",
+    "The control law's parameters, one field per entry of the manifest's controller.params: per-joint "
+    "arrays and on/off flags.",
+    _CONTROLLER_ENTRIES, "controller.params",
+    {"vector": _controller_vector})
 
-    def with_(self, **changes) -> "TickParams":
-        """A copy with some fields changed (scalars broadcast to every joint)."""
-        return _with(self, TICK_JOINT_FIELDS, self.obs_l1.size, changes)
 
-    def vector(self, layout: list[dict]) -> np.ndarray:
-        own = {e["name"] for e in layout} - set(JOINT_FIELDS) - set(FLAG_FIELDS)
-        base = [e for e in layout if e["name"] not in own]
-        p = np.empty(sum(e["size"] for e in layout))
-        p[:sum(e["size"] for e in base)] = self.controller.vector(base)
-        for entry in layout:
-            if entry["name"] in own:
-                value = np.asarray(getattr(self, entry["name"]), dtype=float).reshape(-1)
-                if value.size != entry["size"] or not np.all(np.isfinite(value)):
-                    raise ValueError(f"tick parameter '{entry['name']}': expected {entry['size']} finite "
-                                     f"values, got {value}")
-                p[entry["offset"]:entry["offset"] + entry["size"]] = value
-        for name in ("obs_l1", "obs_l2", "thr_residual", "thr_disagree", "thr_injection", "thr_model"):
-            if np.any(getattr(self, name) <= 0):
-                raise ValueError(f"tick parameter '{name}': must be > 0, got {getattr(self, name)}")
-        if np.any(self.obs_l3 < 0):
-            raise ValueError(f"tick parameter 'obs_l3': must be >= 0, got {self.obs_l3}")
-        if self.persistence < 1 or self.frozen_ticks < 1 or self.baseline_tau <= 0:
-            raise ValueError("tick parameters 'persistence' >= 1, 'frozen_ticks' >= 1 and 'baseline_tau' > 0 required")
-        return p
+def _tick_vector(self, layout: list[dict]) -> np.ndarray:
+    """Pack into the firmware tick's parameter vector (the manifest's controller.tick.params: the
+    controller's entries, then the tick's own), checking every value as ControllerParams.vector."""
+    law = self.controller
+    values = [getattr(law, e.name) for e in self._entries[:len(self._entries) - len(self._own)]]
+    return _packer(type(self), layout).pack(values + [getattr(self, e.name) for e in self._own])
+
+
+if [e.name for e in _TICK_ENTRIES[:len(_CONTROLLER_ENTRIES)]] != [e.name for e in _CONTROLLER_ENTRIES]:
+    raise ValueError(f"{_WHERE}: controller.tick.params does not start with controller.params")
+
+TickParams = _make(
+    "TickParams",
+    "Parameters of the firmware tick: the controller's, then observer and isolation ones, one field per "
+    "entry of the manifest's controller.tick.params.\n\n"
+    "Defaults (design.tick_params): a linear extended-state observer per encoder with its poles at "
+    "-80 rad/s, thresholds derived from the encoder resolution and noise (detection, the adaptation "
+    "dead zone) and from the model's uncertainty (blame), 5 consecutive blamed ticks (5 ms) to latch an "
+    "encoder.  design.tick_params(..., threshold=0.22, observer=\"super_twisting\") is the paper's "
+    "configuration.",
+    _TICK_ENTRIES, "controller.tick.params",
+    {"vector": _tick_vector},
+    first=ControllerParams)
