@@ -55,13 +55,52 @@ def reference_records(robot, references) -> np.ndarray | None:
 
 def _reference_input(robot, references, t: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
     """(ref, records): an array the loop writes the references into (row 0 filled here, for the
-    initial state) and their records; or ref evaluated here and None."""
+    initial state, by the loop's own evaluation: a 0-tick <robot>_closed_loop call) and their
+    records; or ref evaluated here and None."""
     records = reference_records(robot, references)
     if records is None:
         return np.ascontiguousarray(reference_array(references, t)), None
     ref = np.empty((t.size, 3 * robot.n))
-    ref[0] = reference_array(references, t[:1])[0]
+    _reference_start(robot, ref, records)
     return ref, records
+
+
+def _reference_start(robot, ref: np.ndarray, records: np.ndarray) -> None:
+    """ref[0], the references at t = 0, written by <robot>_closed_loop from the records in a call of
+    0 ticks (it writes row `steps` of ref after its loop, and reads nothing else).  The io struct
+    and the raw C function are made once per robot (not the robot's closed_loop: a view of the
+    robot that times or marks its loops, bench/loop_view.py, sees only the run's own call)."""
+    cache = robot.__dict__.setdefault("_io_structs", {})
+    if "reference_start" not in cache:
+        fn = robot.c_function("closed_loop")
+        fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+        cache["reference_start"] = fn, io_struct(robot, "closed_loop")()       # every field 0 / NULL
+    fn, io = cache["reference_start"]
+    io.ref, io.ref_spec = ref.ctypes.data, records.ctypes.data
+    try:
+        status = fn(ctypes.byref(io), robot._loop_iw.ctypes.data, robot._loop_w.ctypes.data)
+    finally:
+        io.ref = io.ref_spec = None
+    if status:
+        raise RuntimeError(f"{robot.name}_closed_loop returned an error ({status}) on the reference records")
+
+
+_ZEROS: dict = {}           # shape -> a read-only array of zeros, shared by the runs without actuator faults
+
+
+def _fault_input(faults, t: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """fault_arrays(faults, t, n), C-contiguous float64; without faults both are one shared
+    read-only array of zeros (made once per shape: no fresh fill per run)."""
+    if not faults:
+        shape = (t.size, n)
+        if shape not in _ZEROS:
+            if len(_ZEROS) >= 8:
+                _ZEROS.clear()
+            zeros = np.zeros(shape)
+            zeros.setflags(write=False)
+            _ZEROS[shape] = zeros
+        return _ZEROS[shape], _ZEROS[shape]
+    return tuple(np.ascontiguousarray(a, dtype=float) for a in fault_arrays(faults, t, n))
 
 
 def _noise_input(seed, rows: int, std: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
@@ -108,8 +147,8 @@ class SimulationResult:
     ref: np.ndarray          # (N + 1, 3n) [q_d, qd_d, qdd_d]
     xc: np.ndarray           # (N + 1, NC) controller state (layout: xc_layout)
     tau: np.ndarray          # (N, n) commanded torque
-    fault_torque: np.ndarray  # (N, n) true additive fault
-    loe: np.ndarray          # (N, n) true loss of effectiveness
+    fault_torque: np.ndarray  # (N, n) true additive fault (read-only zeros when the run had no faults)
+    loe: np.ndarray          # (N, n) true loss of effectiveness (likewise)
     diag: np.ndarray         # (N, 4n) [e1, e2, tau_demand, saturated]
     faults: tuple[ActuatorFault, ...]
     params: ControllerParams
@@ -237,7 +276,7 @@ def simulate(robot, references: Sequence, duration: float, params: ControllerPar
     n, steps = robot.n, int(round(duration / dt))
     t = dt * np.arange(steps + 1)
     ref, records = _reference_input(robot, references, t)
-    f_add, loe = fault_arrays(faults, t[:-1], n)
+    f_add, loe = _fault_input(faults, t[:-1], n)
     q_noise, q_std = _noise_input(seed, steps, np.full(n, float(q_noise_std)))
     v_noise, v_std = _noise_input(seed, steps, np.full(n, float(v_noise_std)))
     x = np.empty((steps + 1, robot.nx))
@@ -246,7 +285,6 @@ def simulate(robot, references: Sequence, duration: float, params: ControllerPar
     xc[0] = robot.controller_init()
     tau, diag = np.empty((steps, n)), np.empty((steps, 4 * n))
     p = params.vector(robot.manifest["controller"]["params"])
-    f_add, loe = (np.ascontiguousarray(a, dtype=float) for a in (f_add, loe))
     io = _fill(io_struct(robot, "closed_loop"), steps=steps, dt=dt, friction=float(friction),
                q_quantum=q_quantum, x0=x, xc0=xc, p=p, ref=ref, ref_spec=records, f_add=f_add, loe=loe,
                q_noise=q_noise, v_noise=v_noise, noise_seed=seed, q_noise_std=q_std, v_noise_std=v_std,
@@ -369,7 +407,7 @@ def simulate_ftc(robot, references: Sequence, duration: float, params, *, dt: fl
         raise ValueError(f"argument 'start': tick {k0!r} of a run of {head.tau.shape[0]} ticks, "
                          f"need 0 <= k < {steps}")
     ref, records = (head.ref, None) if head is not None else _reference_input(robot, references, t)
-    f_add, loe = fault_arrays(faults, t[:-1], n)
+    f_add, loe = _fault_input(faults, t[:-1], n)
     sensors = sensor_arrays(sensor_faults, t[:-1], n)
     std = np.broadcast_to(np.asarray(noise_std, dtype=float), (2,))
     encoder_noise, drawn_std = (head.encoder_noise, None) if head is not None else \
@@ -381,7 +419,6 @@ def simulate_ftc(robot, references: Sequence, duration: float, params, *, dt: fl
     y, tau = np.empty((steps, 2 * n)), np.empty((steps, n))
     diag = np.empty((steps, tick["diag_size"]))
     p = params.vector(tick["params"])
-    f_add, loe = (np.ascontiguousarray(a, dtype=float) for a in (f_add, loe))
     if head is not None:
         _continue(head, k0, sensor_arrays(head.sensor_faults, t[:k0], n), f_add, loe, sensors, x, s, y, tau, diag)
     run_ftc_loop(robot, k0, dt=dt, friction=friction, q_quantum=q_quantum, p=p, plant_scale=plant_scale, ref=ref,
