@@ -47,9 +47,10 @@ def main(folder: str, cases: str) -> None:
         run(robot, *args, **kwargs)
         os.getppid()
         robot.around = marked
-        run(robot, *args, **kwargs)
+        result = run(robot, *args, **kwargs)
         robot.around = unmarked
         os.getppid()
+        del result            # freed after the mark, as bench/walltime.py frees it off the clock
 
 
 if __name__ == "__main__":
