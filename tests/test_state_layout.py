@@ -260,3 +260,165 @@ def test_each_state_entry_is_declared_once_in_codegen():
                         lists.append(f"{path.name}:{node.lineno}: {node.value!r}")
     assert set(rows) == names and all(len(where) == 1 for where in rows.values()), rows
     assert not lists, lists
+
+
+# ---- the parameter layouts: declared in codegen, the runtime's classes built from the manifest --
+from codegen import tick_state  # noqa: E402
+from ftc_core import controller  # noqa: E402
+from ftc_core.simulate import io_struct  # noqa: E402
+
+PARAM_NAMES = {name for name, _, _ in control_laws.JOINT_PARAMS + control_laws.FLAG_PARAMS
+               + tick_state.TICK_JOINT_PARAMS + tick_state.TICK_FLAG_PARAMS}
+# The runtime's parameter modules: no parameter name typed in them at all (but NOT_IN_MANIFEST).
+PARAMETER_MODULES = ("ftc_core/controller.py", "ftc_core/simulate.py")
+# Elsewhere in ftc_core, lists of names that are a file format's keys (scenario, campaign, panel
+# switches), not the layout: the ones found when the classes were made from the manifest, for their
+# owners to read from the manifest; no other file may list two or more parameter names.
+FORMAT_KEYS = {
+    "ftc_core/campaign/execute.py": {"adapt_f", "adapt_rho", "sensor_ftc", "friction_comp"},
+    "ftc_core/campaign/spec.py": {"adapt_f", "adapt_rho", "gamma_rho", "friction_comp", "sensor_ftc"},
+    "ftc_core/panel/app.py": {"adapt_f", "sensor_ftc"},
+    "ftc_core/panel/form.py": {"friction_comp", "adapt_f", "adapt_rho", "sensor_ftc"},
+    "ftc_core/panel/layout.py": {"friction_comp", "adapt_f", "adapt_rho", "sensor_ftc"},
+    "ftc_core/scenario/__init__.py": {"adapt_f", "adapt_rho", "friction_comp", "sensor_ftc"},
+    "ftc_core/scenario/schema.py": {"adapt_f", "adapt_rho", "gamma_rho", "friction_comp", "sensor_ftc", "tau_max"},
+    "ftc_core/scenario/variants.py": {"adapt_f", "sensor_ftc"},
+}
+
+
+def _not_in_manifest_nodes(tree) -> set[int]:
+    """ids of the nodes inside controller.py's NOT_IN_MANIFEST table."""
+    return {id(sub) for node in ast.walk(tree) if isinstance(node, ast.Assign)
+            and any(isinstance(t, ast.Name) and t.id == "NOT_IN_MANIFEST" for t in node.targets)
+            for sub in ast.walk(node.value)}
+
+
+def typed_names(text: str) -> list[tuple[int, str]]:
+    """(line, name) of every parameter name typed in a parameter module: a string constant or a
+    class field (NOT_IN_MANIFEST's keys aside)."""
+    tree = ast.parse(text)
+    allowed = _not_in_manifest_nodes(tree)
+    found = []
+    for node in ast.walk(tree):
+        if id(node) in allowed:
+            continue
+        if isinstance(node, ast.Constant) and isinstance(node.value, str) and node.value in PARAM_NAMES:
+            found.append((node.lineno, node.value))
+        if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and node.target.id in PARAM_NAMES:
+            found.append((node.lineno, node.target.id))
+    return sorted(found)
+
+
+def listed_names(text: str) -> list[tuple[int, frozenset]]:
+    """(line, names) of every class with two or more fields, and every literal tuple, list, set or
+    dict with two or more entries, named after parameters (NOT_IN_MANIFEST aside)."""
+    tree = ast.parse(text)
+    allowed = _not_in_manifest_nodes(tree)
+    found = []
+    for node in ast.walk(tree):
+        if id(node) in allowed:
+            continue
+        if isinstance(node, ast.ClassDef):
+            names = [s.target.id for s in node.body if isinstance(s, ast.AnnAssign)
+                     and isinstance(s.target, ast.Name) and s.target.id in PARAM_NAMES]
+        else:
+            elts = node.elts if isinstance(node, (ast.Tuple, ast.List, ast.Set)) else \
+                node.keys if isinstance(node, ast.Dict) else []
+            names = [e.value for e in elts if isinstance(e, ast.Constant) and e.value in PARAM_NAMES]
+        if len(names) >= 2:
+            found.append((node.lineno, frozenset(names)))
+    return found
+
+
+OLD_CONTROLLER = '''
+JOINT_FIELDS = ("k1", "k2", "inertia")
+@dataclass(frozen=True)
+class TickParams:
+    controller: ControllerParams
+    obs_l1: np.ndarray
+    persistence: int = 5
+    def check(self):
+        if np.any(getattr(self, "rho_max") >= 1): raise ValueError("...")
+'''
+
+
+def test_the_checks_catch_parameter_names_typed_by_hand():
+    assert typed_names(OLD_CONTROLLER) == [(2, "inertia"), (2, "k1"), (2, "k2"), (6, "obs_l1"),
+                                           (7, "persistence"), (9, "rho_max")]
+    assert sorted(line for line, _ in listed_names(OLD_CONTROLLER)) == [2, 4]
+    table = 'NOT_IN_MANIFEST = {"k1": {"bounds": {"gt": 0}}, "k2": {}}\nnames = [e.name for e in entries]\n'
+    assert typed_names(table) == [] and listed_names(table) == []
+
+
+def test_no_parameter_name_declared_in_codegen_is_typed_again_in_ftc_core():
+    typed = [f"{where}:{line}: {name!r}" for where in PARAMETER_MODULES
+             for line, name in typed_names((ROOT / where).read_text())]
+    assert not typed, "parameter names typed in the runtime's parameter modules: " + ", ".join(typed)
+    listed = []
+    for path in sorted((ROOT / "ftc_core").rglob("*.py")):
+        where = str(path.relative_to(ROOT))
+        listed += [f"{where}:{line}: {sorted(names)}" for line, names in listed_names(path.read_text())
+                   if not names <= FORMAT_KEYS.get(where, set())]
+    assert not listed, "parameter names listed again in ftc_core: " + ", ".join(listed)
+
+
+def test_the_runtime_table_holds_only_what_the_manifest_lacks():
+    """NOT_IN_MANIFEST's names are declared in codegen, and each of its keys ("default",
+    "bounds") is one the manifest's entry does not carry (once codegen declares it, the runtime
+    must read it from the manifest and the table shrinks)."""
+    assert set(controller.NOT_IN_MANIFEST) <= PARAM_NAMES
+    for name in ROBOTS:
+        manifest = json.loads((ROOT / "generated" / name / "manifest.json").read_text())
+        entries = {e["name"]: e for e in manifest["controller"]["tick"]["params"]}
+        for param, extra in controller.NOT_IN_MANIFEST.items():
+            assert set(extra) <= {"default", "bounds"} and not set(extra) & set(entries[param]), (param, extra)
+
+
+@pytest.mark.parametrize("cls, key", [(controller.ControllerParams, "params"), (controller.TickParams, "tick")])
+def test_the_parameter_classes_are_the_manifest_layouts(arm, cls, key):
+    from dataclasses import MISSING, fields
+
+    ctrl = arm.manifest["controller"]
+    layout = ctrl["params"] if key == "params" else ctrl["tick"]["params"]
+    own = layout if key == "params" else layout[len(ctrl["params"]):]
+    got = [f for f in fields(cls) if f.name != "controller"]
+    assert [f.name for f in got] == [e["name"] for e in own]
+    for f, e in zip(got, own):
+        assert (f.type is np.ndarray) == (e["size"] == arm.n) and (e["size"] in (1, arm.n))
+        assert f"{e['name']} : " in cls.__doc__ and e["doc"] in cls.__doc__ and e["unit"] in cls.__doc__
+        if f.type is not np.ndarray:                         # scalars: typed by unit, a default
+            assert f.type is {"0/1": bool, "ticks": int}.get(e["unit"], float) and f.default is not MISSING
+    params = tick_params(arm, gains_for_bandwidth(arm, 60.0, dt=1e-3))
+    params = params.controller if key == "params" else params
+    p = params.vector(layout)
+    assert p.size == sum(e["size"] for e in layout) == (ctrl["param_count"] if key == "params" else ctrl["tick"]["param_count"])
+    for e in layout:
+        source = params if key == "params" or e in own else params.controller
+        value = np.asarray(getattr(source, e["name"]), dtype=float).reshape(-1)
+        assert p[e["offset"]:e["offset"] + e["size"]].tobytes() == value.tobytes()
+
+
+def test_a_layout_the_classes_were_not_built_from_is_refused_in_one_line(robot):
+    params = gains_for_bandwidth(robot, 60.0, dt=1e-3)
+    layout = [dict(e) for e in robot.manifest["controller"]["params"]]
+    layout[3]["name"] = "lambda"
+    with pytest.raises(ValueError, match=r"^manifest controller\.params: extra \['lambda'\], missing \['lam'\] .*regenerate it$"):
+        params.vector(layout)
+    with pytest.raises(ValueError, match=r"^controller parameter 'rho_max': must be < 1, got \[1\. "):
+        params.with_(rho_max=1.0).vector(robot.manifest["controller"]["params"])
+    tick = tick_params(robot, params)
+    with pytest.raises(ValueError, match=r"^tick parameter 'persistence': must be >= 1, got 0$"):
+        tick.with_(persistence=0).vector(robot.manifest["controller"]["tick"]["params"])
+    with pytest.raises(ValueError, match=r"^tick parameter 'obs_l1': expected \d+ finite values, got \[nan "):
+        tick.with_(obs_l1=np.nan).vector(robot.manifest["controller"]["tick"]["params"])
+
+
+def test_the_loops_io_structs_are_the_manifest_and_header_layouts(arm):
+    header = (ROOT / "generated" / arm.name / f"{arm.name}.h").read_text()
+    for loop, fields_ in arm.manifest["sim"]["loops"].items():
+        struct = io_struct(arm, loop)
+        assert [name for name, _ in struct._fields_] == [f["name"] for f in fields_]
+        body = re.search(r"typedef struct \{\n([^}]*)\n\} " + rf"{arm.name}_{loop}_io;", header).group(1)
+        declared_c = re.findall(r"^\s*(.+?)\s*\b(\w+);", body, re.M)
+        assert [(ctype.replace(" *", "*"), name) for ctype, name in declared_c] == \
+            [(f["ctype"].replace(" *", "*"), f["name"]) for f in fields_]
