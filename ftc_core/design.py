@@ -299,9 +299,10 @@ def tick_params(robot, controller: ControllerParams, threshold=None, observer: s
     friction_error = own_friction_error(robot)
     injection = np.maximum(INJECTION_FRACTION * f_plus, friction_error)
     model = np.maximum(MODEL_FRACTION * f_plus, 2 * friction_error)
-    params = TickParams(controller, l1, l2, l3, residual, disagree, injection, model,
-                        full(LINEAR_RANGE), full(RANGE_MARGIN), full(RANGE_JUMP),
-                        full(adaptation_deadzone(q_quantum, noise_std)),
+    params = TickParams(controller, obs_l1=l1, obs_l2=l2, obs_l3=l3, thr_residual=residual, thr_disagree=disagree,
+                        thr_injection=injection, thr_model=model, linear_range=full(LINEAR_RANGE),
+                        range_margin=full(RANGE_MARGIN), range_jump=full(RANGE_JUMP),
+                        adapt_deadzone=full(adaptation_deadzone(q_quantum, noise_std)),
                         super_twisting=observer == "super_twisting")
     return params.with_(**changes) if changes else params
 
