@@ -216,25 +216,37 @@ def _healthy(name: str, shape: tuple) -> np.ndarray:
 
 
 class _Written:
-    """What a kind's apply() writes into: each field is made, healthy, when first used."""
+    """What a kind's apply() writes into: each field is made, healthy, when first used (in the
+    scratch array of that field and shape, reset, when a scratch dict is given)."""
 
-    def __init__(self, shape: tuple):
-        self.shape, self.made = shape, {}
+    def __init__(self, shape: tuple, scratch: dict | None = None):
+        self.shape, self.made, self.scratch = shape, {}, scratch
 
     def __getattr__(self, name: str) -> np.ndarray:
         if name not in _HEALTHY:
             raise AttributeError(name)
         if name not in self.made:
-            healthy = _HEALTHY[name]
-            self.made[name] = np.zeros(self.shape) if healthy == 0.0 else np.full(self.shape, healthy)
+            healthy, key = _HEALTHY[name], (name, self.shape)
+            if self.scratch is None or key not in self.scratch:
+                array = np.zeros(self.shape) if healthy == 0.0 else np.full(self.shape, healthy)
+                if self.scratch is not None:
+                    if len(self.scratch) >= 8:
+                        self.scratch.clear()
+                    self.scratch[key] = array
+            else:
+                array = self.scratch[key]
+                array.fill(healthy)
+            self.made[name] = array
         return self.made[name]
 
 
-def sensor_arrays(faults: Sequence[SensorFault], t: np.ndarray, n: int) -> SensorArrays:
+def sensor_arrays(faults: Sequence[SensorFault], t: np.ndarray, n: int, scratch: dict | None = None) -> SensorArrays:
     """The sensor model's inputs at times t for n joints; the fields no fault writes are shared
-    read-only arrays."""
+    read-only arrays.  With `scratch` (a dict the caller keeps), the fields a fault writes are made
+    in its arrays, reused from call to call (no fresh pages to fault in): the result is then valid
+    only until the next call with the same scratch."""
     shape = (t.size, 2 * n)
-    out = _Written(shape)
+    out = _Written(shape, scratch)
     for f in faults:
         if f.joint >= n:
             raise ValueError(f"sensor fault joint {f.joint}: robot has {n} joints")

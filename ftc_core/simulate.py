@@ -12,6 +12,7 @@ the manifest (`sim.loops`), declared once in codegen/c_sim.py.
 from __future__ import annotations
 
 import ctypes
+import threading
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -83,6 +84,18 @@ def _reference_start(robot, ref: np.ndarray, records: np.ndarray) -> None:
         io.ref = io.ref_spec = None
     if status:
         raise RuntimeError(f"{robot.name}_closed_loop returned an error ({status}) on the reference records")
+
+
+_SCRATCH = threading.local()
+
+
+def _scratch() -> dict:
+    """This thread's scratch arrays for the sensor faults' inputs (sensor_arrays(scratch=)): the loop
+    reads them during its call only, and a thread's runs follow one another (the C call releases
+    the GIL, so threads running at once each have their own)."""
+    if not hasattr(_SCRATCH, "arrays"):
+        _SCRATCH.arrays = {}
+    return _SCRATCH.arrays
 
 
 _ZEROS: dict = {}           # shape -> a read-only array of zeros, shared by the runs without actuator faults
@@ -408,7 +421,7 @@ def simulate_ftc(robot, references: Sequence, duration: float, params, *, dt: fl
                          f"need 0 <= k < {steps}")
     ref, records = (head.ref, None) if head is not None else _reference_input(robot, references, t)
     f_add, loe = _fault_input(faults, t[:-1], n)
-    sensors = sensor_arrays(sensor_faults, t[:-1], n)
+    sensors = sensor_arrays(sensor_faults, t[:-1], n, scratch=_scratch())    # read by the C call only
     std = np.broadcast_to(np.asarray(noise_std, dtype=float), (2,))
     encoder_noise, drawn_std = (head.encoder_noise, None) if head is not None else \
         _noise_input(seed, steps, np.repeat(std, n))
