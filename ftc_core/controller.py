@@ -154,6 +154,19 @@ def _packer(cls, layout: list[dict]) -> _Packer:
     return packer
 
 
+_WITH_DOC = """A copy with some fields changed.
+
+    Parameters
+    ----------
+    **changes
+        Field names and values; a per-joint field takes a scalar (broadcast to every joint) or n values.
+
+    Returns
+    -------
+    The same class, frozen like this one.
+    """
+
+
 def _with(self, **changes):
     """replace() with per-joint fields given as scalars or sequences broadcast to n values."""
     n = np.size(getattr(self, next(e.name for e in self._own if e.per_joint)))
@@ -175,7 +188,7 @@ def _make(name: str, doc: str, entries: tuple[Entry, ...], where: str, namespace
         "_joint_fields": frozenset(e.name for e in own if e.per_joint),
         "with_": _with})
     cls.__module__ = __name__                      # (make_dataclass's module= is Python 3.12's)
-    cls.with_.__doc__ = "A copy with some fields changed (scalars broadcast to every joint)."
+    cls.with_.__doc__ = _WITH_DOC
     return cls
 
 
@@ -186,8 +199,19 @@ _TICK_ENTRIES = entries_of(_MANIFEST["controller"]["tick"]["params"], _MANIFEST[
 
 
 def _controller_vector(self, layout: list[dict]) -> np.ndarray:
-    """Pack into the generated controller's parameter vector (the manifest's controller.params),
-    checking every value: its size, finiteness and bounds."""
+    """Pack into the generated controller's parameter vector, checking every value: its size,
+    finiteness and bounds.
+
+    Parameters
+    ----------
+    layout : list of dict
+        The robot's manifest controller.params (the layout this class was built from).
+
+    Returns
+    -------
+    ndarray, (param_count,)
+        The values in the layout's order, flags as 0/1.
+    """
     return _packer(type(self), layout).pack([getattr(self, e.name) for e in self._entries])
 
 
@@ -200,8 +224,19 @@ ControllerParams = _make(
 
 
 def _tick_vector(self, layout: list[dict]) -> np.ndarray:
-    """Pack into the firmware tick's parameter vector (the manifest's controller.tick.params: the
-    controller's entries, then the tick's own), checking every value as ControllerParams.vector."""
+    """Pack into the firmware tick's parameter vector, checking every value as
+    ControllerParams.vector does.
+
+    Parameters
+    ----------
+    layout : list of dict
+        The robot's manifest controller.tick.params: the controller's entries, then the tick's own.
+
+    Returns
+    -------
+    ndarray, (param_count,)
+        The values in the layout's order.
+    """
     law = self.controller
     values = [getattr(law, e.name) for e in self._entries[:len(self._entries) - len(self._own)]]
     return _packer(type(self), layout).pack(values + [getattr(self, e.name) for e in self._own])

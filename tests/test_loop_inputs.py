@@ -123,3 +123,37 @@ def test_a_malformed_record_is_refused_by_the_loop(robot, gains, records):
     io = struct(steps=steps, dt=DT, friction=1.0, q_quantum=0.0, noise_seed=0,
                 **{name: None if name in optional else buffers[name].ctypes.data for name in pointers})
     assert robot.closed_loop(io) == 3
+
+
+def test_the_initial_state_starts_on_the_loops_own_reference(robot, gains):
+    """x[0] (q0 omitted) is the reference at t = 0 as the loop evaluates it (its row 0, written by a
+    0-tick call of the loop before the run), bit for bit, for every kind."""
+    n = robot.n
+    for res in (simulate(robot, EVERY_KIND, 0.05, gains), simulate_ftc(robot, EVERY_KIND, 0.05, tick_params(robot, gains))):
+        assert res.x[0, :n].tobytes() == res.ref[0, :n].tobytes()
+        assert res.x[0, n:2 * n].tobytes() == res.ref[0, n:2 * n].tobytes()
+
+
+def test_runs_reusing_the_sensor_scratch_equal_runs_with_fresh_arrays(robot, gains):
+    """simulate_ftc makes the sensor faults' inputs in per-thread scratch arrays reused from run to
+    run: a run after another with other faults equals the same run in a fresh thread (fresh
+    scratch), bit for bit, and a run without sensor faults is not touched by the last one's."""
+    import threading
+
+    params = tick_params(robot, gains)
+    kwargs = dict(q_quantum=np.radians(1 / 48), noise_std=1e-4, seed=3)
+    first = [SensorFault(1, "primary", "offset", 0.1, 0.3), SensorFault(2, "backup", "gain", 0.1, 0.2)]
+    second = [SensorFault(2, "primary", "drift", 0.2, 0.5), SensorFault(0, "backup", "stuck", 0.15)]
+    runs = {}
+
+    def run(key, faults):
+        runs[key] = simulate_ftc(robot, EVERY_KIND, 0.3, params, sensor_faults=faults, **kwargs)
+
+    run("first", first), run("second", second), run("none", [])
+    for key, faults in (("second_fresh", second), ("none_fresh", [])):
+        thread = threading.Thread(target=run, args=(key, faults))
+        thread.start(), thread.join()
+    for key in ("second", "none"):
+        for name in ("x", "s", "y", "tau", "diag"):
+            assert getattr(runs[key], name).tobytes() == getattr(runs[f"{key}_fresh"], name).tobytes(), (key, name)
+    assert not np.array_equal(runs["first"].y, runs["second"].y)
