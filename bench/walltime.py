@@ -11,6 +11,16 @@ from cases import BANDWIDTH, DT, FTC_SENSING, SIM_SECONDS, ClosedLoopCase, FtcCa
 from table import Row, against
 
 
+def set_up_note(whole: list[float], c_call: list[float]) -> str:
+    """What Python adds to the C call, from the same calls: the smallest whole - C of one call (a
+    preemption inflates only its own call's difference), over the best C call."""
+    if len(whole) != len(c_call):
+        raise RuntimeError(f"{len(c_call)} C calls timed in {len(whole)} runs")
+    added = min(w - c for w, c in zip(whole, c_call))
+    return (f"Python set-up, least over the calls of whole - C, {added * 1e3:.2f} ms = "
+            f"{1 + added / min(c_call):.3f}x the best C call")
+
+
 def best_time(fn, repeats: int) -> float:
     """Best wall time of `repeats` calls of fn(), in seconds."""
     best = float("inf")
@@ -70,7 +80,7 @@ def measure_closed_loop(robot, case: ClosedLoopCase, repeats: int) -> tuple[list
                    f"and draws the noise) ≈ {(whole_s - c_s) * 1e3:.2f} ms; the case: gains "
                    f"{BANDWIDTH:g} rad/s, MOTION of tests/test_control.py (Sinusoid, ramp 1 s), "
                    f"q_quantum 1/48°, v_noise 2 mrad/s; max RMS error after 1 s {settled:.1e} rad"
-                   f"{'' if not res.saturated.any() else ', SATURATED'}")
+                   f"{'' if not res.saturated.any() else ', SATURATED'}; {set_up_note(whole, timer.seconds)}")
     label = f"10 s closed loop at 1 kHz with friction ({steps:,} ticks)"
     return [
         Row("2 closed loop", f"{label}: the `{robot.name}_closed_loop` C call", f"{c_s * 1e3:.2f} ms",
@@ -115,7 +125,8 @@ def measure_ftc_loop(robot, case: FtcCase, repeats: int, closed_c_s: float,
                    f"call evaluates the references and draws the noise) ≈ "
                    f"{(whole_s - c_s) * 1e3:.2f} ms; the case: `tick_params` around gains {BANDWIDTH:g} rad/s, "
                    f"MOTION and SENSING of tests/test_sensor_ftc.py (two encoders per joint, q_quantum 1/48°, "
-                   f"noise 1e-4 rad each, seed {FTC_SENSING['seed']}); {ftc_outcome(robot, case)}")
+                   f"noise 1e-4 rad each, seed {FTC_SENSING['seed']}); {ftc_outcome(robot, case)}; "
+                   f"{set_up_note(whole, timer.seconds)}")
     label = (f"10 s full FTC at 1 kHz with friction, two encoders/joint + 1 sensor fault "
              f"({steps:,} ticks)")
     return [
