@@ -68,20 +68,16 @@ def _reference_input(robot, references, t: np.ndarray) -> tuple[np.ndarray, np.n
 
 def _reference_start(robot, ref: np.ndarray, records: np.ndarray) -> None:
     """ref[0], the references at t = 0, written by <robot>_closed_loop from the records in a call of
-    0 ticks (it writes row `steps` of ref after its loop, and reads nothing else).  The io struct
-    and the raw C function are made once per robot (not the robot's closed_loop: a view of the
-    robot that times or marks its loops, bench/loop_view.py, sees only the run's own call)."""
-    cache = robot.__dict__.setdefault("_io_structs", {})
-    if "reference_start" not in cache:
+    0 ticks (it writes row `steps` of ref after its loop, and reads nothing else: every other field
+    0 or NULL).  The raw C function is made once per robot (not the robot's closed_loop: a view of
+    the robot that times or marks its loops, bench/loop_view.py, sees only the run's own call)."""
+    fn = robot.__dict__.get("_reference_start")
+    if fn is None:
         fn = robot.c_function("closed_loop")
         fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
-        cache["reference_start"] = fn, io_struct(robot, "closed_loop")()       # every field 0 / NULL
-    fn, io = cache["reference_start"]
-    io.ref, io.ref_spec = ref.ctypes.data, records.ctypes.data
-    try:
-        status = fn(ctypes.byref(io), robot._loop_iw.ctypes.data, robot._loop_w.ctypes.data)
-    finally:
-        io.ref = io.ref_spec = None
+        robot.__dict__["_reference_start"] = fn
+    io = io_struct(robot, "closed_loop")(ref=ref.ctypes.data, ref_spec=records.ctypes.data)
+    status = fn(ctypes.byref(io), robot._loop_iw.ctypes.data, robot._loop_w.ctypes.data)
     if status:
         raise RuntimeError(f"{robot.name}_closed_loop returned an error ({status}) on the reference records")
 
