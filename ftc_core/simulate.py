@@ -94,31 +94,35 @@ def _scratch() -> dict:
     return _SCRATCH.arrays
 
 
-_ZEROS: dict = {}           # shape -> a read-only array of zeros, shared by the runs without actuator faults
+_ZEROS: dict = {}           # shape -> a read-only array of zeros, shared by the runs (no faults, no noise)
+
+
+def _zeros(shape: tuple) -> np.ndarray:
+    """A read-only array of zeros of this shape, made once and shared (no fresh fill per run)."""
+    if shape not in _ZEROS:
+        if len(_ZEROS) >= 8:
+            _ZEROS.clear()
+        zeros = np.zeros(shape)
+        zeros.setflags(write=False)
+        _ZEROS[shape] = zeros
+    return _ZEROS[shape]
 
 
 def _fault_input(faults, t: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     """fault_arrays(faults, t, n), C-contiguous float64; without faults both are one shared
-    read-only array of zeros (made once per shape: no fresh fill per run)."""
+    read-only array of zeros."""
     if not faults:
-        shape = (t.size, n)
-        if shape not in _ZEROS:
-            if len(_ZEROS) >= 8:
-                _ZEROS.clear()
-            zeros = np.zeros(shape)
-            zeros.setflags(write=False)
-            _ZEROS[shape] = zeros
-        return _ZEROS[shape], _ZEROS[shape]
+        return _zeros((t.size, n)), _zeros((t.size, n))
     return tuple(np.ascontiguousarray(a, dtype=float) for a in fault_arrays(faults, t, n))
 
 
 def _noise_input(seed, rows: int, std: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
     """(noise, std): an array the loop draws the noise into and its per-column std, or zeros
-    and None when every std is 0 (nothing is drawn, as ftc_core.noise.normals)."""
+    (shared, read-only) and None when every std is 0 (nothing is drawn, as ftc_core.noise.normals)."""
     noise.check_seed(seed)
     std = np.ascontiguousarray(std, dtype=float)
     if not std.any():
-        return np.zeros((rows, std.size)), None
+        return _zeros((rows, std.size)), None
     return np.empty((rows, std.size)), std
 
 
@@ -314,7 +318,7 @@ class FtcResult(SimulationResult):
     state_layout: list = None
     diag_names: list = None     # the manifest's controller.tick.diag
     sensor_faults: tuple = ()
-    encoder_noise: np.ndarray = None   # (N, 2n) the noise the loop added to each reading, rad
+    encoder_noise: np.ndarray = None   # (N, 2n) the noise the loop added to each reading, rad (read-only zeros without noise)
 
     @classmethod
     def of_loop(cls, robot, params, t, ref, x, s, y, tau, diag, f_add, loe, faults=(), sensor_faults=(),
