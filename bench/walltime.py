@@ -143,3 +143,35 @@ def closed_loop_rate(tick_instr: float | None, c_s: float, steps: int) -> str:
         return ""
     return (f"; callgrind {tick_instr:,.0f} instr/tick (row 1) → "
             f"{tick_instr * steps / c_s / 1e9:.2f} instr/ns at this wall time")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Only the whole-run rows of section 2 (the closed loop and FTC loop, C call and whole call),
+    as bench/run.py measures them, `--rounds` times: a few seconds instead of `make bench`'s minutes."""
+    import argparse
+    import shutil
+    import tempfile
+    from pathlib import Path
+
+    import ftc_core
+    from cases import REPO, ClosedLoopCase, FtcCase
+
+    ap = argparse.ArgumentParser(description=main.__doc__.splitlines()[0])
+    ap.add_argument("--robot", default="ed7220c")
+    ap.add_argument("--rounds", type=int, default=3, help="measurements of the rows, each the best of --repeats")
+    ap.add_argument("--repeats", type=int, default=7)
+    args = ap.parse_args(argv)
+    with tempfile.TemporaryDirectory(prefix="bench-walltime-") as tmp:     # a snapshot, as bench/run.py
+        robot = ftc_core.load(shutil.copytree(REPO / "generated" / args.robot, Path(tmp) / args.robot))
+        case, ftc_case = ClosedLoopCase.run(robot), FtcCase.run(robot)
+        for _ in range(args.rounds):
+            closed, c_s, whole_s = measure_closed_loop(robot, case, args.repeats)
+            ftc, ftc_c_s, ftc_whole_s = measure_ftc_loop(robot, ftc_case, args.repeats, c_s, whole_s)
+            print(f"simulate {whole_s / c_s:.3f}x ({c_s * 1e3:.2f} / {whole_s * 1e3:.2f} ms; "
+                  f"{closed[1].notes.rsplit('; ', 1)[-1]})\nsimulate_ftc {ftc_whole_s / ftc_c_s:.3f}x "
+                  f"({ftc_c_s * 1e3:.2f} / {ftc_whole_s * 1e3:.2f} ms; {ftc[1].notes.rsplit('; ', 1)[-1]})", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
