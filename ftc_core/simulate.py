@@ -162,10 +162,11 @@ class SimulationResult:
     tau: np.ndarray          # (N, n) commanded torque
     fault_torque: np.ndarray  # (N, n) true additive fault (read-only zeros when the run had no faults)
     loe: np.ndarray          # (N, n) true loss of effectiveness (likewise)
-    diag: np.ndarray         # (N, 4n) [e1, e2, tau_demand, saturated]
+    diag: np.ndarray         # (N, ND) diagnostics, n columns per name of diag_names
     faults: tuple[ActuatorFault, ...]
     params: ControllerParams
     xc_layout: list = None   # the manifest's controller.state_layout
+    diag_names: list = None  # the manifest's controller.diag ([e1, e2, tau_demand, saturated])
 
     @property
     def n(self) -> int:
@@ -201,9 +202,14 @@ class SimulationResult:
     def rho_hat(self):
         return self.xc_block("rho_hat")
 
+    def diag_block(self, name: str) -> np.ndarray:
+        """(N, n) one diagnostic, by its name in diag_names."""
+        k = self.diag_names.index(name)
+        return self.diag[:, k * self.n:(k + 1) * self.n]
+
     @property
     def saturated(self):
-        return self.diag[:, 3 * self.n:] > 0.5
+        return self.diag_block("saturated") > 0.5
 
     @property
     def applied_torque(self):
@@ -231,6 +237,11 @@ class SimulationResult:
             run = np.convolve(sat[:, j], np.ones(steps, dtype=int), mode="valid")
             out[j] = not np.any(run >= steps)
         return out
+
+
+def _names(listed) -> list[str]:
+    """A manifest's list of names: a list, or its text "[a, b, c]" (the controller's diag)."""
+    return list(listed) if isinstance(listed, list) else [part.strip() for part in listed.strip("[]").split(",")]
 
 
 def _check_run(robot, references, duration: float, dt: float) -> None:
@@ -296,7 +307,7 @@ def simulate(robot, references: Sequence, duration: float, params: ControllerPar
     x[0] = robot.state(ref[0, :n] if q0 is None else q0, ref[0, n:2 * n])
     xc = np.empty((steps + 1, robot.manifest["controller"]["state_size"]))
     xc[0] = robot.controller_init()
-    tau, diag = np.empty((steps, n)), np.empty((steps, 4 * n))
+    tau, diag = np.empty((steps, n)), np.empty((steps, robot.manifest["controller"]["diag_size"]))
     p = params.vector(robot.manifest["controller"]["params"])
     io = _fill(io_struct(robot, "closed_loop"), steps=steps, dt=dt, friction=float(friction),
                q_quantum=q_quantum, x0=x, xc0=xc, p=p, ref=ref, ref_spec=records, f_add=f_add, loe=loe,
@@ -305,7 +316,8 @@ def simulate(robot, references: Sequence, duration: float, params: ControllerPar
     if robot.closed_loop(io):
         raise RuntimeError(f"{robot.name}_closed_loop returned an error")
     return SimulationResult(robot.name, robot.joint_names, dt, t, x, ref, xc, tau, f_add, loe, diag,
-                            tuple(faults), params, robot.manifest["controller"]["state_layout"])
+                            tuple(faults), params, robot.manifest["controller"]["state_layout"],
+                            _names(robot.manifest["controller"]["diag"]))
 
 
 @dataclass
@@ -331,17 +343,9 @@ class FtcResult(SimulationResult):
                    f_add, loe, diag, tuple(faults), params.controller, ctrl["state_layout"], y=y, s=s,
                    state_layout=tick["state"], diag_names=tick["diag"], sensor_faults=tuple(sensor_faults), encoder_noise=encoder_noise)
 
-    def diag_block(self, name: str) -> np.ndarray:
-        k = self.diag_names.index(name)
-        return self.diag[:, k * self.n:(k + 1) * self.n]
-
     def state_block(self, name: str) -> np.ndarray:
         entry = next(e for e in self.state_layout if e["name"] == name)
         return self.s[:, entry["offset"]:entry["offset"] + entry["size"]]
-
-    @property
-    def saturated(self):
-        return self.diag_block("saturated") > 0.5
 
     @property
     def active_backup(self) -> np.ndarray:

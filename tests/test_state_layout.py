@@ -422,3 +422,18 @@ def test_the_loops_io_structs_are_the_manifest_and_header_layouts(arm):
         declared_c = re.findall(r"^\s*(.+?)\s*\b(\w+);", body, re.M)
         assert [(ctype.replace(" *", "*"), name) for ctype, name in declared_c] == \
             [(f["ctype"].replace(" *", "*"), f["name"]) for f in fields_]
+
+
+def test_the_results_read_their_diagnostics_by_the_manifests_names(arm):
+    """simulate's result names its diagnostics from the manifest's controller.diag (a text
+    "[e1, e2, ...]" there, not a list like the tick's), and `saturated` is the block of that name."""
+    gains = gains_for_bandwidth(arm, 60.0, dt=1e-3)
+    refs = [Sinusoid(0.05, 0.2, 0.5, ramp=0.1)] * arm.n
+    res = simulate(arm, refs, 0.05, gains.with_(tau_max=0.01))           # saturated throughout
+    ctrl = arm.manifest["controller"]
+    assert res.diag.shape[1] == ctrl["diag_size"] == len(res.diag_names) * arm.n
+    assert ", ".join(res.diag_names) in str(ctrl["diag"])
+    k = res.diag_names.index("saturated")
+    assert res.saturated.any() and np.array_equal(res.saturated, res.diag[:, k * arm.n:(k + 1) * arm.n] > 0.5)
+    ftc = simulate_ftc(arm, refs, 0.05, tick_params(arm, gains))
+    assert ftc.diag_names == ctrl["tick"]["diag"] and ftc.diag.shape[1] == ctrl["tick"]["diag_size"]
