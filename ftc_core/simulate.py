@@ -330,7 +330,7 @@ class FtcResult(SimulationResult):
     state_layout: list = None
     diag_names: list = None     # the manifest's controller.tick.diag
     sensor_faults: tuple = ()
-    encoder_noise: np.ndarray = None   # (N, 2n) the noise the loop added to each reading, rad (read-only zeros without noise)
+    encoder_noise: np.ndarray = None   # (N, 2n) the noise the loop added to each reading, rad (read-only 0: none)
 
     @classmethod
     def of_loop(cls, robot, params, t, ref, x, s, y, tau, diag, f_add, loe, faults=(), sensor_faults=(),

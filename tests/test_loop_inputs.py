@@ -129,7 +129,8 @@ def test_the_initial_state_starts_on_the_loops_own_reference(robot, gains):
     """x[0] (q0 omitted) is the reference at t = 0 as the loop evaluates it (its row 0, written by a
     0-tick call of the loop before the run), bit for bit, for every kind."""
     n = robot.n
-    for res in (simulate(robot, EVERY_KIND, 0.05, gains), simulate_ftc(robot, EVERY_KIND, 0.05, tick_params(robot, gains))):
+    ftc = simulate_ftc(robot, EVERY_KIND, 0.05, tick_params(robot, gains))
+    for res in (simulate(robot, EVERY_KIND, 0.05, gains), ftc):
         assert res.x[0, :n].tobytes() == res.ref[0, :n].tobytes()
         assert res.x[0, n:2 * n].tobytes() == res.ref[0, n:2 * n].tobytes()
 

@@ -391,7 +391,8 @@ def test_the_parameter_classes_are_the_manifest_layouts(arm, cls, key):
     params = tick_params(arm, gains_for_bandwidth(arm, 60.0, dt=1e-3))
     params = params.controller if key == "params" else params
     p = params.vector(layout)
-    assert p.size == sum(e["size"] for e in layout) == (ctrl["param_count"] if key == "params" else ctrl["tick"]["param_count"])
+    count = ctrl["param_count"] if key == "params" else ctrl["tick"]["param_count"]
+    assert p.size == sum(e["size"] for e in layout) == count
     for e in layout:
         source = params if key == "params" or e in own else params.controller
         value = np.asarray(getattr(source, e["name"]), dtype=float).reshape(-1)
@@ -402,7 +403,8 @@ def test_a_layout_the_classes_were_not_built_from_is_refused_in_one_line(robot):
     params = gains_for_bandwidth(robot, 60.0, dt=1e-3)
     layout = [dict(e) for e in robot.manifest["controller"]["params"]]
     layout[3]["name"] = "lambda"
-    with pytest.raises(ValueError, match=r"^manifest controller\.params: extra \['lambda'\], missing \['lam'\] .*regenerate it$"):
+    refused = r"^manifest controller\.params: extra \['lambda'\], missing \['lam'\] .*regenerate it$"
+    with pytest.raises(ValueError, match=refused):
         params.vector(layout)
     with pytest.raises(ValueError, match=r"^controller parameter 'rho_max': must be < 1, got \[1\. "):
         params.with_(rho_max=1.0).vector(robot.manifest["controller"]["params"])
