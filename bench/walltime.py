@@ -11,6 +11,16 @@ from cases import BANDWIDTH, DT, FTC_SENSING, SIM_SECONDS, ClosedLoopCase, FtcCa
 from table import Row, against
 
 
+def set_up_note(whole: list[float], c_call: list[float]) -> str:
+    """What Python adds to the C call, from the same calls: the smallest whole - C of one call (a
+    preemption inflates only its own call's difference), over the best C call."""
+    if len(whole) != len(c_call):
+        raise RuntimeError(f"{len(c_call)} C calls timed in {len(whole)} runs")
+    added = min(w - c for w, c in zip(whole, c_call))
+    return (f"Python set-up, least over the calls of whole - C, {added * 1e3:.2f} ms = "
+            f"{1 + added / min(c_call):.3f}x the best C call")
+
+
 def best_time(fn, repeats: int) -> float:
     """Best wall time of `repeats` calls of fn(), in seconds."""
     best = float("inf")
@@ -51,12 +61,15 @@ def measure_rollout(robot, motion: Motion, repeats: int) -> tuple[Row, float, np
 
 def measure_closed_loop(robot, case: ClosedLoopCase, repeats: int) -> tuple[list[Row], float, float]:
     """Best of `repeats` simulate(...) calls: the <robot>_closed_loop C call alone (timed by a LoopTimer)
-    and the whole call; returns the rows and both best times in seconds."""
+    and the whole call; returns the rows and both best times in seconds.  The clock stops when the
+    call returns its result, which is freed after: freeing a run's 5-20 MB of arrays (glibc hands
+    them back to the kernel, ~0.8 ms for simulate_ftc's) is the caller's, when it drops the result."""
     whole, timer = [], LoopTimer(robot)
     for _ in range(repeats):
         start = time.perf_counter()
-        ClosedLoopCase.simulate(timer.view, case.references, case.params)
+        result = ClosedLoopCase.simulate(timer.view, case.references, case.params)
         whole.append(time.perf_counter() - start)
+        del result            # freed off the clock, as a caller keeping the result frees it later
     c_s, whole_s = min(timer.seconds), min(whole)
     steps = case.io["steps"]
     res = case.result
@@ -67,7 +80,7 @@ def measure_closed_loop(robot, case: ClosedLoopCase, repeats: int) -> tuple[list
                    f"and draws the noise) ≈ {(whole_s - c_s) * 1e3:.2f} ms; the case: gains "
                    f"{BANDWIDTH:g} rad/s, MOTION of tests/test_control.py (Sinusoid, ramp 1 s), "
                    f"q_quantum 1/48°, v_noise 2 mrad/s; max RMS error after 1 s {settled:.1e} rad"
-                   f"{'' if not res.saturated.any() else ', SATURATED'}")
+                   f"{'' if not res.saturated.any() else ', SATURATED'}; {set_up_note(whole, timer.seconds)}")
     label = f"10 s closed loop at 1 kHz with friction ({steps:,} ticks)"
     return [
         Row("2 closed loop", f"{label}: the `{robot.name}_closed_loop` C call", f"{c_s * 1e3:.2f} ms",
@@ -100,8 +113,9 @@ def measure_ftc_loop(robot, case: FtcCase, repeats: int, closed_c_s: float,
     whole, timer = [], LoopTimer(robot)
     for _ in range(repeats):
         start = time.perf_counter()
-        FtcCase.simulate(timer.view, case.references, case.params, case.sensor_faults)
+        result = FtcCase.simulate(timer.view, case.references, case.params, case.sensor_faults)
         whole.append(time.perf_counter() - start)
+        del result            # freed off the clock (see measure_closed_loop)
     c_s, whole_s = min(timer.seconds), min(whole)
     steps = case.io["steps"]
     c_notes = (f"best of {repeats}; {c_s / steps * 1e6:.2f} µs/tick; {c_s / closed_c_s:.2f}x the "
@@ -111,7 +125,8 @@ def measure_ftc_loop(robot, case: FtcCase, repeats: int, closed_c_s: float,
                    f"call evaluates the references and draws the noise) ≈ "
                    f"{(whole_s - c_s) * 1e3:.2f} ms; the case: `tick_params` around gains {BANDWIDTH:g} rad/s, "
                    f"MOTION and SENSING of tests/test_sensor_ftc.py (two encoders per joint, q_quantum 1/48°, "
-                   f"noise 1e-4 rad each, seed {FTC_SENSING['seed']}); {ftc_outcome(robot, case)}")
+                   f"noise 1e-4 rad each, seed {FTC_SENSING['seed']}); {ftc_outcome(robot, case)}; "
+                   f"{set_up_note(whole, timer.seconds)}")
     label = (f"10 s full FTC at 1 kHz with friction, two encoders/joint + 1 sensor fault "
              f"({steps:,} ticks)")
     return [
@@ -128,3 +143,35 @@ def closed_loop_rate(tick_instr: float | None, c_s: float, steps: int) -> str:
         return ""
     return (f"; callgrind {tick_instr:,.0f} instr/tick (row 1) → "
             f"{tick_instr * steps / c_s / 1e9:.2f} instr/ns at this wall time")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Only the whole-run rows of section 2 (the closed loop and FTC loop, C call and whole call),
+    as bench/run.py measures them, `--rounds` times: a few seconds instead of `make bench`'s minutes."""
+    import argparse
+    import shutil
+    import tempfile
+    from pathlib import Path
+
+    import ftc_core
+    from cases import REPO, ClosedLoopCase, FtcCase
+
+    ap = argparse.ArgumentParser(description=main.__doc__.splitlines()[0])
+    ap.add_argument("--robot", default="ed7220c")
+    ap.add_argument("--rounds", type=int, default=3, help="measurements of the rows, each the best of --repeats")
+    ap.add_argument("--repeats", type=int, default=7)
+    args = ap.parse_args(argv)
+    with tempfile.TemporaryDirectory(prefix="bench-walltime-") as tmp:     # a snapshot, as bench/run.py
+        robot = ftc_core.load(shutil.copytree(REPO / "generated" / args.robot, Path(tmp) / args.robot))
+        case, ftc_case = ClosedLoopCase.run(robot), FtcCase.run(robot)
+        for _ in range(args.rounds):
+            closed, c_s, whole_s = measure_closed_loop(robot, case, args.repeats)
+            ftc, ftc_c_s, ftc_whole_s = measure_ftc_loop(robot, ftc_case, args.repeats, c_s, whole_s)
+            print(f"simulate {whole_s / c_s:.3f}x ({c_s * 1e3:.2f} / {whole_s * 1e3:.2f} ms; "
+                  f"{closed[1].notes.rsplit('; ', 1)[-1]})\nsimulate_ftc {ftc_whole_s / ftc_c_s:.3f}x "
+                  f"({ftc_c_s * 1e3:.2f} / {ftc_whole_s * 1e3:.2f} ms; {ftc[1].notes.rsplit('; ', 1)[-1]})", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -12,6 +12,7 @@ the manifest (`sim.loops`), declared once in codegen/c_sim.py.
 from __future__ import annotations
 
 import ctypes
+import threading
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -55,22 +56,73 @@ def reference_records(robot, references) -> np.ndarray | None:
 
 def _reference_input(robot, references, t: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
     """(ref, records): an array the loop writes the references into (row 0 filled here, for the
-    initial state) and their records; or ref evaluated here and None."""
+    initial state, by the loop's own evaluation: a 0-tick <robot>_closed_loop call) and their
+    records; or ref evaluated here and None."""
     records = reference_records(robot, references)
     if records is None:
         return np.ascontiguousarray(reference_array(references, t)), None
     ref = np.empty((t.size, 3 * robot.n))
-    ref[0] = reference_array(references, t[:1])[0]
+    _reference_start(robot, ref, records)
     return ref, records
+
+
+def _reference_start(robot, ref: np.ndarray, records: np.ndarray) -> None:
+    """ref[0], the references at t = 0, written by <robot>_closed_loop from the records in a call of
+    0 ticks (it writes row `steps` of ref after its loop, and reads nothing else: every other field
+    0 or NULL).  The raw C function is made once per robot (not the robot's closed_loop: a view of
+    the robot that times or marks its loops, bench/loop_view.py, sees only the run's own call)."""
+    fn = robot.__dict__.get("_reference_start")
+    if fn is None:
+        fn = robot.c_function("closed_loop")
+        fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+        robot.__dict__["_reference_start"] = fn
+    io = io_struct(robot, "closed_loop")(ref=ref.ctypes.data, ref_spec=records.ctypes.data)
+    status = fn(ctypes.byref(io), robot._loop_iw.ctypes.data, robot._loop_w.ctypes.data)
+    if status:
+        raise RuntimeError(f"{robot.name}_closed_loop returned an error ({status}) on the reference records")
+
+
+_SCRATCH = threading.local()
+
+
+def _scratch() -> dict:
+    """This thread's scratch arrays for the sensor faults' inputs (sensor_arrays(scratch=)): the loop
+    reads them during its call only, and a thread's runs follow one another (the C call releases
+    the GIL, so threads running at once each have their own)."""
+    if not hasattr(_SCRATCH, "arrays"):
+        _SCRATCH.arrays = {}
+    return _SCRATCH.arrays
+
+
+_ZEROS: dict = {}           # shape -> a read-only array of zeros, shared by the runs (no faults, no noise)
+
+
+def _zeros(shape: tuple) -> np.ndarray:
+    """A read-only array of zeros of this shape, made once and shared (no fresh fill per run)."""
+    if shape not in _ZEROS:
+        if len(_ZEROS) >= 8:
+            _ZEROS.clear()
+        zeros = np.zeros(shape)
+        zeros.setflags(write=False)
+        _ZEROS[shape] = zeros
+    return _ZEROS[shape]
+
+
+def _fault_input(faults, t: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """fault_arrays(faults, t, n), C-contiguous float64; without faults both are one shared
+    read-only array of zeros."""
+    if not faults:
+        return _zeros((t.size, n)), _zeros((t.size, n))
+    return tuple(np.ascontiguousarray(a, dtype=float) for a in fault_arrays(faults, t, n))
 
 
 def _noise_input(seed, rows: int, std: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
     """(noise, std): an array the loop draws the noise into and its per-column std, or zeros
-    and None when every std is 0 (nothing is drawn, as ftc_core.noise.normals)."""
+    (shared, read-only) and None when every std is 0 (nothing is drawn, as ftc_core.noise.normals)."""
     noise.check_seed(seed)
     std = np.ascontiguousarray(std, dtype=float)
     if not std.any():
-        return np.zeros((rows, std.size)), None
+        return _zeros((rows, std.size)), None
     return np.empty((rows, std.size)), std
 
 
@@ -108,12 +160,13 @@ class SimulationResult:
     ref: np.ndarray          # (N + 1, 3n) [q_d, qd_d, qdd_d]
     xc: np.ndarray           # (N + 1, NC) controller state (layout: xc_layout)
     tau: np.ndarray          # (N, n) commanded torque
-    fault_torque: np.ndarray  # (N, n) true additive fault
-    loe: np.ndarray          # (N, n) true loss of effectiveness
-    diag: np.ndarray         # (N, 4n) [e1, e2, tau_demand, saturated]
+    fault_torque: np.ndarray  # (N, n) true additive fault (read-only zeros when the run had no faults)
+    loe: np.ndarray          # (N, n) true loss of effectiveness (likewise)
+    diag: np.ndarray         # (N, ND) diagnostics, n columns per name of diag_names
     faults: tuple[ActuatorFault, ...]
     params: ControllerParams
     xc_layout: list = None   # the manifest's controller.state_layout
+    diag_names: list = None  # the manifest's controller.diag ([e1, e2, tau_demand, saturated])
 
     @property
     def n(self) -> int:
@@ -149,9 +202,14 @@ class SimulationResult:
     def rho_hat(self):
         return self.xc_block("rho_hat")
 
+    def diag_block(self, name: str) -> np.ndarray:
+        """(N, n) one diagnostic, by its name in diag_names."""
+        k = self.diag_names.index(name)
+        return self.diag[:, k * self.n:(k + 1) * self.n]
+
     @property
     def saturated(self):
-        return self.diag[:, 3 * self.n:] > 0.5
+        return self.diag_block("saturated") > 0.5
 
     @property
     def applied_torque(self):
@@ -179,6 +237,11 @@ class SimulationResult:
             run = np.convolve(sat[:, j], np.ones(steps, dtype=int), mode="valid")
             out[j] = not np.any(run >= steps)
         return out
+
+
+def _names(listed) -> list[str]:
+    """A manifest's list of names: a list, or its text "[a, b, c]" (the controller's diag)."""
+    return list(listed) if isinstance(listed, list) else [part.strip() for part in listed.strip("[]").split(",")]
 
 
 def _check_run(robot, references, duration: float, dt: float) -> None:
@@ -237,16 +300,15 @@ def simulate(robot, references: Sequence, duration: float, params: ControllerPar
     n, steps = robot.n, int(round(duration / dt))
     t = dt * np.arange(steps + 1)
     ref, records = _reference_input(robot, references, t)
-    f_add, loe = fault_arrays(faults, t[:-1], n)
+    f_add, loe = _fault_input(faults, t[:-1], n)
     q_noise, q_std = _noise_input(seed, steps, np.full(n, float(q_noise_std)))
     v_noise, v_std = _noise_input(seed, steps, np.full(n, float(v_noise_std)))
     x = np.empty((steps + 1, robot.nx))
     x[0] = robot.state(ref[0, :n] if q0 is None else q0, ref[0, n:2 * n])
     xc = np.empty((steps + 1, robot.manifest["controller"]["state_size"]))
     xc[0] = robot.controller_init()
-    tau, diag = np.empty((steps, n)), np.empty((steps, 4 * n))
+    tau, diag = np.empty((steps, n)), np.empty((steps, robot.manifest["controller"]["diag_size"]))
     p = params.vector(robot.manifest["controller"]["params"])
-    f_add, loe = (np.ascontiguousarray(a, dtype=float) for a in (f_add, loe))
     io = _fill(io_struct(robot, "closed_loop"), steps=steps, dt=dt, friction=float(friction),
                q_quantum=q_quantum, x0=x, xc0=xc, p=p, ref=ref, ref_spec=records, f_add=f_add, loe=loe,
                q_noise=q_noise, v_noise=v_noise, noise_seed=seed, q_noise_std=q_std, v_noise_std=v_std,
@@ -254,7 +316,8 @@ def simulate(robot, references: Sequence, duration: float, params: ControllerPar
     if robot.closed_loop(io):
         raise RuntimeError(f"{robot.name}_closed_loop returned an error")
     return SimulationResult(robot.name, robot.joint_names, dt, t, x, ref, xc, tau, f_add, loe, diag,
-                            tuple(faults), params, robot.manifest["controller"]["state_layout"])
+                            tuple(faults), params, robot.manifest["controller"]["state_layout"],
+                            _names(robot.manifest["controller"]["diag"]))
 
 
 @dataclass
@@ -267,7 +330,7 @@ class FtcResult(SimulationResult):
     state_layout: list = None
     diag_names: list = None     # the manifest's controller.tick.diag
     sensor_faults: tuple = ()
-    encoder_noise: np.ndarray = None   # (N, 2n) the noise the loop added to each reading, rad
+    encoder_noise: np.ndarray = None   # (N, 2n) the noise the loop added to each reading, rad (read-only 0: none)
 
     @classmethod
     def of_loop(cls, robot, params, t, ref, x, s, y, tau, diag, f_add, loe, faults=(), sensor_faults=(),
@@ -280,17 +343,9 @@ class FtcResult(SimulationResult):
                    f_add, loe, diag, tuple(faults), params.controller, ctrl["state_layout"], y=y, s=s,
                    state_layout=tick["state"], diag_names=tick["diag"], sensor_faults=tuple(sensor_faults), encoder_noise=encoder_noise)
 
-    def diag_block(self, name: str) -> np.ndarray:
-        k = self.diag_names.index(name)
-        return self.diag[:, k * self.n:(k + 1) * self.n]
-
     def state_block(self, name: str) -> np.ndarray:
         entry = next(e for e in self.state_layout if e["name"] == name)
         return self.s[:, entry["offset"]:entry["offset"] + entry["size"]]
-
-    @property
-    def saturated(self):
-        return self.diag_block("saturated") > 0.5
 
     @property
     def active_backup(self) -> np.ndarray:
@@ -369,8 +424,8 @@ def simulate_ftc(robot, references: Sequence, duration: float, params, *, dt: fl
         raise ValueError(f"argument 'start': tick {k0!r} of a run of {head.tau.shape[0]} ticks, "
                          f"need 0 <= k < {steps}")
     ref, records = (head.ref, None) if head is not None else _reference_input(robot, references, t)
-    f_add, loe = fault_arrays(faults, t[:-1], n)
-    sensors = sensor_arrays(sensor_faults, t[:-1], n)
+    f_add, loe = _fault_input(faults, t[:-1], n)
+    sensors = sensor_arrays(sensor_faults, t[:-1], n, scratch=_scratch())    # read by the C call only
     std = np.broadcast_to(np.asarray(noise_std, dtype=float), (2,))
     encoder_noise, drawn_std = (head.encoder_noise, None) if head is not None else \
         _noise_input(seed, steps, np.repeat(std, n))
@@ -381,7 +436,6 @@ def simulate_ftc(robot, references: Sequence, duration: float, params, *, dt: fl
     y, tau = np.empty((steps, 2 * n)), np.empty((steps, n))
     diag = np.empty((steps, tick["diag_size"]))
     p = params.vector(tick["params"])
-    f_add, loe = (np.ascontiguousarray(a, dtype=float) for a in (f_add, loe))
     if head is not None:
         _continue(head, k0, sensor_arrays(head.sensor_faults, t[:k0], n), f_add, loe, sensors, x, s, y, tau, diag)
     run_ftc_loop(robot, k0, dt=dt, friction=friction, q_quantum=q_quantum, p=p, plant_scale=plant_scale, ref=ref,
