@@ -18,6 +18,7 @@ wrong).  lyapunov.py proves V' for this exact law at generation time.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import sympy as sp
 
@@ -27,23 +28,37 @@ from .dynamics import RigidBodyModel, ldl_factor, ldl_substitute, mass_symbols, 
 from .lagrange import LagrangeModel
 from .program import Program
 
-# (name, unit, meaning): one value per joint, in this order, then the flags.
+class Param(NamedTuple):
+    """One parameter's declaration: its name, unit and meaning, its default (None: required;
+    the gains' come from ftc_core.design), and the bounds the Lyapunov proof, the projections
+    and the tick assume ({"gt" | "ge" | "lt" | "le": value}; none: any finite value).  The
+    manifest's layouts carry all of it, and ftc_core builds its parameter classes from them."""
+    name: str
+    unit: str
+    doc: str
+    default: object = None
+    bounds: dict | None = None
+
+
+POSITIVE, NONNEGATIVE = {"gt": 0}, {"ge": 0}
+
+# One value per joint, in this order, then the flags.
 JOINT_PARAMS = [
-    ("k1", "1/s", "position-error bandwidth K1"),
-    ("k2", "1/s", "velocity-error bandwidth K2"),
-    ("inertia", "kg m^2", "J: scales K2 into torque units, Kd = J K2"),
-    ("lam", "N m/rad", "Lambda: weight of e1 in V and the -Lambda e1 term"),
-    ("gamma_f", "N m/rad", "additive-fault adaptation gain: f_hat' = gamma_f e2"),
-    ("leak_f", "1/s", "leakage of f_hat (0: none), keeps it bounded under noise"),
-    ("f_max", "N m", "projection bound |f_hat| <= f_max"),
-    ("gamma_rho", "1/(N m rad)", "loss-of-effectiveness gain: rho_hat' = -gamma_rho tau e2"),
-    ("rho_max", "1", "projection bound 0 <= rho_hat <= rho_max < 1"),
-    ("tau_max", "N m", "torque saturation"),
+    Param("k1", "1/s", "position-error bandwidth K1", bounds=POSITIVE),
+    Param("k2", "1/s", "velocity-error bandwidth K2", bounds=POSITIVE),
+    Param("inertia", "kg m^2", "J: scales K2 into torque units, Kd = J K2", bounds=POSITIVE),
+    Param("lam", "N m/rad", "Lambda: weight of e1 in V and the -Lambda e1 term", bounds=NONNEGATIVE),
+    Param("gamma_f", "N m/rad", "additive-fault adaptation gain: f_hat' = gamma_f e2", bounds=NONNEGATIVE),
+    Param("leak_f", "1/s", "leakage of f_hat (0: none), keeps it bounded under noise", bounds=NONNEGATIVE),
+    Param("f_max", "N m", "projection bound |f_hat| <= f_max", bounds=NONNEGATIVE),
+    Param("gamma_rho", "1/(N m rad)", "loss-of-effectiveness gain: rho_hat' = -gamma_rho tau e2", bounds=NONNEGATIVE),
+    Param("rho_max", "1", "projection bound 0 <= rho_hat <= rho_max < 1", bounds={"ge": 0, "lt": 1}),
+    Param("tau_max", "N m", "torque saturation", bounds=POSITIVE),
 ]
 FLAG_PARAMS = [
-    ("friction_comp", "0/1", "friction compensation on (each joint's friction model)"),
-    ("adapt_f", "0/1", "additive-fault adaptation on"),
-    ("adapt_rho", "0/1", "loss-of-effectiveness adaptation on"),
+    Param("friction_comp", "0/1", "friction compensation on (each joint's friction model)", default=True),
+    Param("adapt_f", "0/1", "additive-fault adaptation on", default=True),
+    Param("adapt_rho", "0/1", "loss-of-effectiveness adaptation on", default=False),
 ]
 
 # The law's state, (name, unit, initial: codegen/c_init.py): one value per joint, in this order
@@ -53,6 +68,8 @@ STATE = [
     ("z_hat", "rad", 0), ("f_hat", "N m", 0), ("rho_hat", "1", 0),
 ]
 FRICTION_ROWS = ("z_hat",)
+# The law's diagnostics, n values each, in the order of ControlTick.diag.
+DIAG = ["e1", "e2", "tau_demand", "saturated"]
 
 
 def state_layout(n: int, nz: int | None = None) -> list[dict]:
@@ -67,11 +84,18 @@ def state_names() -> str:
 
 
 def append_layout(layout: list[dict], n: int, joint_params, flag_params) -> list[dict]:
-    """Append per-joint (n values) then scalar parameters after those already in layout."""
+    """Append per-joint (n values, "per": "joint") then scalar ("per": "robot") parameters
+    after those already in layout, each with its declared default and bounds."""
     offset = layout[-1]["offset"] + layout[-1]["size"] if layout else 0
-    for group, size in ((joint_params, n), (flag_params, 1)):
-        for name, unit, doc in group:
-            layout.append({"name": name, "offset": offset, "size": size, "unit": unit, "doc": doc})
+    for group, size, per in ((joint_params, n, "joint"), (flag_params, 1, "robot")):
+        for param in group:
+            entry = {"name": param.name, "offset": offset, "size": size, "per": per, "unit": param.unit,
+                     "doc": param.doc}
+            if param.default is not None:
+                entry["default"] = param.default
+            if param.bounds:
+                entry["bounds"] = dict(param.bounds)
+            layout.append(entry)
             offset += size
     return layout
 
@@ -105,7 +129,7 @@ class Gains:
 
     @classmethod
     def from_vector(cls, p: sp.Matrix, n: int) -> "Gains":
-        joint_names = {name for name, _, _ in JOINT_PARAMS}
+        joint_names = {param.name for param in JOINT_PARAMS}
         values = {}
         for entry in param_layout(n):
             block = p[entry["offset"]:entry["offset"] + entry["size"], 0]
@@ -116,8 +140,8 @@ class Gains:
     def symbols(cls, n: int) -> "Gains":
         """Positive symbols for every gain: a proof with these holds for all gains."""
         vec = lambda name: sp.Matrix(sp.symbols(f"{name}_0:{n}", positive=True))
-        return cls(**{name: vec(name) for name, _, _ in JOINT_PARAMS},
-                   **{name: sp.Symbol(name, positive=True) for name, _, _ in FLAG_PARAMS})
+        return cls(**{param.name: vec(param.name) for param in JOINT_PARAMS},
+                   **{param.name: sp.Symbol(param.name, positive=True) for param in FLAG_PARAMS})
 
 
 def tracking_errors(q, v, q_d, qd_d, qdd_d, g: Gains):

@@ -69,8 +69,7 @@ ISOLATION_STATE = [
 STATE = OBSERVER_STATE + control_laws.STATE + ISOLATION_STATE
 CLOCK = [("time", "s", 0)]
 FRICTION_ROWS = FRICTION_FIELDS + control_laws.FRICTION_ROWS
-DIAG = ["Rp", "Rb", "etap", "etab", "D", "detected", "active", "failp", "failb", "unisolated", "e1", "e2",
-        "tau_demand", "saturated"]
+DIAG = ["Rp", "Rb", "etap", "etab", "D", "detected", "active", "failp", "failb", "unisolated"] + control_laws.DIAG
 
 
 def param_layout(n: int) -> list[dict]:

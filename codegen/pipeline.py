@@ -103,7 +103,7 @@ def metadata(robot: RobotDescription) -> dict:
 
 
 def controller_metadata(n: int, nz: int) -> dict:
-    from . import c_init, ftc_tick
+    from . import c_init, control_laws, ftc_tick
     from .control_laws import param_count, param_layout, state_layout, state_names
 
     tick_params = ftc_tick.param_layout(n)
@@ -111,7 +111,7 @@ def controller_metadata(n: int, nz: int) -> dict:
     law_state = state_layout(n, nz)
     return {"params": param_layout(n), "param_count": param_count(n),
             "state": state_names(), "state_size": c_init.size(law_state), "state_layout": law_state,
-            "diag": "[e1, e2, tau_demand, saturated]", "diag_size": 4 * n,
+            "diag": control_laws.DIAG, "diag_size": len(control_laws.DIAG) * n,
             "tick": {"params": tick_params, "param_count": sum(e["size"] for e in tick_params),
                      "state": tick_state, "state_size": c_init.size(tick_state),
                      "diag": ftc_tick.DIAG, "diag_size": len(ftc_tick.DIAG) * n}}

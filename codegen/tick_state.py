@@ -14,6 +14,7 @@ from typing import Callable, Generic, TypeVar
 
 import sympy as sp
 
+from .control_laws import NONNEGATIVE, POSITIVE, Param
 from .observers import ObserverGains, ObserverState
 
 T = TypeVar("T")
@@ -38,28 +39,35 @@ def per_encoder(fn: Callable[..., T], *pairs: Pair) -> Pair[T]:
     return Pair(primary, fn(*(pair.backup for pair in pairs)))
 
 
-# The tick's parameters beyond the controller's, (name, unit, meaning): per joint, then the
-# flags shared by all joints (ftc_tick.param_layout appends them to the controller's layout).
+# The tick's parameters beyond the controller's (control_laws.Param): per joint, then the flags
+# shared by all joints (ftc_tick.param_layout appends them to the controller's layout).
 TICK_JOINT_PARAMS = [
-    ("obs_l1", "1/s", "observer position gain l1 (super-twisting: lambda, rad^0.5/s)"),
-    ("obs_l2", "1/s^2", "observer velocity gain l2 (super-twisting: alpha, rad/s^2)"),
-    ("obs_l3", "1/s^3", "observer disturbance gain l3 (0 for the super-twisting observer)"),
-    ("thr_residual", "rad", "blame: |R| of an encoder beyond the other's by this much"),
-    ("thr_disagree", "rad", "detection: |y_primary - y_backup| beyond this"),
-    ("thr_injection", "rad/s^2", "blame: |d - baseline| of an observer beyond the other's by this much"),
-    ("thr_model", "rad/s^2", "blame: |d| of an observer beyond the other's by this much (the model's bound)"),
-    ("linear_range", "rad", "the model test blames only while |D| is below this (first-order model shift)"),
-    ("range_margin", "rad", "readings outside [q_min - margin, q_max + margin] are invalid ..."),
-    ("range_jump", "rad", "... unless within this of their observer's prediction (the joint is there)"),
-    ("adapt_deadzone", "rad", "rho_hat adapts only while |q_fb - q_d| exceeds this"),
+    Param("obs_l1", "1/s", "observer position gain l1 (super-twisting: lambda, rad^0.5/s)", bounds=POSITIVE),
+    Param("obs_l2", "1/s^2", "observer velocity gain l2 (super-twisting: alpha, rad/s^2)", bounds=POSITIVE),
+    Param("obs_l3", "1/s^3", "observer disturbance gain l3 (0 for the super-twisting observer)", bounds=NONNEGATIVE),
+    Param("thr_residual", "rad", "blame: |R| of an encoder beyond the other's by this much", bounds=POSITIVE),
+    Param("thr_disagree", "rad", "detection: |y_primary - y_backup| beyond this", bounds=POSITIVE),
+    Param("thr_injection", "rad/s^2", "blame: |d - baseline| of an observer beyond the other's by this much",
+          bounds=POSITIVE),
+    Param("thr_model", "rad/s^2", "blame: |d| of an observer beyond the other's by this much (the model's bound)",
+          bounds=POSITIVE),
+    Param("linear_range", "rad", "the model test blames only while |D| is below this (first-order model shift)"),
+    Param("range_margin", "rad", "readings outside [q_min - margin, q_max + margin] are invalid ..."),
+    Param("range_jump", "rad", "... unless within this of their observer's prediction (the joint is there)"),
+    Param("adapt_deadzone", "rad", "rho_hat adapts only while |q_fb - q_d| exceeds this"),
 ]
 TICK_FLAG_PARAMS = [
-    ("persistence", "ticks", "consecutive blamed ticks before an encoder is latched failed"),
-    ("evidence_window", "ticks", "the injection test blames only this long after a detection begins"),
-    ("frozen_ticks", "ticks", "f_hat holds once the feeding reading is unchanged this long"),
-    ("baseline_tau", "s", "time constant of the observers' common injection baseline"),
-    ("super_twisting", "0/1", "observer: 1 the paper's super-twisting, 0 the linear extended-state"),
-    ("sensor_ftc", "0/1", "isolation and switching on (off: the primary always feeds back)"),
+    Param("persistence", "ticks", "consecutive blamed ticks before an encoder is latched failed", default=5,
+          bounds={"ge": 1}),
+    Param("evidence_window", "ticks", "the injection test blames only this long after a detection begins",
+          default=100),
+    Param("frozen_ticks", "ticks", "f_hat holds once the feeding reading is unchanged this long", default=50,
+          bounds={"ge": 1}),
+    Param("baseline_tau", "s", "time constant of the observers' common injection baseline", default=0.02,
+          bounds=POSITIVE),
+    Param("super_twisting", "0/1", "observer: 1 the paper's super-twisting, 0 the linear extended-state",
+          default=False),
+    Param("sensor_ftc", "0/1", "isolation and switching on (off: the primary always feeds back)", default=True),
 ]
 
 
@@ -71,7 +79,7 @@ def _observer_gains(params) -> ObserverGains:
 # One joint's sensor-FTC parameters, a field per declared name: TICK_JOINT_PARAMS at the
 # joint's index, the TICK_FLAG_PARAMS shared by all joints, and the servo period dt.
 JointParams = make_dataclass(
-    "JointParams", [(name, sp.Expr) for name, _, _ in TICK_JOINT_PARAMS + TICK_FLAG_PARAMS] + [("dt", sp.Expr)],
+    "JointParams", [(param.name, sp.Expr) for param in TICK_JOINT_PARAMS + TICK_FLAG_PARAMS] + [("dt", sp.Expr)],
     frozen=True, namespace={"observer_gains": property(_observer_gains)})
 
 

@@ -4,15 +4,15 @@ ControllerParams and TickParams are not typed here: they are built, when this mo
 imported, from the parameter layouts of the manifest (controller.params and
 controller.tick.params, declared once in codegen/control_laws.py and codegen/tick_state.py).
 Each entry (name, size, unit, doc) becomes a field: an array of one value per joint where the
-entry is nq long, a scalar where it is 1 long (bool for the unit "0/1", int for "ticks", float
-otherwise), documented with the entry's meaning and unit.  The layouts come from a built-in
+entry is per joint, a scalar where it is per robot (bool for the unit "0/1", int for "ticks",
+float otherwise), documented with the entry's meaning and unit.  The layouts come from a built-in
 model's manifest (every model has the same names; `vector` checks that the robot's layout is the
 one the class was built from, so a model of another codegen is refused in one line).
 
-The manifest does not carry the scalars' defaults and the bounds `vector` checks yet (issue 14
-asks for both with each entry's declaration): they are NOT_IN_MANIFEST below, and an entry's own
-"default" or "bounds" in the manifest takes their place.  Default gains come from
-design.gains_for_bandwidth, the tick's from design.tick_params.
+Each entry also carries, from its declaration, whether it is per joint or per robot ("per"),
+its default (the flags'; the gains' come from design.gains_for_bandwidth, the tick's from
+design.tick_params) and the bounds `vector` checks (what the Lyapunov proof, the projections and
+the tick assume).
 """
 from __future__ import annotations
 
@@ -26,26 +26,6 @@ from . import locate
 _SCALAR_TYPES = {"0/1": bool, "ticks": int}      # by unit; any other unit: float
 _BOUND_TEXT = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}
 REQUIRED = object()                               # an entry without a default
-
-# What the manifest does not carry yet: each scalar's default, and the bounds (gt, ge, lt, le)
-# the Lyapunov proof, the projections and the tick assume.  An entry that is neither here nor
-# given a default by the manifest is required; without bounds only its finiteness is checked.
-# tests/test_state_layout.py allows parameter names in ftc_core only here, and only while the
-# manifest's entry lacks the "default" or "bounds" given.
-NOT_IN_MANIFEST = {
-    "k1": {"bounds": {"gt": 0}}, "k2": {"bounds": {"gt": 0}}, "inertia": {"bounds": {"gt": 0}},
-    "lam": {"bounds": {"ge": 0}}, "gamma_f": {"bounds": {"ge": 0}}, "leak_f": {"bounds": {"ge": 0}},
-    "f_max": {"bounds": {"ge": 0}}, "gamma_rho": {"bounds": {"ge": 0}},
-    "rho_max": {"bounds": {"ge": 0, "lt": 1}}, "tau_max": {"bounds": {"gt": 0}},
-    "friction_comp": {"default": True}, "adapt_f": {"default": True}, "adapt_rho": {"default": False},
-    "obs_l1": {"bounds": {"gt": 0}}, "obs_l2": {"bounds": {"gt": 0}}, "obs_l3": {"bounds": {"ge": 0}},
-    "thr_residual": {"bounds": {"gt": 0}}, "thr_disagree": {"bounds": {"gt": 0}},
-    "thr_injection": {"bounds": {"gt": 0}}, "thr_model": {"bounds": {"gt": 0}},
-    "persistence": {"default": 5, "bounds": {"ge": 1}}, "evidence_window": {"default": 100},
-    "frozen_ticks": {"default": 50, "bounds": {"ge": 1}}, "baseline_tau": {"default": 0.02, "bounds": {"gt": 0}},
-    "super_twisting": {"default": False}, "sensor_ftc": {"default": True},
-}
-
 
 @dataclass(frozen=True)
 class Entry:
@@ -64,27 +44,25 @@ def reference_manifest() -> tuple[dict, str]:
     """(manifest, where) of the built-in model the parameter classes are built from."""
     root = locate.model_roots()[-1]
     for path in sorted(root.glob("*/manifest.json")):
-        manifest = json.loads(path.read_text())
-        if manifest.get("nq", 0) >= 2:           # with one joint, per-joint entries look like scalars
-            return manifest, str(path)
-    raise RuntimeError(f"ftc_core.controller: no built-in model with 2 or more joints in {root} to read "
-                       "the parameter layouts (controller.params) from")
+        return json.loads(path.read_text()), str(path)
+    raise RuntimeError(f"ftc_core.controller: no built-in model in {root} to read the parameter layouts "
+                       "(controller.params) from")
 
 
 def entries_of(layout: list[dict], nq: int, where: str) -> tuple[Entry, ...]:
     """The runtime's view of a manifest parameter layout."""
     out = []
     for e in layout:
-        if e["size"] not in (1, nq):
-            raise ValueError(f"{where}: parameter '{e['name']}': size {e['size']} is neither nq = {nq} nor 1")
-        per_joint = e["size"] == nq
-        extra = NOT_IN_MANIFEST.get(e["name"], {})
-        default = e.get("default", extra.get("default", REQUIRED))
+        per_joint = e.get("per") == "joint"
+        if e["size"] != (nq if per_joint else 1) or e.get("per") not in ("joint", "robot"):
+            raise ValueError(f"{where}: parameter '{e['name']}': size {e['size']} per {e.get('per')!r} "
+                             f"(a model of another codegen: regenerate it)")
+        default = e.get("default", REQUIRED)
         kind = np.ndarray if per_joint else _SCALAR_TYPES.get(e["unit"], float)
         if default is not REQUIRED and not per_joint:
             default = kind(default)
         out.append(Entry(e["name"], e["unit"], e["doc"], per_joint, kind, default,
-                         dict(e.get("bounds", extra.get("bounds", {})))))
+                         dict(e.get("bounds", {}))))
     return tuple(out)
 
 

@@ -239,11 +239,6 @@ class SimulationResult:
         return out
 
 
-def _names(listed) -> list[str]:
-    """A manifest's list of names: a list, or its text "[a, b, c]" (the controller's diag)."""
-    return list(listed) if isinstance(listed, list) else [part.strip() for part in listed.strip("[]").split(",")]
-
-
 def _check_run(robot, references, duration: float, dt: float) -> None:
     if not (dt > 0 and np.isfinite(dt)):
         raise ValueError(f"argument 'dt': must be > 0, got {dt}")
@@ -317,7 +312,7 @@ def simulate(robot, references: Sequence, duration: float, params: ControllerPar
         raise RuntimeError(f"{robot.name}_closed_loop returned an error")
     return SimulationResult(robot.name, robot.joint_names, dt, t, x, ref, xc, tau, f_add, loe, diag,
                             tuple(faults), params, robot.manifest["controller"]["state_layout"],
-                            _names(robot.manifest["controller"]["diag"]))
+                            list(robot.manifest["controller"]["diag"]))
 
 
 @dataclass

@@ -267,9 +267,9 @@ from codegen import tick_state  # noqa: E402
 from ftc_core import controller  # noqa: E402
 from ftc_core.simulate import io_struct  # noqa: E402
 
-PARAM_NAMES = {name for name, _, _ in control_laws.JOINT_PARAMS + control_laws.FLAG_PARAMS
+PARAM_NAMES = {param.name for param in control_laws.JOINT_PARAMS + control_laws.FLAG_PARAMS
                + tick_state.TICK_JOINT_PARAMS + tick_state.TICK_FLAG_PARAMS}
-# The runtime's parameter modules: no parameter name typed in them at all (but NOT_IN_MANIFEST).
+# The runtime's parameter modules: no parameter name typed in them at all.
 PARAMETER_MODULES = ("ftc_core/controller.py", "ftc_core/simulate.py")
 # Elsewhere in ftc_core, lists of names that are a file format's keys (scenario, campaign, panel
 # switches), not the layout: the ones found when the classes were made from the manifest, for their
@@ -286,22 +286,11 @@ FORMAT_KEYS = {
 }
 
 
-def _not_in_manifest_nodes(tree) -> set[int]:
-    """ids of the nodes inside controller.py's NOT_IN_MANIFEST table."""
-    return {id(sub) for node in ast.walk(tree) if isinstance(node, ast.Assign)
-            and any(isinstance(t, ast.Name) and t.id == "NOT_IN_MANIFEST" for t in node.targets)
-            for sub in ast.walk(node.value)}
-
-
 def typed_names(text: str) -> list[tuple[int, str]]:
     """(line, name) of every parameter name typed in a parameter module: a string constant or a
-    class field (NOT_IN_MANIFEST's keys aside)."""
-    tree = ast.parse(text)
-    allowed = _not_in_manifest_nodes(tree)
+    class field."""
     found = []
-    for node in ast.walk(tree):
-        if id(node) in allowed:
-            continue
+    for node in ast.walk(ast.parse(text)):
         if isinstance(node, ast.Constant) and isinstance(node.value, str) and node.value in PARAM_NAMES:
             found.append((node.lineno, node.value))
         if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and node.target.id in PARAM_NAMES:
@@ -311,13 +300,9 @@ def typed_names(text: str) -> list[tuple[int, str]]:
 
 def listed_names(text: str) -> list[tuple[int, frozenset]]:
     """(line, names) of every class with two or more fields, and every literal tuple, list, set or
-    dict with two or more entries, named after parameters (NOT_IN_MANIFEST aside)."""
-    tree = ast.parse(text)
-    allowed = _not_in_manifest_nodes(tree)
+    dict with two or more entries, named after parameters."""
     found = []
-    for node in ast.walk(tree):
-        if id(node) in allowed:
-            continue
+    for node in ast.walk(ast.parse(text)):
         if isinstance(node, ast.ClassDef):
             names = [s.target.id for s in node.body if isinstance(s, ast.AnnAssign)
                      and isinstance(s.target, ast.Name) and s.target.id in PARAM_NAMES]
@@ -346,8 +331,7 @@ def test_the_checks_catch_parameter_names_typed_by_hand():
     assert typed_names(OLD_CONTROLLER) == [(2, "inertia"), (2, "k1"), (2, "k2"), (6, "obs_l1"),
                                            (7, "persistence"), (9, "rho_max")]
     assert sorted(line for line, _ in listed_names(OLD_CONTROLLER)) == [2, 4]
-    table = 'NOT_IN_MANIFEST = {"k1": {"bounds": {"gt": 0}}, "k2": {}}\nnames = [e.name for e in entries]\n'
-    assert typed_names(table) == [] and listed_names(table) == []
+    assert typed_names("names = [e.name for e in entries]\n") == []
 
 
 def test_no_parameter_name_declared_in_codegen_is_typed_again_in_ftc_core():
@@ -362,16 +346,20 @@ def test_no_parameter_name_declared_in_codegen_is_typed_again_in_ftc_core():
     assert not listed, "parameter names listed again in ftc_core: " + ", ".join(listed)
 
 
-def test_the_runtime_table_holds_only_what_the_manifest_lacks():
-    """NOT_IN_MANIFEST's names are declared in codegen, and each of its keys ("default",
-    "bounds") is one the manifest's entry does not carry (once codegen declares it, the runtime
-    must read it from the manifest and the table shrinks)."""
-    assert set(controller.NOT_IN_MANIFEST) <= PARAM_NAMES
+def test_the_manifest_carries_each_parameters_declared_default_bounds_and_kind():
+    """Every entry of the tick's layout (the controller's first) is its codegen declaration:
+    per joint or per robot, default and bounds, so the runtime reads them rather than types them."""
+    declared = {}
+    for joint, flags in ((control_laws.JOINT_PARAMS, control_laws.FLAG_PARAMS),
+                         (tick_state.TICK_JOINT_PARAMS, tick_state.TICK_FLAG_PARAMS)):
+        declared |= {p.name: (p, "joint") for p in joint} | {p.name: (p, "robot") for p in flags}
     for name in ROBOTS:
         manifest = json.loads((ROOT / "generated" / name / "manifest.json").read_text())
-        entries = {e["name"]: e for e in manifest["controller"]["tick"]["params"]}
-        for param, extra in controller.NOT_IN_MANIFEST.items():
-            assert set(extra) <= {"default", "bounds"} and not set(extra) & set(entries[param]), (param, extra)
+        entries = manifest["controller"]["tick"]["params"]
+        assert [e["name"] for e in entries] == list(declared)
+        for e in entries:
+            param, per = declared[e["name"]]
+            assert (e["per"], e.get("default"), e.get("bounds")) == (per, param.default, param.bounds), e["name"]
 
 
 @pytest.mark.parametrize("cls, key", [(controller.ControllerParams, "params"), (controller.TickParams, "tick")])
@@ -427,14 +415,14 @@ def test_the_loops_io_structs_are_the_manifest_and_header_layouts(arm):
 
 
 def test_the_results_read_their_diagnostics_by_the_manifests_names(arm):
-    """simulate's result names its diagnostics from the manifest's controller.diag (a text
-    "[e1, e2, ...]" there, not a list like the tick's), and `saturated` is the block of that name."""
+    """simulate's result names its diagnostics from the manifest's controller.diag, and
+    `saturated` is the block of that name."""
     gains = gains_for_bandwidth(arm, 60.0, dt=1e-3)
     refs = [Sinusoid(0.05, 0.2, 0.5, ramp=0.1)] * arm.n
     res = simulate(arm, refs, 0.05, gains.with_(tau_max=0.01))           # saturated throughout
     ctrl = arm.manifest["controller"]
     assert res.diag.shape[1] == ctrl["diag_size"] == len(res.diag_names) * arm.n
-    assert ", ".join(res.diag_names) in str(ctrl["diag"])
+    assert res.diag_names == ctrl["diag"] == ctrl["tick"]["diag"][-len(ctrl["diag"]):]
     k = res.diag_names.index("saturated")
     assert res.saturated.any() and np.array_equal(res.saturated, res.diag[:, k * arm.n:(k + 1) * arm.n] > 0.5)
     ftc = simulate_ftc(arm, refs, 0.05, tick_params(arm, gains))
