@@ -213,7 +213,7 @@ def _header(prefix: str, casadi_header: str, meta: dict, functions: list[ca.Func
         ctrl = meta["controller"]
         lines += [f"#define {up}_NC {ctrl['state_size']}  /* controller state {ctrl['state']} */",
                   *c_init.header_offsets(prefix, ctrl["state_layout"]),
-                  f"#define {up}_ND {ctrl['diag_size']}  /* controller diagnostics {ctrl['diag']} */",
+                  f"#define {up}_ND {ctrl['diag_size']}  /* controller diagnostics [{', '.join(ctrl['diag'])}] */",
                   f"#define {up}_NP {ctrl['param_count']}  /* controller parameters; offsets: */"]
         lines += [f"#define {up}_P_{e['name'].upper()} {e['offset']}  /* {e['size']} x {e['unit']}: {e['doc']} */"
                   for e in ctrl["params"]]
