@@ -17,7 +17,7 @@
 #define ED7220C_C_Z_HAT 0  /* 5 x rad */
 #define ED7220C_C_F_HAT 5  /* 5 x N m */
 #define ED7220C_C_RHO_HAT 10  /* 5 x 1 */
-#define ED7220C_ND 20  /* controller diagnostics ['e1', 'e2', 'tau_demand', 'saturated'] */
+#define ED7220C_ND 20  /* controller diagnostics [e1, e2, tau_demand, saturated] */
 #define ED7220C_NP 53  /* controller parameters; offsets: */
 #define ED7220C_P_K1 0  /* 5 x 1/s: position-error bandwidth K1 */
 #define ED7220C_P_K2 5  /* 5 x 1/s: velocity-error bandwidth K2 */

@@ -17,7 +17,7 @@
 #define UR5_C_Z_HAT 0  /* 6 x rad */
 #define UR5_C_F_HAT 6  /* 6 x N m */
 #define UR5_C_RHO_HAT 12  /* 6 x 1 */
-#define UR5_ND 24  /* controller diagnostics ['e1', 'e2', 'tau_demand', 'saturated'] */
+#define UR5_ND 24  /* controller diagnostics [e1, e2, tau_demand, saturated] */
 #define UR5_NP 63  /* controller parameters; offsets: */
 #define UR5_P_K1 0  /* 6 x 1/s: position-error bandwidth K1 */
 #define UR5_P_K2 6  /* 6 x 1/s: velocity-error bandwidth K2 */
