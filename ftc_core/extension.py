@@ -12,7 +12,7 @@ import importlib.util
 import json
 from pathlib import Path
 
-BODY = Path(__file__).with_name("extension.c")
+BODY = tuple(Path(__file__).with_name(name) for name in ("extension_ports.c", "extension.c"))   # in order
 
 
 def module_name(robot: str) -> str:
@@ -51,7 +51,7 @@ def source(manifest: dict, header: str) -> str:
         f'#include "{header}"\n',
         f"#define FTC_ARG_MAX {max(work['arg'], *ins)}\n#define FTC_RES_MAX {max(work['res'], *outs)}\n"
         f"#define FTC_IW_MAX {work['iw']}\n#define FTC_W_MAX {work['w']}\n",
-        BODY.read_text(),
+        *(part.read_text() for part in BODY),
         "\n/* --- this robot's functions, from manifest.json --- */\n",
     ]
     specs = []

@@ -38,10 +38,12 @@ from __future__ import annotations
 import argparse
 import json
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))   # elf_report, beside this file
+from elf_report import call_graph, cycles, disassembly, measured, stack_usage, symbols, tool, worst_stack  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[3]
 ROBOT = "ed7220c"          # the default robot
@@ -247,135 +249,22 @@ def params_header(path: Path, name: str = ROBOT) -> None:
     Path(path).write_text(text)
 
 
-# ---- report (stdlib only) --------------------------------------------------------------------
-def _tool(prefix: str, name: str) -> str:
-    exe = shutil.which(prefix + name)
-    if not exe:
-        raise SystemExit(f"fwtool: {prefix + name} not found")
-    return exe
-
-
-def _symbols(nm: str, elf: Path) -> dict:
-    """name -> (address, size) of the functions in elf."""
-    out = subprocess.run([nm, "-S", "--defined-only", str(elf)], capture_output=True, text=True,
-                         check=True).stdout
-    syms = {}
-    for line in out.splitlines():
-        parts = line.split()
-        if len(parts) == 4 and parts[2] in "tT":
-            syms[parts[3]] = (int(parts[0], 16) & ~1, int(parts[1], 16))
-    return syms
-
-
-def _disassembly(objdump: str, elf: Path) -> dict:
-    """function name -> list of (mnemonic, operands) from objdump -d."""
-    out = subprocess.run([objdump, "-d", "--no-show-raw-insn", str(elf)], capture_output=True,
-                         text=True, check=True).stdout
-    funcs, current = {}, None
-    for line in out.splitlines():
-        head = re.match(r"^[0-9a-f]+ <([^>]+)>:$", line)
-        if head:
-            current = funcs.setdefault(head.group(1), [])
-            continue
-        ins = re.match(r"^\s+[0-9a-f]+:\s+(\S+)\s*(.*)$", line)
-        if ins and current is not None and not ins.group(1).startswith("."):
-            current.append((ins.group(1), ins.group(2)))
-    return funcs
-
-
-def _callees(insns) -> set:
-    return {m.group(1) for mn, ops in insns if mn.startswith(("bl", "b.w", "b"))
-            for m in [re.search(r"<([^>+]+)>", ops)] if m and mn in ("bl", "blx", "b", "b.w")}
-
-
-def _call_graph(funcs: dict, root: str) -> list:
-    seen, todo = [], [root]
-    while todo:
-        f = todo.pop()
-        if f in seen or f not in funcs:
-            continue
-        seen.append(f)
-        todo.extend(sorted(_callees(funcs[f]) - {f}))
-    return seen
-
-
-def _stack(su_dir: Path) -> dict:
-    """function -> (bytes, kind) from the -fstack-usage files."""
-    out = {}
-    dirs = su_dir if isinstance(su_dir, (list, tuple)) else [su_dir]
-    for su in sorted({f for d in dirs for f in Path(d).rglob("*.su")}):
-        for line in su.read_text().splitlines():
-            loc, size, kind = line.rsplit("\t", 2)
-            out[loc.rsplit(":", 1)[-1]] = (int(size), kind)
-    return out
-
-
-def _worst_stack(funcs: dict, stack: dict, root: str, memo=None) -> tuple[int, list]:
-    """Deepest static frame sum along the call graph from root (functions without .su: 0)."""
-    memo = {} if memo is None else memo
-    if root in memo:
-        return memo[root]
-    memo[root] = (0, [root])   # recursion guard
-    # gcc's .su names a clone "f.constprop" where the ELF has "f.constprop.0"
-    own = stack.get(root, stack.get(re.sub(r"\.\d+$", "", root), (0, "")))[0]
-    best = (0, [])
-    for callee in sorted(_callees(funcs.get(root, [])) - {root}):
-        depth = _worst_stack(funcs, stack, callee, memo)
-        if depth[0] > best[0]:
-            best = depth
-    memo[root] = (own + best[0], [root] + best[1])
-    return memo[root]
-
-
-def _cycles(mnemonic: str, operands: str) -> float:
-    """Cortex-M4F cycles of one instruction, zero wait states (Cortex-M4 TRM, FPv4-SP timing
-    tables): loads/stores 2 (1 + N for lists), VDIV/VSQRT 14, VMLA-class 3, calls 4, other
-    branches 2 (taken 2-4, not taken 1), integer divide 7, everything else 1."""
-    m = mnemonic.split(".")[0]
-    m = re.sub(r"(eq|ne|cs|cc|mi|pl|vs|vc|hi|ls|ge|lt|gt|le|al)$", "", m) if len(m) > 3 else m
-    regs = operands.count(",") + 1 if "{" in operands else 1
-    if m in ("vdiv", "vsqrt"):
-        return 14.0
-    if m in ("vmla", "vmls", "vnmla", "vnmls", "vfma", "vfms", "vfnma", "vfnms"):
-        return 3.0
-    if m in ("vldm", "vstm", "vpush", "vpop", "ldm", "stm", "push", "pop", "ldmia", "stmia", "stmdb"):
-        return 1.0 + regs
-    if m.startswith(("vldr", "vstr", "ldr", "str")):
-        return 2.0
-    if m in ("bl", "blx"):
-        return 4.0
-    if m in ("b", "bx", "cbz", "cbnz") or re.fullmatch(r"b(eq|ne|cs|cc|mi|pl|vs|vc|hi|ls|ge|lt|gt|le)", mnemonic.split(".")[0]):
-        return 2.0
-    if m in ("sdiv", "udiv"):
-        return 7.0
-    return 1.0
-
-
-def _measured(log: Path) -> dict:
-    """key=value lines of the target's semihosting output."""
-    out = {}
-    for line in Path(log).read_text().splitlines():
-        m = re.match(r"^(\w+)=(-?\d+)$", line.strip())
-        if m:
-            out[m.group(1)] = int(m.group(2))
-    return out
-
-
+# ---- report (stdlib only; the ELF analysis in elf_report.py) -------------------------------
 def report(args) -> None:
     prefix = args.prefix
-    size_out = subprocess.run([_tool(prefix, "size"), str(args.elf)], capture_output=True, text=True,
+    size_out = subprocess.run([tool(prefix, "size"), str(args.elf)], capture_output=True, text=True,
                               check=True).stdout.split("\n")[1].split()
     text, data, bss = (int(v) for v in size_out[:3])
-    syms = _symbols(_tool(prefix, "nm"), args.elf)
-    funcs = _disassembly(_tool(prefix, "objdump"), args.elf)
-    stack = _stack(args.su)
+    syms = symbols(tool(prefix, "nm"), args.elf)
+    funcs = disassembly(tool(prefix, "objdump"), args.elf)
+    stack = stack_usage(args.su)
     rows = {"elf": str(args.elf), "text": text, "data": data, "bss": bss, "functions": {}}
     print(f"ARM ELF {args.elf}: text {text} B, data {data} B, bss {bss} B (arm-none-eabi-size; "
           f"whole program: app, board HAL with its stand-in plant model, library, newlib)")
     for tick in args.tick:
-        graph = _call_graph(funcs, tick)
+        graph = call_graph(funcs, tick)
         own = stack.get(tick, (None, "?"))
-        worst, path = _worst_stack(funcs, stack, tick)
+        worst, path = worst_stack(funcs, stack, tick)
         entry = {"bytes": syms.get(tick, (0, 0))[1], "static_instructions": len(funcs.get(tick, [])),
                  "vdiv_vsqrt": sum(mn in ("vdiv.f32", "vsqrt.f32") for mn, _ in funcs.get(tick, [])),
                  "call_graph": graph, "call_graph_bytes": sum(syms.get(f, (0, 0))[1] for f in graph),
@@ -383,7 +272,7 @@ def report(args) -> None:
                  "stack_bytes": own[0], "stack_kind": own[1], "worst_stack_static": worst,
                  "worst_stack_path": path}
         body = funcs.get(tick, [])
-        entry["cpi_model"] = sum(_cycles(mn, ops) for mn, ops in body) / max(1, len(body))
+        entry["cpi_model"] = sum(cycles(mn, ops) for mn, ops in body) / max(1, len(body))
         rows["functions"][tick] = entry
         print(f"{tick}: {entry['bytes']} B text, {entry['static_instructions']} instructions "
               f"(objdump -d), {entry['vdiv_vsqrt']} vdiv/vsqrt; stack frame {own[0]} B ({own[1]}, -fstack-usage)")
@@ -394,7 +283,7 @@ def report(args) -> None:
         print(f"  cycle model over its own instructions (Cortex-M4 TRM cycles, zero wait states): "
               f"CPI {entry['cpi_model']:.2f}")
     if args.qemu_log and Path(args.qemu_log).exists():
-        m = _measured(args.qemu_log)
+        m = measured(args.qemu_log)
         rows["qemu"] = m
         if "stack_used" in m:
             print(f"stack measured in qemu: {m['stack_used']} B of the {m.get('stack_size', 0)} B stack ever "
