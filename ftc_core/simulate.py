@@ -156,7 +156,7 @@ class SimulationResult:
     joint_names: tuple[str, ...]
     dt: float
     t: np.ndarray            # (N + 1,)
-    x: np.ndarray            # (N + 1, 3n) plant state [q, qd, z]
+    x: np.ndarray            # (N + 1, NX) plant state [q, qd, z] (layout: x_layout)
     ref: np.ndarray          # (N + 1, 3n) [q_d, qd_d, qdd_d]
     xc: np.ndarray           # (N + 1, NC) controller state (layout: xc_layout)
     tau: np.ndarray          # (N, n) commanded torque
@@ -167,18 +167,29 @@ class SimulationResult:
     params: ControllerParams
     xc_layout: list = None   # the manifest's controller.state_layout
     diag_names: list = None  # the manifest's controller.diag ([e1, e2, tau_demand, saturated])
+    x_layout: list = None    # the manifest's plant.state
 
     @property
     def n(self) -> int:
         return len(self.joint_names)
 
+    def x_block(self, name: str) -> np.ndarray:
+        """(N + 1, size) one part of the plant state, by its name in x_layout (q, qd, z)."""
+        entry = next(e for e in self.x_layout if e["name"] == name)
+        return self.x[:, entry["offset"]:entry["offset"] + entry["size"]]
+
     @property
     def q(self):
-        return self.x[:, :self.n]
+        return self.x_block("q")
 
     @property
     def qd(self):
-        return self.x[:, self.n:2 * self.n]
+        return self.x_block("qd")
+
+    @property
+    def z(self):
+        """The friction states (LuGre: bristle deflections), (N + 1, nz)."""
+        return self.x_block("z")
 
     @property
     def q_d(self):
@@ -312,7 +323,7 @@ def simulate(robot, references: Sequence, duration: float, params: ControllerPar
         raise RuntimeError(f"{robot.name}_closed_loop returned an error")
     return SimulationResult(robot.name, robot.joint_names, dt, t, x, ref, xc, tau, f_add, loe, diag,
                             tuple(faults), params, robot.manifest["controller"]["state_layout"],
-                            list(robot.manifest["controller"]["diag"]))
+                            list(robot.manifest["controller"]["diag"]), robot.manifest["plant"]["state"])
 
 
 @dataclass
@@ -335,7 +346,8 @@ class FtcResult(SimulationResult):
         ctrl = robot.manifest["controller"]
         law = next(e["offset"] for e in tick["state"] if e["name"] == ctrl["state_layout"][0]["name"])
         return cls(robot.name, robot.joint_names, t[1] - t[0], t, x, ref, s[:, law:law + ctrl["state_size"]], tau,
-                   f_add, loe, diag, tuple(faults), params.controller, ctrl["state_layout"], y=y, s=s,
+                   f_add, loe, diag, tuple(faults), params.controller, ctrl["state_layout"],
+                   x_layout=robot.manifest["plant"]["state"], y=y, s=s,
                    state_layout=tick["state"], diag_names=tick["diag"], sensor_faults=tuple(sensor_faults), encoder_noise=encoder_noise)
 
     def state_block(self, name: str) -> np.ndarray:

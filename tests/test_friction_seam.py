@@ -144,6 +144,7 @@ def test_the_loops_run_a_robot_with_fewer_friction_states_than_joints(mixed):
     rms = lambda result: np.sqrt(np.mean(result.error ** 2, axis=0))  # noqa: E731
     res = simulate(mixed, ref, 3.0, params)
     assert res.x.shape[1] == 5 and np.all(np.isfinite(res.x))
+    assert res.z.shape == (res.t.size, 1) and np.array_equal(res.qd, res.x[:, 2:4])   # x_layout's parts
     # the law compensates each joint's own model: measured 0.016 and 0.039 mrad, against
     # 0.21 and 1.69 mrad with the compensation off
     assert np.all(rms(res) < 1e-4)
