@@ -8,13 +8,17 @@ M, C and G are computed as a numerical library does, but symbolically, once:
   - C(q, v) y, the Coriolis matrix of Christoffel symbols times any y, by polarisation: the
     symbols are symmetric in (v, y), so C(q, v) y is the symmetric bilinear form of
     h(v) = C(q, v) v (the RNEA without gravity), which the same recursion gives with each
-    product quadratic in the velocity symmetrised; it is the very C of lagrange.py, so
-    dM/dt - 2C stays skew-symmetric (the Lyapunov proof),
-  - G's Jacobian along a direction by differentiating the gravity recursion along it in the
-    link frames (560 SX operations for the Panda, against 694 from base-frame centres of mass),
+    product quadratic in the velocity symmetrised, Q(v, y/2) + Q(y/2, v) (y halved once;
+    p x (q x x) = q (p.x) - x (p.q) for a dense constant x); it is the very C of
+    lagrange.py, so dM/dt - 2C stays skew-symmetric (the Lyapunov proof),
+  - G by first moments, G_i = a_i . (H_i x l_i) in link i's frame (H_i: the first moment of
+    links i..n-1, l_i: the base's acceleration -g), and its Jacobian along a direction by
+    differentiating that recursion along it (in the Panda's tick 210 SX operations, against
+    508 through the Newton-Euler wrenches and 694 through base-frame centres of mass),
   - the potential energy from the centres of mass in the base frame.
-With calls=True (what the generator uses) M, C v + G, C y and the law's M a + C y + G are
-each one shared program over the pose's s_i, c_i (Program.call), so the C holds each
+With calls=True (what the generator uses) M, C v + G and M a + C y + g G (the law's at
+g = 1, C y at a = 0, g = 0) are each one shared program over the pose's s_i, c_i
+(Program.call), so the C holds each
 recursion once however many functions use it; inlined() is the same model writing them
 into the program, for a function whose cost matters more than its size (the firmware tick).
 Each link's rotation is its exact placement times Rodrigues' formula in s_i = sin q_i,
@@ -90,7 +94,7 @@ class RecursiveModel:
             callee = Program(f"rb_{name}", doc)
             s = callee.input("s", n, "1", "sin q")
             c = callee.input("c", n, "1", "cos q")
-            args = [callee.input(v, n, u, v) for v, u, _ in vectors]
+            args = [callee.input(v, len(x), u, v) for v, u, x in vectors]
             for i in range(n):
                 callee.assignments.append((self.trig.sin_symbols[i], s[i]))
                 callee.assignments.append((self.trig.cos_symbols[i], c[i]))
@@ -131,30 +135,43 @@ class RecursiveModel:
         rot, n = self._rot(prog), self.robot.n
         zero = [ZERO] * 3
         bilinear = y is not None
+        if bilinear:      # y halved once: Q(v, y/2) + Q(y/2, v) is the symmetric form, no 1/2 per product
+            y = [prog.let(sp.Rational(1, 2) * e, "yh") for e in y]
 
-        def sym(f, a, b):
-            return scale(sp.Rational(1, 2), add(f(a, b), f(b, a))) if bilinear else f(a, a)
+        def pair(f, a, b):
+            return add(f(a, b), f(b, a)) if bilinear else f(a, a)
+
+        def cross_cross(p, q, x):
+            """pair of p x (q x x) for a constant x; for x of two or more nonzero entries by
+            p x (q x x) = q (p.x) - x (p.q), three named dot products instead of four crosses."""
+            if sum(1 for e in x if e != 0) <= 1:
+                return pair(lambda a, b: cross(a, cross(b, x)), p, q)
+            px = prog.let(dot(p, x), "px")
+            if not bilinear:
+                pp = prog.let(dot(p, p), "pp")
+                return [p[k] * px - x[k] * pp for k in range(3)]
+            qx, pq = prog.let(dot(q, x), "qx"), prog.let(dot(p, q), "pq")
+            return [q[k] * px + p[k] * qx - 2 * x[k] * pq for k in range(3)]
 
         w = wy = wd = zero
-        lin = [-exact(g) for g in self.robot.gravity] if gravity else zero
+        weight = {True: 1, False: 0}.get(gravity, gravity)     # a bool, or a symbol scaling G
+        lin = [-exact(g) * weight for g in self.robot.gravity]
         wrench = []
         for i, joint in enumerate(self.joints):
             r, t, a = rot[i], list(joint.translation), list(joint.axis)
-            lin = _name(prog, rotate_back(r, add(lin, cross(wd, t), sym(lambda p, q: cross(p, cross(q, t)), w, wy))),
-                        "vd")
+            lin = _name(prog, rotate_back(r, add(lin, cross(wd, t), cross_cross(w, wy, t))), "vd")
             w_parent, wy_parent = rotate_back(r, w), rotate_back(r, wy)
             spin = scale(v[i], a) if v is not None else zero
             spin_y = scale(y[i], a) if bilinear else spin
             w = _name(prog, add(w_parent, spin), "w")
             wy = _name(prog, add(wy_parent, spin_y), "wy") if bilinear else w
-            turn = (scale(sp.Rational(1, 2), add(cross(w_parent, spin_y), cross(wy_parent, spin))) if bilinear
-                    else cross(w_parent, spin))
+            turn = add(cross(w_parent, spin_y), cross(wy_parent, spin)) if bilinear else cross(w_parent, spin)
             wd = _name(prog, add(rotate_back(r, wd), scale(acc[i], a) if acc is not None else zero, turn), "wd")
             body = joint.link
-            com, inertia = list(body.com), body.inertia
-            force = _name(prog, scale(body.mass, add(lin, cross(wd, com),
-                                                     sym(lambda p, q: cross(p, cross(q, com)), w, wy))), "F")
-            moment = _name(prog, add(rotate(inertia, wd), sym(lambda p, q: cross(p, rotate(inertia, q)), w, wy)), "N")
+            inertia, first_moment = body.inertia, scale(body.mass, list(body.com))      # h = m c
+            force = _name(prog, add(scale(body.mass, lin), cross(wd, first_moment),
+                                    cross_cross(w, wy, first_moment)), "F")
+            moment = _name(prog, add(rotate(inertia, wd), pair(lambda p, q: cross(p, rotate(inertia, q)), w, wy)), "N")
             wrench.append((force, moment))
         tau = [ZERO] * n
         f = nm = [ZERO] * 3
@@ -195,13 +212,13 @@ class RecursiveModel:
             m, h, inertia = comp[i]
             r, t = rot[i], list(self.joints[i].translation)
             hr = rotate(r, h)
-            rj = [rotate(r, [inertia[k][col] for k in range(3)]) for col in range(3)]   # columns of R J
+            rjr = self._turned_inertia(prog, i, inertia, r)
             tt, th = dot(t, t), dot(t, hr)
             pm, ph, pj = comp[i - 1]
             joined = [[None] * 3 for _ in range(3)]
             for a in range(3):                  # symmetric: the upper triangle, mirrored
                 for b in range(a, 3):
-                    jr = dot([rj[k][a] for k in range(3)], r[b])          # (R J R^T)_ab
+                    jr = rjr[a][b]                                          # (R J R^T)_ab
                     joined[a][b] = joined[b][a] = prog.let(
                         pj[a][b] + jr + m * ((tt if a == b else 0) - t[a] * t[b])
                         + (2 * th if a == b else 0) - t[a] * hr[b] - hr[a] * t[b], "Jc")
@@ -220,6 +237,35 @@ class RecursiveModel:
                 out[i, j] = out[j, i] = prog.let(dot(list(self.joints[j].axis), moment), "m")
         return out
 
+    def _turned_inertia(self, prog, i: int, inertia, r) -> list:
+        """R_i J R_i^T of a symmetric J, R_i = P_i Rot(a_i, q_i).  About a coordinate axis
+        k (a = +-e_k, the plane axes u, w after it), Rot J Rot^T is J with
+            uu = J_uu - s^2 E - 2cs J_uw,  ww = J_ww + s^2 E + 2cs J_uw,  uw = cs E + (1 - 2s^2) J_uw,
+            uk = c J_uk - s J_wk,  wk = s J_uk + c J_wk,  kk = J_kk     (E = J_uu - J_ww)
+        (c^2 + s^2 = 1), then permuted by the exact P_i: 22 operations against 33 through R J's
+        columns.  Any other axis: R J R^T by its columns."""
+        joint = self.joints[i]
+        axis = [exact(x) for x in joint.axis]
+        k = next((k for k in range(3) if abs(axis[k]) == 1), None)
+        if k is None:
+            rj = [rotate(r, [inertia[m][col] for m in range(3)]) for col in range(3)]   # columns of R J
+            return [[dot([rj[m][a] for m in range(3)], r[b]) for b in range(3)] for a in range(3)]
+        u, w = (k + 1) % 3, (k + 2) % 3
+        c, s = self.trig.cos_symbols[i], axis[k] * self.trig.sin_symbols[i]
+        s2, cs = prog.let(s * s, "s2"), prog.let(c * s, "cs")
+        e = prog.let(inertia[u][u] - inertia[w][w], "E")
+        turn_e, turn_uw = prog.let(s2 * e, "sE"), prog.let(2 * cs * inertia[u][w], "cJ")
+        x = [[None] * 3 for _ in range(3)]
+        x[u][u] = prog.let(inertia[u][u] - turn_e - turn_uw, "Jr")
+        x[w][w] = prog.let(inertia[w][w] + turn_e + turn_uw, "Jr")
+        x[u][w] = x[w][u] = prog.let(cs * e + (1 - 2 * s2) * inertia[u][w], "Jr")
+        x[u][k] = x[k][u] = prog.let(c * inertia[u][k] - s * inertia[w][k], "Jr")
+        x[w][k] = x[k][w] = prog.let(s * inertia[u][k] + c * inertia[w][k], "Jr")
+        x[k][k] = inertia[k][k]
+        rot = joint.rotation
+        return [[sp.expand(sp.Add(*(rot[a][m] * rot[b][l] * x[m][l] for m in range(3) for l in range(3))))
+                 for b in range(3)] for a in range(3)]
+
     def bias(self, prog, v) -> sp.Matrix:
         """C(q, v) v + G(q), named."""
         if self._inline is not self:
@@ -228,23 +274,29 @@ class RecursiveModel:
         return sp.Matrix(self.rnea(prog, v=v))
 
     def gravity_vector(self, prog) -> sp.Matrix:
-        return sp.Matrix(self.rnea(prog))
+        return self._gravity_terms(prog)[0]
 
     def coriolis_times(self, prog, v, y) -> sp.Matrix:
-        """C(q, v) y by the polarised velocity recursion."""
+        """C(q, v) y by the polarised velocity recursion (called: the law's, at a = 0 without
+        gravity, whose zeros add exact zeros)."""
         if self._inline is not self:
-            return self._call(prog, "coriolis_times", "C(q, v) y, C of Christoffel symbols", "N m",
-                              [("v", "rad/s", v), ("y", "rad/s", y)],
-                              lambda callee, model, v, y: model.coriolis_times(callee, v, y))
+            return self._law_call(prog, v, y, sp.zeros(self.robot.n, 1), 0)
         return sp.Matrix(self.rnea(prog, v=list(v), y=list(y), gravity=False))
 
     def law_torque(self, prog, m, v, y, acc) -> sp.Matrix:
         """M(q) acc + C(q, v) y + G(q) in one recursion (m, the named M, is not needed)."""
         if self._inline is not self:
-            return self._call(prog, "law_torque", "M(q) a + C(q, v) y + G(q)", "N m",
-                              [("v", "rad/s", v), ("y", "rad/s", y), ("a", "rad/s^2", acc)],
-                              lambda callee, model, v, y, a: model.law_torque(callee, None, v, y, a))
+            return self._law_call(prog, v, y, acc, 1)
         return sp.Matrix(self.rnea(prog, v=list(v), acc=list(acc), y=list(y)))
+
+    def _law_call(self, prog, v, y, acc, weight) -> sp.Matrix:
+        """The shared rb_law_torque(s, c, v, y, a, g) = M(q) a + C(q, v) y + g G(q): the law's
+        torque (g = 1) and C(q, v) y (a = 0, g = 0) are one C function."""
+        return self._call(prog, "law_torque", "M(q) a + C(q, v) y + g G(q)", "N m",
+                          [("v", "rad/s", v), ("y", "rad/s", y), ("a", "rad/s^2", acc),
+                           ("g", "1", sp.Matrix([weight]))],
+                          lambda callee, model, v, y, a, g: sp.Matrix(
+                              model.rnea(callee, v=list(v), acc=list(a), y=list(y), gravity=g[0])))
 
     def coriolis_matrix(self, prog, v) -> sp.Matrix:
         n = self.robot.n
@@ -271,35 +323,44 @@ class RecursiveModel:
         return -sp.Add(*(m * dot(g, com) for _, _, com, m in self._base_frames(prog)))
 
     def gravity_jacobian_times(self, prog, delta) -> sp.Matrix:
-        """dG/dq delta: the gravity-only Newton-Euler recursion and its derivative along delta,
-        both in the link frames (no base-frame kinematics).  R_i = P_i Rot(a_i, q_i) turns by
-        R_i [a_i]x delta_i, so a parent vector seen from the child, R_i^T x, changes by
-        R_i^T dx - delta_i a_i x (R_i^T x), and a child vector seen from the parent, R_i y, by
-        R_i (dy + delta_i a_i x y)."""
+        """dG/dq delta, from the gravity terms below differentiated along delta in the link
+        frames.  R_i = P_i Rot(a_i, q_i) turns by R_i [a_i]x delta_i, so a parent vector seen
+        from the child, R_i^T x, changes by R_i^T dx - delta_i a_i x (R_i^T x), and a child
+        vector seen from the parent, R_i y, by R_i (dy + delta_i a_i x y)."""
+        return self._gravity_terms(prog, delta)[1]
+
+    def _gravity_terms(self, prog, delta=None) -> tuple[sp.Matrix, sp.Matrix | None]:
+        """G(q) and (given delta) dG/dq delta by first moments: G_i = a_i . (H_i x l_i), where,
+        in frame i, l_i = R_i^T l_(i-1) is the base's acceleration -g (l_(-1) = -g) and
+        H_i = m_i c_i + M_(i+1) t_(i+1) + R_(i+1) H_(i+1) the first moment of links i..n-1 about
+        origin i (M_(i+1) their mass beyond i): the moment the Newton-Euler recursion's
+        gravity-only wrenches sum to, without carrying forces."""
         rot, n = self._rot(prog), self.robot.n
-        lin = [-exact(g) for g in self.robot.gravity]          # the base accelerating at -g
-        dlin = [ZERO] * 3
-        accelerations = []
+        lin, dlin = [-exact(g) for g in self.robot.gravity], [ZERO] * 3
+        frames = []
         for i, joint in enumerate(self.joints):
             lin = _name(prog, rotate_back(rot[i], lin), "gl")
-            dlin = _name(prog, add(rotate_back(rot[i], dlin), scale(-delta[i], cross(list(joint.axis), lin))), "dgl")
-            accelerations.append((lin, dlin))
-        out = [ZERO] * n
-        f = nm = df = dnm = [ZERO] * 3
+            if delta is not None:
+                dlin = _name(prog, add(rotate_back(rot[i], dlin), scale(-delta[i], cross(list(joint.axis), lin))),
+                             "dgl")
+            frames.append((lin, dlin))
+        grav, dgrav = [ZERO] * n, [ZERO] * n
+        h = dh = [ZERO] * 3
+        beyond = 0                                   # the mass of links i+1..n-1
         for i in reversed(range(n)):
+            joint = self.joints[i]
+            own = scale(joint.link.mass, list(joint.link.com))
             if i + 1 < n:
                 r1, t1, a1 = rot[i + 1], list(self.joints[i + 1].translation), list(self.joints[i + 1].axis)
-                f_up = rotate(r1, f)
-                n_up = add(rotate(r1, nm), cross(t1, f_up))
-                df_up = rotate(r1, add(df, scale(delta[i + 1], cross(a1, f))))
-                dn_up = add(rotate(r1, add(dnm, scale(delta[i + 1], cross(a1, nm)))), cross(t1, df_up))
+                if delta is not None:
+                    dh = _name(prog, rotate(r1, add(dh, scale(delta[i + 1], cross(a1, h)))), "dgh")
+                h = _name(prog, add(own, scale(beyond, t1), rotate(r1, h)), "gh")
             else:
-                f_up = n_up = df_up = dn_up = [ZERO] * 3
-            body = self.joints[i].link
-            lin, dlin = accelerations[i]
-            force, dforce = scale(body.mass, lin), scale(body.mass, dlin)
-            f, df = _name(prog, add(force, f_up), "gf"), _name(prog, add(dforce, df_up), "dgf")
-            nm = _name(prog, add(n_up, cross(list(body.com), force)), "gn")
-            dnm = _name(prog, add(dn_up, cross(list(body.com), dforce)), "dgn")
-            out[i] = prog.let(dot(list(self.joints[i].axis), dnm), "dG")
-        return sp.Matrix(out)
+                h = own
+            beyond += joint.link.mass
+            lin, dlin = frames[i]
+            axis = list(joint.axis)
+            grav[i] = dot(axis, cross(h, lin))
+            if delta is not None:
+                dgrav[i] = prog.let(dot(axis, add(cross(dh, lin), cross(h, dlin))), "dG")
+        return sp.Matrix(grav), (sp.Matrix(dgrav) if delta is not None else None)

@@ -107,7 +107,7 @@ def test_recursive_programs_equal_the_committed_c(robot):
             np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-11 * max(1.0, np.abs(b).max()))
 
 
-SHARED = ("bias", "coriolis_times", "law_torque", "mass_matrix")
+SHARED = ("bias", "law_torque", "mass_matrix")     # C(q, v) y is the law's at a = 0, g = 0
 
 
 def test_shared_recursions_are_one_c_function_each(robot, tmp_path):
@@ -162,3 +162,55 @@ def test_shared_recursions_are_one_c_function_each(robot, tmp_path):
         for a, b in zip(ours.functions["controller_step"](q[k], qd[k], ref, xc, p, 1e-3),
                         robot.functions["controller_step"](q[k], qd[k], ref, xc, p, 1e-3)):
             np.testing.assert_allclose(np.ravel(a), np.ravel(b), rtol=1e-11, atol=1e-11)
+
+
+ATOL = 1e-15
+
+
+def test_ur5_law_and_tick_equal_the_committed_c():
+    """The UR5's programs as derived now (recursions; the tick inline), evaluated by CasADi,
+    equal the committed generated/ur5 C to rounding (1e-12 relative) at random states: the
+    controller step, the firmware tick (observers, isolation and law at two disagreeing
+    encoders), forward dynamics and the plant step.  Run before regenerating, this is the
+    check that a change of the recursions moved the UR5's results by rounding only."""
+    import ftc_core
+    from codegen.export import to_casadi
+    from codegen.pipeline import build_programs
+    from ftc_core.design import gains_for_bandwidth, tick_params
+
+    _, programs = build_programs(load_robot(ROOT / "codegen" / "robots" / "ur5.toml"))
+    ours = {p.name: to_casadi(p, "r") for p in programs
+            if p.name in ("controller_step", "ftc_tick", "forward_dynamics", "plant_step")}
+    robot = ftc_core.load(ROOT / "generated" / "ur5")
+    n, lim = robot.n, robot.limits
+    layout = robot.manifest["controller"]["tick"]
+    p_tick = tick_params(robot, gains_for_bandwidth(robot, 60.0, dt=1e-3)).vector(layout["params"])
+    p_law = p_tick[:robot.manifest["controller"]["param_count"]]
+    rng = np.random.default_rng(13)
+
+    def same(a, b):
+        a, b = (a, b) if isinstance(b, tuple) else ([a], [b])       # one output or several
+        assert len(a) == len(b)
+        for x, y in zip(a, b):
+            x, y = np.array(x).ravel(), np.ravel(y)
+            np.testing.assert_allclose(x, y, rtol=1e-12, atol=ATOL)
+
+    for _ in range(20):
+        q = rng.uniform(lim.q_min, lim.q_max) * 0.8
+        qd, z = rng.uniform(-1, 1, n), rng.uniform(-1e-4, 1e-4, n)
+        tau = rng.uniform(-0.5, 0.5, n) * lim.tau_max
+        ref = np.concatenate([q + rng.uniform(-0.05, 0.05, n), rng.uniform(-1, 1, n), rng.uniform(-2, 2, n)])
+        xc = rng.uniform(-0.1, 0.1, 3 * n)
+        same(ours["controller_step"](q, qd, ref, xc, p_law, 1e-3),
+             robot.functions["controller_step"](q, qd, ref, xc, p_law, 1e-3))
+        same(ours["forward_dynamics"](q, qd, tau, z, 1.0), robot.functions["forward_dynamics"](q, qd, tau, z, 1.0))
+        x = np.concatenate([q, qd, z])
+        same(ours["plant_step"](x, tau, 1e-3, 1.0), robot.functions["plant_step"](x, tau, 1e-3, 1.0))
+        # the tick a few ticks on from its start, the backup encoder 1-3 mrad off the primary
+        y = np.concatenate([q, q + rng.uniform(1e-3, 3e-3, n)])
+        s = robot.ftc_tick_init(y, qd)
+        for _ in range(3):
+            y = y + 1e-3 * np.concatenate([qd, qd])
+            got = robot.functions["ftc_tick"](y, ref, s, p_tick, 1e-3)
+            same(ours["ftc_tick"](y, ref, s, p_tick, 1e-3), got)
+            s = np.ravel(got[1])
