@@ -60,7 +60,7 @@ extern "C" {
 
 /* Add prefix to internal symbols */
 #define casadi_f0 CASADI_PREFIX(f0)
-#define casadi_f1 ur5_rb_coriolis_times
+#define casadi_f1 ur5_rb_law_torque
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 
@@ -91,8 +91,8 @@ CASADI_SYMBOL_EXPORT int ur5_coriolis_matrix_casadi_real_size(void) { return (in
 static const casadi_int casadi_s0[3] = {6, 1, 1};
 static const casadi_int casadi_s1[3] = {36, 1, 1};
 
-/* ur5_rb_coriolis_times: in ur5_rb_coriolis_times.c */
-int ur5_rb_coriolis_times(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+/* ur5_rb_law_torque: in ur5_rb_law_torque.c */
+int ur5_rb_law_torque(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 
 /* ur5_coriolis_matrix:(q[6],qd[6])->(C[36]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -124,7 +124,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg[3]=w+6;
   arg[4] = arg[1]? arg[1] + 0 : 0;
   arg[5]=w+18;
-  res[1]=w+24;
+  arg[6]=w+24;
+  arg[7]=w+30;
+  res[1]=w+31;
   w[0] = a01;
   w[1] = a03;
   w[2] = a05;
@@ -143,19 +145,28 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w[21] = a22;
   w[22] = a22;
   w[23] = a22;
-  if (casadi_f1(arg+2, res+1, iw, w+30, 0)) return 1;
-  a23 = w[24];
-  a24 = w[25];
-  a25 = w[26];
-  a26 = w[27];
-  a27 = w[28];
-  a28 = w[29];
+  w[24] = a22;
+  w[25] = a22;
+  w[26] = a22;
+  w[27] = a22;
+  w[28] = a22;
+  w[29] = a22;
+  w[30] = a22;
+  if (casadi_f1(arg+2, res+1, iw, w+37, 0)) return 1;
+  a23 = w[31];
+  a24 = w[32];
+  a25 = w[33];
+  a26 = w[34];
+  a27 = w[35];
+  a28 = w[36];
   if (res[0]!=0) res[0][0]=a23;
   arg[2]=w+0;
   arg[3]=w+6;
   arg[4] = arg[1]? arg[1] + 0 : 0;
   arg[5]=w+18;
-  res[1]=w+24;
+  arg[6]=w+24;
+  arg[7]=w+30;
+  res[1]=w+31;
   w[0] = a01;
   w[1] = a03;
   w[2] = a05;
@@ -174,19 +185,28 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w[21] = a22;
   w[22] = a22;
   w[23] = a22;
-  if (casadi_f1(arg+2, res+1, iw, w+30, 0)) return 1;
-  a23 = w[24];
-  a29 = w[25];
-  a30 = w[26];
-  a31 = w[27];
-  a32 = w[28];
-  a33 = w[29];
+  w[24] = a22;
+  w[25] = a22;
+  w[26] = a22;
+  w[27] = a22;
+  w[28] = a22;
+  w[29] = a22;
+  w[30] = a22;
+  if (casadi_f1(arg+2, res+1, iw, w+37, 0)) return 1;
+  a23 = w[31];
+  a29 = w[32];
+  a30 = w[33];
+  a31 = w[34];
+  a32 = w[35];
+  a33 = w[36];
   if (res[0]!=0) res[0][1]=a23;
   arg[2]=w+0;
   arg[3]=w+6;
   arg[4] = arg[1]? arg[1] + 0 : 0;
   arg[5]=w+18;
-  res[1]=w+24;
+  arg[6]=w+24;
+  arg[7]=w+30;
+  res[1]=w+31;
   w[0] = a01;
   w[1] = a03;
   w[2] = a05;
@@ -205,19 +225,28 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w[21] = a22;
   w[22] = a22;
   w[23] = a22;
-  if (casadi_f1(arg+2, res+1, iw, w+30, 0)) return 1;
-  a23 = w[24];
-  a34 = w[25];
-  a35 = w[26];
-  a36 = w[27];
-  a37 = w[28];
-  a38 = w[29];
+  w[24] = a22;
+  w[25] = a22;
+  w[26] = a22;
+  w[27] = a22;
+  w[28] = a22;
+  w[29] = a22;
+  w[30] = a22;
+  if (casadi_f1(arg+2, res+1, iw, w+37, 0)) return 1;
+  a23 = w[31];
+  a34 = w[32];
+  a35 = w[33];
+  a36 = w[34];
+  a37 = w[35];
+  a38 = w[36];
   if (res[0]!=0) res[0][2]=a23;
   arg[2]=w+0;
   arg[3]=w+6;
   arg[4] = arg[1]? arg[1] + 0 : 0;
   arg[5]=w+18;
-  res[1]=w+24;
+  arg[6]=w+24;
+  arg[7]=w+30;
+  res[1]=w+31;
   w[0] = a01;
   w[1] = a03;
   w[2] = a05;
@@ -236,19 +265,28 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w[21] = a21;
   w[22] = a22;
   w[23] = a22;
-  if (casadi_f1(arg+2, res+1, iw, w+30, 0)) return 1;
-  a23 = w[24];
-  a39 = w[25];
-  a40 = w[26];
-  a41 = w[27];
-  a42 = w[28];
-  a43 = w[29];
+  w[24] = a22;
+  w[25] = a22;
+  w[26] = a22;
+  w[27] = a22;
+  w[28] = a22;
+  w[29] = a22;
+  w[30] = a22;
+  if (casadi_f1(arg+2, res+1, iw, w+37, 0)) return 1;
+  a23 = w[31];
+  a39 = w[32];
+  a40 = w[33];
+  a41 = w[34];
+  a42 = w[35];
+  a43 = w[36];
   if (res[0]!=0) res[0][3]=a23;
   arg[2]=w+0;
   arg[3]=w+6;
   arg[4] = arg[1]? arg[1] + 0 : 0;
   arg[5]=w+18;
-  res[1]=w+24;
+  arg[6]=w+24;
+  arg[7]=w+30;
+  res[1]=w+31;
   w[0] = a01;
   w[1] = a03;
   w[2] = a05;
@@ -267,19 +305,28 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w[21] = a22;
   w[22] = a21;
   w[23] = a22;
-  if (casadi_f1(arg+2, res+1, iw, w+30, 0)) return 1;
-  a23 = w[24];
-  a44 = w[25];
-  a45 = w[26];
-  a46 = w[27];
-  a47 = w[28];
-  a48 = w[29];
+  w[24] = a22;
+  w[25] = a22;
+  w[26] = a22;
+  w[27] = a22;
+  w[28] = a22;
+  w[29] = a22;
+  w[30] = a22;
+  if (casadi_f1(arg+2, res+1, iw, w+37, 0)) return 1;
+  a23 = w[31];
+  a44 = w[32];
+  a45 = w[33];
+  a46 = w[34];
+  a47 = w[35];
+  a48 = w[36];
   if (res[0]!=0) res[0][4]=a23;
   arg[2]=w+0;
   arg[3]=w+6;
   arg[4] = arg[1]? arg[1] + 0 : 0;
   arg[5]=w+18;
-  res[1]=w+24;
+  arg[6]=w+24;
+  arg[7]=w+30;
+  res[1]=w+31;
   w[0] = a01;
   w[1] = a03;
   w[2] = a05;
@@ -298,13 +345,20 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w[21] = a22;
   w[22] = a22;
   w[23] = a21;
-  if (casadi_f1(arg+2, res+1, iw, w+30, 0)) return 1;
-  a07 = w[24];
-  a09 = w[25];
-  a11 = w[26];
-  a12 = w[27];
-  a13 = w[28];
-  a14 = w[29];
+  w[24] = a22;
+  w[25] = a22;
+  w[26] = a22;
+  w[27] = a22;
+  w[28] = a22;
+  w[29] = a22;
+  w[30] = a22;
+  if (casadi_f1(arg+2, res+1, iw, w+37, 0)) return 1;
+  a07 = w[31];
+  a09 = w[32];
+  a11 = w[33];
+  a12 = w[34];
+  a13 = w[35];
+  a14 = w[36];
   if (res[0]!=0) res[0][5]=a07;
   if (res[0]!=0) res[0][6]=a24;
   if (res[0]!=0) res[0][7]=a29;
@@ -397,18 +451,18 @@ CASADI_SYMBOL_EXPORT const casadi_int* ur5_coriolis_matrix_sparsity_out(casadi_i
 }
 
 CASADI_SYMBOL_EXPORT int ur5_coriolis_matrix_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 6;
+  if (sz_arg) *sz_arg = 8;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 110;
+  if (sz_w) *sz_w = 124;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int ur5_coriolis_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 6*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 110*sizeof(casadi_real);
+  if (sz_w) *sz_w = 124*sizeof(casadi_real);
   return 0;
 }
 

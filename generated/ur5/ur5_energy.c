@@ -393,7 +393,7 @@ CASADI_SYMBOL_EXPORT int ur5_energy_work(casadi_int *sz_arg, casadi_int* sz_res,
   if (sz_arg) *sz_arg = 5;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 90;
+  if (sz_w) *sz_w = 87;
   return 0;
 }
 
@@ -401,7 +401,7 @@ CASADI_SYMBOL_EXPORT int ur5_energy_work_bytes(casadi_int *sz_arg, casadi_int* s
   if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 90*sizeof(casadi_real);
+  if (sz_w) *sz_w = 87*sizeof(casadi_real);
   return 0;
 }
 
