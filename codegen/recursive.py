@@ -15,7 +15,7 @@ M, C and G are computed as a numerical library does, but symbolically, once:
     links i..n-1, l_i: the base's acceleration -g), and its Jacobian along a direction by
     differentiating that recursion along it (in the Panda's tick 210 SX operations, against
     508 through the Newton-Euler wrenches and 694 through base-frame centres of mass),
-  - the potential energy from the centres of mass in the base frame.
+  - the potential energy from the same first moments.
 With calls=True (what the generator uses) M, C v + G and M a + C y + g G (the law's at
 g = 1, C y at a = 0, g = 0) are each one shared program over the pose's s_i, c_i
 (Program.call), so the C holds each
@@ -142,10 +142,21 @@ class RecursiveModel:
             return add(f(a, b), f(b, a)) if bilinear else f(a, a)
 
         def cross_cross(p, q, x):
-            """pair of p x (q x x) for a constant x; for x of two or more nonzero entries by
-            p x (q x x) = q (p.x) - x (p.q), three named dot products instead of four crosses."""
-            if sum(1 for e in x if e != 0) <= 1:
-                return pair(lambda a, b: cross(a, cross(b, x)), p, q)
+            """pair of p x (q x x) for a constant x, by p x (q x x) = q (p.x) - x (p.q): three
+            named dot products instead of four crosses."""
+            nonzero = [k for k in range(3) if x[k] != 0]
+            if not nonzero:
+                return zero
+            if len(nonzero) == 1:     # x = d e_k: the same identity, d factored out of each entry
+                k = nonzero[0]
+                d, others = x[k], [j for j in range(3) if j != k]
+                if bilinear:
+                    out = [d * prog.let(q[j] * p[k] + p[j] * q[k], "cc") for j in range(3)]
+                    out[k] = -2 * d * prog.let(sp.Add(*(p[j] * q[j] for j in others)), "cc")
+                else:
+                    out = [d * prog.let(p[j] * p[k], "cc") for j in range(3)]
+                    out[k] = -d * prog.let(sp.Add(*(p[j] ** 2 for j in others)), "cc")
+                return out
             px = prog.let(dot(p, x), "px")
             if not bilinear:
                 pp = prog.let(dot(p, p), "pp")
@@ -303,24 +314,10 @@ class RecursiveModel:
         cols = [self.coriolis_times(prog, v, sp.Matrix([int(k == j) for k in range(n)])) for j in range(n)]
         return sp.Matrix.hstack(*cols)
 
-    def _base_frames(self, prog):
-        """Per link, base-frame (axis, origin, centre of mass, mass), named."""
-        rot = self._rot(prog)
-        r0 = [[sp.Integer(int(i == k)) for k in range(3)] for i in range(3)]
-        p0 = [ZERO] * 3
-        out = []
-        for i, joint in enumerate(self.joints):
-            p0 = _name(prog, add(p0, rotate(r0, list(joint.translation))), "p")
-            r0 = [_name(prog, [dot(r0[a], [rot[i][m][b] for m in range(3)]) for b in range(3)], "R0")
-                  for a in range(3)]
-            axis = _name(prog, rotate(r0, list(joint.axis)), "ax")
-            com = _name(prog, add(p0, rotate(r0, list(joint.link.com))), "pc")
-            out.append((axis, p0, com, joint.link.mass))
-        return out
-
     def potential_energy(self, prog):
-        g = [exact(x) for x in self.robot.gravity]
-        return -sp.Add(*(m * dot(g, com) for _, _, com, m in self._base_frames(prog)))
+        """-g . sum_k m_k c_k in the base frame = l_0 . H_0 + M (-g) . t_0 (the first moments
+        below; M the arm's mass, t_0 the first joint's origin)."""
+        return self._gravity_terms(prog)[2]
 
     def gravity_jacobian_times(self, prog, delta) -> sp.Matrix:
         """dG/dq delta, from the gravity terms below differentiated along delta in the link
@@ -329,12 +326,13 @@ class RecursiveModel:
         vector seen from the parent, R_i y, by R_i (dy + delta_i a_i x y)."""
         return self._gravity_terms(prog, delta)[1]
 
-    def _gravity_terms(self, prog, delta=None) -> tuple[sp.Matrix, sp.Matrix | None]:
+    def _gravity_terms(self, prog, delta=None) -> tuple:
         """G(q) and (given delta) dG/dq delta by first moments: G_i = a_i . (H_i x l_i), where,
         in frame i, l_i = R_i^T l_(i-1) is the base's acceleration -g (l_(-1) = -g) and
         H_i = m_i c_i + M_(i+1) t_(i+1) + R_(i+1) H_(i+1) the first moment of links i..n-1 about
         origin i (M_(i+1) their mass beyond i): the moment the Newton-Euler recursion's
-        gravity-only wrenches sum to, without carrying forces."""
+        gravity-only wrenches sum to, without carrying forces.  Returns (G, dG/dq delta or
+        None, the potential energy)."""
         rot, n = self._rot(prog), self.robot.n
         lin, dlin = [-exact(g) for g in self.robot.gravity], [ZERO] * 3
         frames = []
@@ -363,4 +361,6 @@ class RecursiveModel:
             grav[i] = dot(axis, cross(h, lin))
             if delta is not None:
                 dgrav[i] = prog.let(dot(axis, add(cross(dh, lin), cross(h, dlin))), "dG")
-        return sp.Matrix(grav), (sp.Matrix(dgrav) if delta is not None else None)
+        up = [-exact(g) for g in self.robot.gravity]
+        potential = dot(frames[0][0], h) + beyond * dot(up, list(self.joints[0].translation))
+        return sp.Matrix(grav), (sp.Matrix(dgrav) if delta is not None else None), potential
