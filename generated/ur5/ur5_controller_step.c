@@ -853,7 +853,7 @@ CASADI_SYMBOL_EXPORT int ur5_controller_step_work(casadi_int *sz_arg, casadi_int
   if (sz_arg) *sz_arg = 12;
   if (sz_res) *sz_res = 4;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 124;
+  if (sz_w) *sz_w = 122;
   return 0;
 }
 
@@ -861,7 +861,7 @@ CASADI_SYMBOL_EXPORT int ur5_controller_step_work_bytes(casadi_int *sz_arg, casa
   if (sz_arg) *sz_arg = 12*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 4*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 124*sizeof(casadi_real);
+  if (sz_w) *sz_w = 122*sizeof(casadi_real);
   return 0;
 }
 

@@ -454,7 +454,7 @@ CASADI_SYMBOL_EXPORT int ur5_coriolis_matrix_work(casadi_int *sz_arg, casadi_int
   if (sz_arg) *sz_arg = 8;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 124;
+  if (sz_w) *sz_w = 122;
   return 0;
 }
 
@@ -462,7 +462,7 @@ CASADI_SYMBOL_EXPORT int ur5_coriolis_matrix_work_bytes(casadi_int *sz_arg, casa
   if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 124*sizeof(casadi_real);
+  if (sz_w) *sz_w = 122*sizeof(casadi_real);
   return 0;
 }
 

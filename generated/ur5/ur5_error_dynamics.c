@@ -2308,7 +2308,7 @@ CASADI_SYMBOL_EXPORT int ur5_error_dynamics_work(casadi_int *sz_arg, casadi_int*
   if (sz_arg) *sz_arg = 10;
   if (sz_res) *sz_res = 4;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 154;
+  if (sz_w) *sz_w = 152;
   return 0;
 }
 
@@ -2316,7 +2316,7 @@ CASADI_SYMBOL_EXPORT int ur5_error_dynamics_work_bytes(casadi_int *sz_arg, casad
   if (sz_arg) *sz_arg = 10*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 4*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 154*sizeof(casadi_real);
+  if (sz_w) *sz_w = 152*sizeof(casadi_real);
   return 0;
 }
 

@@ -468,7 +468,7 @@ CASADI_SYMBOL_EXPORT int ur5_forward_dynamics_work(casadi_int *sz_arg, casadi_in
   if (sz_arg) *sz_arg = 8;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 118;
+  if (sz_w) *sz_w = 120;
   return 0;
 }
 
@@ -476,7 +476,7 @@ CASADI_SYMBOL_EXPORT int ur5_forward_dynamics_work_bytes(casadi_int *sz_arg, cas
   if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 118*sizeof(casadi_real);
+  if (sz_w) *sz_w = 120*sizeof(casadi_real);
   return 0;
 }
 

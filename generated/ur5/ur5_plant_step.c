@@ -797,7 +797,7 @@ CASADI_SYMBOL_EXPORT int ur5_plant_step_work(casadi_int *sz_arg, casadi_int* sz_
   if (sz_arg) *sz_arg = 7;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 118;
+  if (sz_w) *sz_w = 120;
   return 0;
 }
 
@@ -805,7 +805,7 @@ CASADI_SYMBOL_EXPORT int ur5_plant_step_work_bytes(casadi_int *sz_arg, casadi_in
   if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 118*sizeof(casadi_real);
+  if (sz_w) *sz_w = 120*sizeof(casadi_real);
   return 0;
 }
 
