@@ -67,14 +67,16 @@ def main(argv=None) -> int:
         for name, size in sorted(table.items(), key=lambda kv: -kv[1]):
             print(f"  {size / 1024:8.1f} KiB  {name}")
         total = sum(table.values())
-        print(f"C size: {total / 1024:.1f} KiB in {len(table)} files (target ≤ {TARGETS['size_kib']} KiB)")
+        panda = folder.name == "panda"
+        print(f"C size: {total / 1024:.1f} KiB in {len(table)} files"
+              + (f" (target ≤ {TARGETS['size_kib']} KiB)" if panda else ""))
 
         os.environ["FTC_CORE_CACHE"] = str(tmp / "cache")       # a first load compiles
         import ftc_core
         start = time.perf_counter()
         robot = ftc_core.load(folder)
-        print(f"first ftc_core.load() with its compile: {time.perf_counter() - start:.1f} s "
-              f"(target ≤ {TARGETS['compile_s']} s)")
+        print(f"first ftc_core.load() with its compile: {time.perf_counter() - start:.1f} s"
+              + (f" (target ≤ {TARGETS['compile_s']} s)" if panda else ""))
         if args.no_callgrind:
             return 0
         from callgrind import ensure_valgrind, function_row
@@ -87,7 +89,7 @@ def main(argv=None) -> int:
         records["ftc_tick"] = [ftc_tick_inputs(ftc_case, k) for k in INPUT_TICKS]
         for short, recs in records.items():
             row, count = function_row(valgrind, robot, short, recs, args.reps, tmp, "the bench cases' inputs")
-            target = TARGETS.get(short) if robot.name == "panda" else None
+            target = TARGETS.get(short) if panda else None
             shown = f"{count:,.0f}" if count is not None else f"{row.value} ({row.notes})"
             print(f"{short}: {shown} instructions/call (gcc -O2, callgrind, {args.reps} calls)"
                   + (f" (target ≤ {target:,})" if target else ""))

@@ -28,7 +28,7 @@ PLANT_SUBSTEPS = 1
 LAGRANGE_MAX_JOINTS = 5
 # Above this many joints generation is refused rather than left to run for long: a 12-joint
 # arm took 47 s of CPU and wrote 2.0 MB of C (the 7-joint Panda: 20 s, 0.7 MB; with the
-# shared recursions, recursive.py: 17 s, 0.5 MB).
+# shared recursions, recursive.py: 5 s, 0.45 MB: bench/panda.py).
 MAX_JOINTS = 12
 
 
@@ -124,8 +124,8 @@ def rigid_body_model(robot: RobotDescription, formulation: str | None = None):
 
 def inlined(model):
     """The model with no calls, for the firmware tick: its cost per call is the figure that
-    matters, and calling the shared M, C v + G and law recursions cost the Panda's tick 1,305
-    instructions (12,922 -> 14,227, callgrind -O2) for 56 kB less C."""
+    matters, and calling the shared M, C v + G and law recursions cost the Panda's tick 1,170
+    instructions (12,375 -> 13,545, callgrind -O2) for 49.5 KiB less C; M alone 328 for 8.5 KiB."""
     return model.inlined() if hasattr(model, "inlined") else model
 
 

@@ -253,8 +253,8 @@ class RecursiveModel:
         k (a = +-e_k, the plane axes u, w after it), Rot J Rot^T is J with
             uu = J_uu - s^2 E - 2cs J_uw,  ww = J_ww + s^2 E + 2cs J_uw,  uw = cs E + (1 - 2s^2) J_uw,
             uk = c J_uk - s J_wk,  wk = s J_uk + c J_wk,  kk = J_kk     (E = J_uu - J_ww)
-        (c^2 + s^2 = 1), then permuted by the exact P_i: 22 operations against 33 through R J's
-        columns.  Any other axis: R J R^T by its columns."""
+        (c^2 + s^2 = 1), then permuted by the exact P_i (the Panda's M: 590 SX operations
+        against 614 through R J's columns).  Any other axis: R J R^T by its columns."""
         joint = self.joints[i]
         axis = [exact(x) for x in joint.axis]
         k = next((k for k in range(3) if abs(axis[k]) == 1), None)
