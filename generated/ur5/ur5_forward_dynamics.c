@@ -103,22 +103,27 @@ int ur5_rb_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* i
 
 /* ur5_forward_dynamics:(q[6],qd[6],tau[6],z[6],friction)->(qdd[6]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  static const casadi_real ftc_zeros[6] = {0};
+  const casadi_real* in_0 = arg[0] ? arg[0] : ftc_zeros;
+  const casadi_real* in_2 = arg[2] ? arg[2] : ftc_zeros;
+  const casadi_real* in_3 = arg[3] ? arg[3] : ftc_zeros;
+  const casadi_real* in_4 = arg[4] ? arg[4] : ftc_zeros;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41;
-  a00=arg[2]? arg[2][0] : 0;
-  a01=arg[0]? arg[0][0] : 0;
+  a00=in_2[0];
+  a01=in_0[0];
   a02=FTC_SIN(a01);
-  a03=arg[0]? arg[0][1] : 0;
+  a03=in_0[1];
   a04=FTC_SIN(a03);
-  a05=arg[0]? arg[0][2] : 0;
+  a05=in_0[2];
   a06=FTC_SIN(a05);
-  a07=arg[0]? arg[0][3] : 0;
+  a07=in_0[3];
   a08=FTC_SIN(a07);
-  a09=arg[0]? arg[0][4] : 0;
+  a09=in_0[4];
   a10=FTC_SIN(a09);
-  a11=arg[0]? arg[0][5] : 0;
+  a11=in_0[5];
   a12=FTC_SIN(a11);
   a13=FTC_COS(a01);
   a03=FTC_COS(a03);
@@ -150,8 +155,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a18 = w[22];
   a19 = w[23];
   a14=(a00-a14);
-  a20=arg[4]? arg[4][0] : 0;
-  a21=arg[3]? arg[3][0] : 0;
+  a20=in_4[0];
+  a21=in_3[0];
   a21=(a20*a21);
   a14=(a14-a21);
   arg[5]=w+0;
@@ -193,9 +198,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a29 = w[47];
   a30=(a14/a02);
   a04=(a04/a02);
-  a31=arg[2]? arg[2][1] : 0;
+  a31=in_2[1];
   a31=(a31-a15);
-  a15=arg[3]? arg[3][1] : 0;
+  a15=in_3[1];
   a15=(a20*a15);
   a31=(a31-a15);
   a15=(a04*a14);
@@ -209,9 +214,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a32=(a32*a02);
   a10=(a10-a32);
   a32=(a10/a06);
-  a33=arg[2]? arg[2][2] : 0;
+  a33=in_2[2];
   a33=(a33-a16);
-  a16=arg[3]? arg[3][2] : 0;
+  a16=in_3[2];
   a16=(a20*a16);
   a33=(a33-a16);
   a16=(a08*a14);
@@ -236,9 +241,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a35=(a35*a02);
   a05=(a05-a35);
   a35=(a05/a12);
-  a36=arg[2]? arg[2][3] : 0;
+  a36=in_2[3];
   a36=(a36-a17);
-  a17=arg[3]? arg[3][3] : 0;
+  a17=in_3[3];
   a17=(a20*a17);
   a36=(a36-a17);
   a17=(a13*a14);
@@ -276,9 +281,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a39=(a39*a02);
   a22=(a22-a39);
   a39=(a22/a07);
-  a40=arg[2]? arg[2][4] : 0;
+  a40=in_2[4];
   a40=(a40-a18);
-  a18=arg[3]? arg[3][4] : 0;
+  a18=in_3[4];
   a18=(a20*a18);
   a40=(a40-a18);
   a18=(a09*a14);
@@ -331,9 +336,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a22=(a22*a02);
   a28=(a28-a22);
   a28=(a28/a23);
-  a22=arg[2]? arg[2][5] : 0;
+  a22=in_2[5];
   a22=(a22-a19);
-  a19=arg[3]? arg[3][5] : 0;
+  a19=in_3[5];
   a20=(a20*a19);
   a22=(a22-a20);
   a14=(a24*a14);

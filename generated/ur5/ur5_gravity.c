@@ -90,14 +90,16 @@ static const casadi_int casadi_s0[3] = {6, 1, 1};
 
 /* ur5_gravity:(q[6])->(G[6]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  static const casadi_real ftc_zeros[4] = {0};
+  const casadi_real* in_0 = arg[0] ? arg[0] : ftc_zeros;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13;
   a00=FTC_R(0.);
   if (res[0]!=0) res[0][0]=a00;
-  a01=arg[0]? arg[0][2] : 0;
+  a01=in_0[2];
   a02=FTC_COS(a01);
   a03=FTC_R(1.7784734999999999e-02);
-  a04=arg[0]? arg[0][3] : 0;
+  a04=in_0[3];
   a05=FTC_COS(a04);
   a06=(a03*a05);
   a07=(a02*a06);
@@ -109,7 +111,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a09=(a01*a08);
   a07=(a07+a09);
   a09=FTC_R(9.8100000000000005e+00);
-  a10=arg[0]? arg[0][1] : 0;
+  a10=in_0[1];
   a11=FTC_SIN(a10);
   a11=(a09*a11);
   a07=(a07*a11);

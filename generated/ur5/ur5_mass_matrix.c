@@ -99,21 +99,23 @@ int ur5_rb_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* i
 
 /* ur5_mass_matrix:(q[6])->(M[36]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  static const casadi_real ftc_zeros[6] = {0};
+  const casadi_real* in_0 = arg[0] ? arg[0] : ftc_zeros;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36;
-  a00=arg[0]? arg[0][0] : 0;
+  a00=in_0[0];
   a01=FTC_SIN(a00);
-  a02=arg[0]? arg[0][1] : 0;
+  a02=in_0[1];
   a03=FTC_SIN(a02);
-  a04=arg[0]? arg[0][2] : 0;
+  a04=in_0[2];
   a05=FTC_SIN(a04);
-  a06=arg[0]? arg[0][3] : 0;
+  a06=in_0[3];
   a07=FTC_SIN(a06);
-  a08=arg[0]? arg[0][4] : 0;
+  a08=in_0[4];
   a09=FTC_SIN(a08);
-  a10=arg[0]? arg[0][5] : 0;
+  a10=in_0[5];
   a11=FTC_SIN(a10);
   a12=FTC_COS(a00);
   a02=FTC_COS(a02);

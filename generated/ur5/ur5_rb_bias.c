@@ -82,6 +82,10 @@ casadi_real casadi_sq(casadi_real x) { return x*x;}
 
 /* ur5_rb_bias:(s[6],c[6],v[6])->(out[6]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  static const casadi_real ftc_zeros[6] = {0};
+  const casadi_real* in_0 = arg[0] ? arg[0] : ftc_zeros;
+  const casadi_real* in_1 = arg[1] ? arg[1] : ftc_zeros;
+  const casadi_real* in_2 = arg[2] ? arg[2] : ftc_zeros;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -89,29 +93,29 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
   casadi_real a60, a61, a62, a63, a64, a65;
   a00=-FTC_R(1.3585000000000000e-01);
-  a01=arg[1]? arg[1][1] : 0;
+  a01=in_1[1];
   a02=(a00*a01);
   a03=-FTC_R(2.3500399999999999e+00);
-  a04=arg[2]? arg[2][1] : 0;
+  a04=in_2[1];
   a05=casadi_sq(a04);
-  a06=arg[2]? arg[2][0] : 0;
+  a06=in_2[0];
   a07=(a01*a06);
   a08=casadi_sq(a07);
   a05=(a05+a08);
   a08=(a03*a05);
   a09=FTC_R(8.2335330000000013e+01);
-  a10=arg[0]? arg[0][1] : 0;
+  a10=in_0[1];
   a11=(a09*a10);
   a08=(a08-a11);
-  a11=arg[1]? arg[1][2] : 0;
+  a11=in_1[2];
   a12=-FTC_R(5.6874999999999998e-01);
-  a13=arg[0]? arg[0][2] : 0;
+  a13=in_0[2];
   a14=(a10*a06);
   a15=(a13*a14);
   a16=(a11*a07);
   a15=(a15-a16);
   a16=casadi_sq(a15);
-  a17=arg[2]? arg[2][2] : 0;
+  a17=in_2[2];
   a18=(a04+a17);
   a19=casadi_sq(a18);
   a16=(a16+a19);
@@ -146,9 +150,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a28=(a28-a31);
   a31=(a20*a28);
   a19=(a19+a31);
-  a31=arg[1]? arg[1][3] : 0;
+  a31=in_1[3];
   a32=FTC_R(1.2190000000000001e+00);
-  a33=arg[0]? arg[0][3] : 0;
+  a33=in_0[3];
   a24=(a11*a24);
   a23=(a13*a23);
   a24=(a24+a23);
@@ -166,7 +170,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a16=(a31*a28);
   a37=(a37-a16);
   a16=(a32*a37);
-  a39=arg[1]? arg[1][4] : 0;
+  a39=in_1[4];
   a40=-FTC_R(9.2999999999999999e-02);
   a41=(a11*a22);
   a42=(a13*a30);
@@ -181,7 +185,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a43=(a43+a17);
   a17=(a33*a43);
   a42=(a42-a17);
-  a17=arg[2]? arg[2][3] : 0;
+  a17=in_2[3];
   a44=(a31*a34);
   a45=(a33*a15);
   a44=(a44-a45);
@@ -195,7 +199,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a47=(a45*a47);
   a37=(a37+a47);
   a47=(a39*a37);
-  a48=arg[0]? arg[0][4] : 0;
+  a48=in_0[4];
   a06=casadi_sq(a06);
   a49=(a00*a06);
   a50=(a25*a22);
@@ -220,13 +224,13 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a52=(a48*a50);
   a47=(a47+a52);
   a52=(a32*a47);
-  a53=arg[1]? arg[1][5] : 0;
+  a53=in_1[5];
   a54=FTC_R(1.8790000000000001e-01);
   a55=FTC_R(9.4649999999999998e-02);
   a56=(a39*a44);
   a57=(a48*a46);
   a56=(a56+a57);
-  a57=arg[2]? arg[2][4] : 0;
+  a57=in_2[4];
   a58=(a57+a51);
   a59=(a56*a58);
   a59=(a55*a59);
@@ -242,7 +246,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a60=(a55*a17);
   a47=(a47+a60);
   a60=(a53*a47);
-  a61=arg[0]? arg[0][5] : 0;
+  a61=in_0[5];
   a62=(a46*a51);
   a62=(a45*a62);
   a36=(a31*a36);
@@ -360,7 +364,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a32=(a53*a42);
   a41=(a61*a57);
   a32=(a32+a41);
-  a41=arg[2]? arg[2][5] : 0;
+  a41=in_2[5];
   a18=(a53*a56);
   a03=(a61*a58);
   a18=(a18-a03);

@@ -83,6 +83,9 @@ casadi_real casadi_sq(casadi_real x) { return x*x;}
 
 /* ur5_rb_mass_matrix:(s[6],c[6])->(out[36]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  static const casadi_real ftc_zeros[6] = {0};
+  const casadi_real* in_0 = arg[0] ? arg[0] : ftc_zeros;
+  const casadi_real* in_1 = arg[1] ? arg[1] : ftc_zeros;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -94,20 +97,20 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a04=FTC_R(2.1942000000000000e-01);
   a05=FTC_R(3.3821999999999998e-02);
   a06=FTC_R(1.6685526854600001e-02);
-  a07=arg[0]? arg[0][5] : 0;
+  a07=in_0[5];
   a08=casadi_sq(a07);
   a08=(a06*a08);
   a05=(a05-a08);
   a04=(a04+a05);
   a03=(a03+a04);
-  a05=arg[1]? arg[1][4] : 0;
-  a09=arg[1]? arg[1][5] : 0;
+  a05=in_1[4];
+  a09=in_1[5];
   a09=(a09*a07);
   a06=(a06*a09);
   a09=(a05*a06);
   a07=(FTC_R(2.)*a09);
-  a10=arg[1]? arg[1][3] : 0;
-  a11=arg[0]? arg[0][3] : 0;
+  a10=in_1[3];
+  a11=in_0[3];
   a12=(a10*a11);
   a07=(a07*a12);
   a13=(a03-a07);
@@ -118,7 +121,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a15=(a15+a08);
   a08=-FTC_R(1.2999255384415001e-01);
   a08=(a08+a15);
-  a17=arg[0]? arg[0][4] : 0;
+  a17=in_0[4];
   a18=casadi_sq(a17);
   a18=(a08*a18);
   a15=(a15-a18);
@@ -142,8 +145,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a03=(a03+a15);
   a21=(a21-a03);
   a03=(FTC_R(2.)*a21);
-  a15=arg[1]? arg[1][2] : 0;
-  a23=arg[0]? arg[0][2] : 0;
+  a15=in_1[2];
+  a23=in_0[2];
   a24=(a15*a23);
   a03=(a03*a24);
   a25=(a13+a03);
@@ -181,8 +184,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a21=(a21*a27);
   a13=(a13+a21);
   a13=(FTC_R(2.)*a13);
-  a21=arg[1]? arg[1][1] : 0;
-  a12=arg[0]? arg[0][1] : 0;
+  a21=in_1[1];
+  a12=in_0[1];
   a22=(a21*a12);
   a13=(a13*a22);
   a13=(a01+a13);
