@@ -27,13 +27,13 @@ PLANT_SUBSTEPS = 1
 # for small arms; above, they are recursions (recursive.py), whose size grows like n^2.
 LAGRANGE_MAX_JOINTS = 5
 # Arms of more joints than this read their inputs once per input, not with a null test per
-# entry (export.hoist_inputs: the Panda's tick 12,375 -> ~11,960 instructions).  It would help
+# entry (export.hoist_inputs: the Panda's tick 12,375 -> 11,962 instructions).  It would help
 # every arm (the ED-7220C's tick 7,126 -> 6,796), but the ED-7220C's C is held unchanged
 # while other work on it is in flight: set 0 to give it the same reads.
 HOISTED_INPUTS_ABOVE_JOINTS = LAGRANGE_MAX_JOINTS
 # Above this many joints generation is refused rather than left to run for long: a 12-joint
 # arm took 47 s of CPU and wrote 2.0 MB of C (the 7-joint Panda: 20 s, 0.7 MB; with the
-# shared recursions, recursive.py: 5 s, 0.45 MB: bench/panda.py).
+# shared recursions, recursive.py: 6 s, 0.44 MB: bench/panda.py).
 MAX_JOINTS = 12
 
 
@@ -129,8 +129,8 @@ def rigid_body_model(robot: RobotDescription, formulation: str | None = None):
 
 def inlined(model):
     """The model with no calls, for the firmware tick: its cost per call is the figure that
-    matters, and calling the shared M, C v + G and law recursions cost the Panda's tick 1,170
-    instructions (12,375 -> 13,545, callgrind -O2) for 49.5 KiB less C; M alone 328 for 8.5 KiB."""
+    matters, and calling the shared M, C v + G and law recursions cost the Panda's tick 1,187
+    instructions (11,962 -> 13,149, callgrind -O2) for 49.5 KiB less C; M alone 390 for 8.5 KiB."""
     return model.inlined() if hasattr(model, "inlined") else model
 
 
