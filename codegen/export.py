@@ -317,23 +317,27 @@ def internal_c(c_code: str, name: str) -> str:
 _BODY = re.compile(r"(static int casadi_f\d+\(const casadi_real\*\* arg, casadi_real\*\* res, "
                    r"casadi_int\* iw, casadi_real\* w, int mem\) \{\n)(.*?\n)(\}\n)", re.S)
 _READ = re.compile(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0")
+_WRITE = re.compile(r"if \(res\[(\d+)\]!=0\) res\[\1\]\[")
 
 
-def hoist_inputs(c_code: str) -> str:
+def hoist_io(c_code: str) -> str:
     """CasADi's C with each function's input reads `arg[i]? arg[i][k] : 0` (a null test per
-    entry read: ~480 instructions of the Panda's tick) as `in_i[k]`, in_i = arg[i] or, when
-    arg[i] is null, a static array of zeros: the same values (a null input still reads as
-    zeros), one test per input."""
+    entry read: ~400 instructions of the Panda's tick) as `in_i[k]`, in_i = arg[i] or, when
+    arg[i] is null, a static array of zeros, and its output writes `if (res[j]!=0) res[j][k]=`
+    as `if (out_j) out_j[k]=`, out_j = res[j] read once: the same values (a null input still
+    reads as zeros, a null output is still skipped)."""
     def body(match: re.Match) -> str:
         text = match.group(2)
         reads = [(int(i), int(k)) for i, k in _READ.findall(text)]
-        if not reads:
-            return match.group(0)
-        size = max(k for _, k in reads) + 1
-        inputs = sorted({i for i, _ in reads})
-        head = (f"  static const casadi_real ftc_zeros[{size}] = {{0}};\n"
-                + "".join(f"  const casadi_real* in_{i} = arg[{i}] ? arg[{i}] : ftc_zeros;\n" for i in inputs))
-        return match.group(1) + head + _READ.sub(r"in_\1[\2]", text) + match.group(3)
+        written = sorted({int(j) for j in _WRITE.findall(text)})
+        head = ""
+        if reads:
+            head += f"  static const casadi_real ftc_zeros[{max(k for _, k in reads) + 1}] = {{0}};\n"
+            head += "".join(f"  const casadi_real* in_{i} = arg[{i}] ? arg[{i}] : ftc_zeros;\n"
+                            for i in sorted({i for i, _ in reads}))
+        head += "".join(f"  casadi_real* out_{j} = res[{j}];\n" for j in written)
+        text = _WRITE.sub(r"if (out_\1) out_\1[", _READ.sub(r"in_\1[\2]", text))
+        return match.group(1) + head + text + match.group(3)
 
     return _BODY.sub(body, c_code)
 
@@ -344,11 +348,11 @@ def source_name(function: ca.Function) -> str:
 
 
 def write_c(out_dir: Path, prefix: str, programs: list[Program], meta: dict, progress: Progress = None,
-            hoisted_inputs: bool = False) -> dict:
+            hoisted_io: bool = False) -> dict:
     """Translate, generate and write every file of generated/<prefix>/; returns the manifest.
     Generated C or header files of an earlier run that this one does not write are removed
-    (a stale translation unit would be compiled and linked with the new ones).  hoisted_inputs:
-    every function reads its inputs through hoist_inputs."""
+    (a stale translation unit would be compiled and linked with the new ones).  hoisted_io:
+    every function reads its inputs and writes its outputs through hoist_io."""
     functions, callees = [], {}
     for p in programs:
         with stage(progress, f"export {prefix}_{p.name} to CasADi"):
@@ -365,7 +369,7 @@ def write_c(out_dir: Path, prefix: str, programs: list[Program], meta: dict, pro
             else:
                 headers.append((f.name(), h_code))
             code = link_calls(c_code, shared_names - {f.name()})
-            code = c_math.portable(hoist_inputs(code) if hoisted_inputs else code)
+            code = c_math.portable(hoist_io(code) if hoisted_io else code)
             files[source_name(f)] = banner + c_math.prelude(prefix, code) + code
     files[f"{prefix}.h"] = banner + _header(prefix, joined_header(headers), meta, functions)
     files[f"{prefix}_sim.c"] = banner + c_sim.source(prefix, functions)

@@ -216,21 +216,24 @@ def test_ur5_law_and_tick_equal_the_committed_c():
             s = np.ravel(got[1])
 
 
-def test_hoisted_input_reads_keep_null_inputs_zero(tmp_path):
-    """export.hoist_inputs (the reads of arms above 5 joints) gives the function's values, a
-    null input reading as zeros as CasADi's own reads do, with no per-entry null test left."""
+def test_hoisted_io_keeps_null_inputs_zero_and_null_outputs_skipped(tmp_path):
+    """export.hoist_io (the reads and writes of arms above 5 joints) gives the function's
+    values, a null input reading as zeros and a null output skipped as CasADi's own C does,
+    with no per-entry null test left."""
     import ctypes
     import subprocess
 
-    from codegen.export import casadi_c, hoist_inputs, to_casadi
+    from codegen.export import casadi_c, hoist_io, to_casadi
 
     prog = Program("h", "")
     x, y = prog.input("x", 3, "1", ""), prog.input("y", 2, "1", "")
     prog.output("out", sp.Matrix([x[0] * y[1] + x[2] - y[0], sp.sin(x[1]) * y[0] + 2]), "1", "")
+    prog.output("other", sp.Matrix([x[0] - y[1]]), "1", "")
     f = to_casadi(prog, "t")
     code, _ = casadi_c(f)
-    hoisted = hoist_inputs(code)
-    assert "arg[0]? arg[0][" in code and "? arg[0][" not in hoisted and "? arg[1][" not in hoisted
+    hoisted = hoist_io(code)
+    assert "arg[0]? arg[0][" in code and "if (res[1]!=0)" in code
+    assert "? arg[0][" not in hoisted and "? arg[1][" not in hoisted and "if (res[" not in hoisted
     (tmp_path / "h.c").write_text("#include <math.h>\n" + hoisted)
     lib = tmp_path / "h.so"
     subprocess.run(["gcc", "-std=c99", "-pedantic", "-O2", "-Wall", "-Wextra", "-Werror", "-Wno-unused-parameter",
@@ -238,10 +241,12 @@ def test_hoisted_input_reads_keep_null_inputs_zero(tmp_path):
     fn = getattr(ctypes.CDLL(str(lib)), f.name())
     xs, ys = np.array([0.3, -1.2, 2.5]), np.array([0.7, -0.4])
     for given_y in (ys, None):
-        out, work = np.zeros(2), np.zeros(max(1, f.sz_w()))
-        arg = (ctypes.c_void_p * 2)(xs.ctypes.data, None if given_y is None else given_y.ctypes.data)
-        res = (ctypes.c_void_p * 1)(out.ctypes.data)
-        iw = (ctypes.c_int * max(1, f.sz_iw()))()
-        assert fn(arg, res, iw, work.ctypes.data_as(ctypes.c_void_p), 0) == 0
-        expected = np.array(f(xs, ys if given_y is not None else np.zeros(2))).ravel()
-        np.testing.assert_array_equal(out, expected)
+        for with_other in (True, False):
+            out, other, work = np.zeros(2), np.full(1, 7.0), np.zeros(max(1, f.sz_w()))
+            arg = (ctypes.c_void_p * 2)(xs.ctypes.data, None if given_y is None else given_y.ctypes.data)
+            res = (ctypes.c_void_p * 2)(out.ctypes.data, other.ctypes.data if with_other else None)
+            iw = (ctypes.c_int * max(1, f.sz_iw()))()
+            assert fn(arg, res, iw, work.ctypes.data_as(ctypes.c_void_p), 0) == 0
+            expected = f(xs, ys if given_y is not None else np.zeros(2))
+            np.testing.assert_array_equal(out, np.array(expected[0]).ravel())
+            np.testing.assert_array_equal(other, np.array(expected[1]).ravel() if with_other else [7.0])
