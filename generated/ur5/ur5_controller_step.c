@@ -124,6 +124,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   const casadi_real* in_3 = arg[3] ? arg[3] : ftc_zeros;
   const casadi_real* in_4 = arg[4] ? arg[4] : ftc_zeros;
   const casadi_real* in_5 = arg[5] ? arg[5] : ftc_zeros;
+  casadi_real* out_0 = res[0];
+  casadi_real* out_1 = res[1];
+  casadi_real* out_2 = res[2];
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -283,7 +286,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a17=(!a17);
   a17=(a17?a18:0);
   a01=(a01+a17);
-  if (res[0]!=0) res[0][0]=a01;
+  if (out_0) out_0[0]=a01;
   a17=in_4[55];
   a18=(-a17);
   a19=in_3[7];
@@ -313,7 +316,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a33=(!a33);
   a33=(a33?a37:0);
   a18=(a18+a33);
-  if (res[0]!=0) res[0][1]=a18;
+  if (out_0) out_0[1]=a18;
   a33=in_4[56];
   a37=(-a33);
   a41=in_3[8];
@@ -343,7 +346,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a49=(!a49);
   a49=(a49?a50:0);
   a37=(a37+a49);
-  if (res[0]!=0) res[0][2]=a37;
+  if (out_0) out_0[2]=a37;
   a49=in_4[57];
   a50=(-a49);
   a27=in_3[9];
@@ -373,7 +376,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a35=(!a35);
   a35=(a35?a39:0);
   a50=(a50+a35);
-  if (res[0]!=0) res[0][3]=a50;
+  if (out_0) out_0[3]=a50;
   a35=in_4[58];
   a39=(-a35);
   a43=in_3[10];
@@ -403,7 +406,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a52=(!a52);
   a52=(a52?a53:0);
   a39=(a39+a52);
-  if (res[0]!=0) res[0][4]=a39;
+  if (out_0) out_0[4]=a39;
   a52=in_4[59];
   a53=(-a52);
   a54=in_3[11];
@@ -433,7 +436,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a15=(!a15);
   a15=(a15?a56:0);
   a53=(a53+a15);
-  if (res[0]!=0) res[0][5]=a53;
+  if (out_0) out_0[5]=a53;
   a15=FTC_R(1.0000000000000000e-03);
   a56=casadi_sign(a20);
   a57=(a15*a56);
@@ -449,7 +452,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a20=FTC_EXP(a20);
   a16=(a16*a20);
   a57=(a57+a16);
-  if (res[1]!=0) res[1][0]=a57;
+  if (out_1) out_1[0]=a57;
   a57=casadi_sign(a21);
   a16=(a15*a57);
   a57=(a58*a57);
@@ -461,7 +464,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a21=FTC_EXP(a21);
   a29=(a29*a21);
   a16=(a16+a29);
-  if (res[1]!=0) res[1][1]=a16;
+  if (out_1) out_1[1]=a16;
   a16=casadi_sign(a22);
   a29=(a15*a16);
   a16=(a58*a16);
@@ -473,7 +476,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a22=FTC_EXP(a22);
   a45=(a45*a22);
   a29=(a29+a45);
-  if (res[1]!=0) res[1][2]=a29;
+  if (out_1) out_1[2]=a29;
   a29=casadi_sign(a23);
   a45=(a15*a29);
   a29=(a58*a29);
@@ -485,7 +488,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a23=FTC_EXP(a23);
   a31=(a31*a23);
   a45=(a45+a31);
-  if (res[1]!=0) res[1][3]=a45;
+  if (out_1) out_1[3]=a45;
   a45=casadi_sign(a24);
   a31=(a15*a45);
   a45=(a58*a45);
@@ -497,7 +500,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a24=FTC_EXP(a24);
   a51=(a51*a24);
   a31=(a31+a51);
-  if (res[1]!=0) res[1][4]=a31;
+  if (out_1) out_1[4]=a31;
   a31=casadi_sign(a25);
   a15=(a15*a31);
   a58=(a58*a31);
@@ -509,7 +512,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a56=FTC_EXP(a56);
   a55=(a55*a56);
   a15=(a15+a55);
-  if (res[1]!=0) res[1][5]=a15;
+  if (out_1) out_1[5]=a15;
   a15=in_4[36];
   a55=in_4[61];
   a55=(a59*a55);
@@ -535,7 +538,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a31=(!a31);
   a31=(a31?a58:0);
   a15=(a15+a31);
-  if (res[1]!=0) res[1][6]=a15;
+  if (out_1) out_1[6]=a15;
   a15=in_4[37];
   a31=casadi_fabs(a05);
   a17=(a17<a31);
@@ -559,7 +562,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a14=(!a14);
   a14=(a14?a58:0);
   a15=(a15+a14);
-  if (res[1]!=0) res[1][7]=a15;
+  if (out_1) out_1[7]=a15;
   a15=in_4[38];
   a14=casadi_fabs(a07);
   a33=(a33<a14);
@@ -583,7 +586,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a19=(!a19);
   a19=(a19?a58:0);
   a15=(a15+a19);
-  if (res[1]!=0) res[1][8]=a15;
+  if (out_1) out_1[8]=a15;
   a15=in_4[39];
   a19=casadi_fabs(a09);
   a49=(a49<a19);
@@ -607,7 +610,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a41=(!a41);
   a41=(a41?a58:0);
   a15=(a15+a41);
-  if (res[1]!=0) res[1][9]=a15;
+  if (out_1) out_1[9]=a15;
   a15=in_4[40];
   a41=casadi_fabs(a11);
   a35=(a35<a41);
@@ -631,7 +634,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a27=(!a27);
   a27=(a27?a58:0);
   a15=(a15+a27);
-  if (res[1]!=0) res[1][10]=a15;
+  if (out_1) out_1[10]=a15;
   a15=in_4[41];
   a27=casadi_fabs(a13);
   a52=(a52<a27);
@@ -655,7 +658,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a27=(!a27);
   a27=(a27?a55:0);
   a15=(a15+a27);
-  if (res[1]!=0) res[1][11]=a15;
+  if (out_1) out_1[11]=a15;
   a15=in_4[48];
   a27=(a59*a26);
   a55=in_4[42];
@@ -674,7 +677,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a28=(!a28);
   a28=(a28?a25:0);
   a15=(a15+a28);
-  if (res[1]!=0) res[1][12]=a15;
+  if (out_1) out_1[12]=a15;
   a15=in_4[49];
   a28=(a59*a30);
   a25=in_4[43];
@@ -691,7 +694,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a32=(!a32);
   a32=(a32?a28:0);
   a15=(a15+a32);
-  if (res[1]!=0) res[1][13]=a15;
+  if (out_1) out_1[13]=a15;
   a15=in_4[50];
   a32=(a59*a34);
   a28=in_4[44];
@@ -708,7 +711,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a36=(!a36);
   a36=(a36?a32:0);
   a15=(a15+a36);
-  if (res[1]!=0) res[1][14]=a15;
+  if (out_1) out_1[14]=a15;
   a15=in_4[51];
   a36=(a59*a38);
   a32=in_4[45];
@@ -725,7 +728,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a40=(!a40);
   a40=(a40?a36:0);
   a15=(a15+a40);
-  if (res[1]!=0) res[1][15]=a15;
+  if (out_1) out_1[15]=a15;
   a15=in_4[52];
   a40=(a59*a42);
   a36=in_4[46];
@@ -742,7 +745,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a44=(!a44);
   a44=(a44?a40:0);
   a15=(a15+a44);
-  if (res[1]!=0) res[1][16]=a15;
+  if (out_1) out_1[16]=a15;
   a15=in_4[53];
   a59=(a59*a46);
   a44=in_4[47];
@@ -759,31 +762,31 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a48=(!a48);
   a48=(a48?a27:0);
   a15=(a15+a48);
-  if (res[1]!=0) res[1][17]=a15;
-  if (res[2]!=0) res[2][0]=a02;
-  if (res[2]!=0) res[2][1]=a04;
-  if (res[2]!=0) res[2][2]=a06;
-  if (res[2]!=0) res[2][3]=a08;
-  if (res[2]!=0) res[2][4]=a10;
-  if (res[2]!=0) res[2][5]=a12;
-  if (res[2]!=0) res[2][6]=a26;
-  if (res[2]!=0) res[2][7]=a30;
-  if (res[2]!=0) res[2][8]=a34;
-  if (res[2]!=0) res[2][9]=a38;
-  if (res[2]!=0) res[2][10]=a42;
-  if (res[2]!=0) res[2][11]=a46;
-  if (res[2]!=0) res[2][12]=a03;
-  if (res[2]!=0) res[2][13]=a05;
-  if (res[2]!=0) res[2][14]=a07;
-  if (res[2]!=0) res[2][15]=a09;
-  if (res[2]!=0) res[2][16]=a11;
-  if (res[2]!=0) res[2][17]=a13;
-  if (res[2]!=0) res[2][18]=a56;
-  if (res[2]!=0) res[2][19]=a17;
-  if (res[2]!=0) res[2][20]=a33;
-  if (res[2]!=0) res[2][21]=a49;
-  if (res[2]!=0) res[2][22]=a35;
-  if (res[2]!=0) res[2][23]=a52;
+  if (out_1) out_1[17]=a15;
+  if (out_2) out_2[0]=a02;
+  if (out_2) out_2[1]=a04;
+  if (out_2) out_2[2]=a06;
+  if (out_2) out_2[3]=a08;
+  if (out_2) out_2[4]=a10;
+  if (out_2) out_2[5]=a12;
+  if (out_2) out_2[6]=a26;
+  if (out_2) out_2[7]=a30;
+  if (out_2) out_2[8]=a34;
+  if (out_2) out_2[9]=a38;
+  if (out_2) out_2[10]=a42;
+  if (out_2) out_2[11]=a46;
+  if (out_2) out_2[12]=a03;
+  if (out_2) out_2[13]=a05;
+  if (out_2) out_2[14]=a07;
+  if (out_2) out_2[15]=a09;
+  if (out_2) out_2[16]=a11;
+  if (out_2) out_2[17]=a13;
+  if (out_2) out_2[18]=a56;
+  if (out_2) out_2[19]=a17;
+  if (out_2) out_2[20]=a33;
+  if (out_2) out_2[21]=a49;
+  if (out_2) out_2[22]=a35;
+  if (out_2) out_2[23]=a52;
   return 0;
 }
 

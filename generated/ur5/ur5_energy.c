@@ -103,6 +103,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   const casadi_real* in_0 = arg[0] ? arg[0] : ftc_zeros;
   const casadi_real* in_1 = arg[1] ? arg[1] : ftc_zeros;
   const casadi_real* in_2 = arg[2] ? arg[2] : ftc_zeros;
+  casadi_real* out_0 = res[0];
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -267,7 +268,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a13=(a13+a44);
   a04=(a04*a13);
   a02=(a02+a04);
-  if (res[0]!=0) res[0][0]=a02;
+  if (out_0) out_0[0]=a02;
   a02=FTC_R(1.4863711066281001e+01);
   a04=FTC_R(9.8100000000000005e+00);
   a13=FTC_R(1.7784734999999999e-02);
@@ -288,7 +289,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a05+a06);
   a04=(a04*a05);
   a02=(a02-a04);
-  if (res[0]!=0) res[0][1]=a02;
+  if (out_0) out_0[1]=a02;
   a02=in_2[0];
   a02=casadi_sq(a02);
   a02=(a00*a02);
@@ -312,7 +313,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a04=casadi_sq(a04);
   a04=(a00*a04);
   a02=(a02+a04);
-  if (res[0]!=0) res[0][2]=a02;
+  if (out_0) out_0[2]=a02;
   return 0;
 }
 

@@ -108,6 +108,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   const casadi_real* in_2 = arg[2] ? arg[2] : ftc_zeros;
   const casadi_real* in_3 = arg[3] ? arg[3] : ftc_zeros;
   const casadi_real* in_4 = arg[4] ? arg[4] : ftc_zeros;
+  casadi_real* out_0 = res[0];
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -397,12 +398,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a30=(a30-a09);
   a24=(a24*a22);
   a30=(a30-a24);
-  if (res[0]!=0) res[0][0]=a30;
-  if (res[0]!=0) res[0][1]=a15;
-  if (res[0]!=0) res[0][2]=a16;
-  if (res[0]!=0) res[0][3]=a17;
-  if (res[0]!=0) res[0][4]=a18;
-  if (res[0]!=0) res[0][5]=a22;
+  if (out_0) out_0[0]=a30;
+  if (out_0) out_0[1]=a15;
+  if (out_0) out_0[2]=a16;
+  if (out_0) out_0[3]=a17;
+  if (out_0) out_0[4]=a18;
+  if (out_0) out_0[5]=a22;
   return 0;
 }
 

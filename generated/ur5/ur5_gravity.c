@@ -92,10 +92,11 @@ static const casadi_int casadi_s0[3] = {6, 1, 1};
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   static const casadi_real ftc_zeros[4] = {0};
   const casadi_real* in_0 = arg[0] ? arg[0] : ftc_zeros;
+  casadi_real* out_0 = res[0];
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13;
   a00=FTC_R(0.);
-  if (res[0]!=0) res[0][0]=a00;
+  if (out_0) out_0[0]=a00;
   a01=in_0[2];
   a02=FTC_COS(a01);
   a03=FTC_R(1.7784734999999999e-02);
@@ -124,7 +125,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a09=(a09*a10);
   a12=(a12*a09);
   a07=(a07-a12);
-  if (res[0]!=0) res[0][1]=a07;
+  if (out_0) out_0[1]=a07;
   a07=(a01*a11);
   a12=(a02*a09);
   a07=(a07-a12);
@@ -134,14 +135,14 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a02=(a02+a01);
   a06=(a06*a02);
   a08=(a08+a06);
-  if (res[0]!=0) res[0][2]=a08;
+  if (out_0) out_0[2]=a08;
   a05=(a05*a02);
   a04=(a04*a07);
   a05=(a05-a04);
   a03=(a03*a05);
-  if (res[0]!=0) res[0][3]=a03;
-  if (res[0]!=0) res[0][4]=a00;
-  if (res[0]!=0) res[0][5]=a00;
+  if (out_0) out_0[3]=a03;
+  if (out_0) out_0[4]=a00;
+  if (out_0) out_0[5]=a00;
   return 0;
 }
 

@@ -86,6 +86,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   const casadi_real* in_0 = arg[0] ? arg[0] : ftc_zeros;
   const casadi_real* in_1 = arg[1] ? arg[1] : ftc_zeros;
   const casadi_real* in_2 = arg[2] ? arg[2] : ftc_zeros;
+  casadi_real* out_0 = res[0];
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -484,7 +485,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a09=(a09+a01);
   a00=(a00*a09);
   a02=(a02-a00);
-  if (res[0]!=0) res[0][0]=a02;
+  if (out_0) out_0[0]=a02;
   a02=FTC_R(2.1178327591000001e-01);
   a02=(a02*a07);
   a02=(a02*a14);
@@ -517,11 +518,11 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a27=(a27*a13);
   a27=(a27*a19);
   a02=(a02+a27);
-  if (res[0]!=0) res[0][1]=a02;
-  if (res[0]!=0) res[0][2]=a48;
-  if (res[0]!=0) res[0][3]=a17;
-  if (res[0]!=0) res[0][4]=a32;
-  if (res[0]!=0) res[0][5]=a03;
+  if (out_0) out_0[1]=a02;
+  if (out_0) out_0[2]=a48;
+  if (out_0) out_0[3]=a17;
+  if (out_0) out_0[4]=a32;
+  if (out_0) out_0[5]=a03;
   return 0;
 }
 

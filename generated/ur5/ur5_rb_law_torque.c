@@ -87,6 +87,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   const casadi_real* in_3 = arg[3] ? arg[3] : ftc_zeros;
   const casadi_real* in_4 = arg[4] ? arg[4] : ftc_zeros;
   const casadi_real* in_5 = arg[5] ? arg[5] : ftc_zeros;
+  casadi_real* out_0 = res[0];
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -642,7 +643,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a11=(a11+a30);
   a60=(a60*a11);
   a00=(a00-a60);
-  if (res[0]!=0) res[0][0]=a00;
+  if (out_0) out_0[0]=a00;
   a03=(a03*a55);
   a55=FTC_R(2.1178327591000001e-01);
   a22=(a55*a22);
@@ -690,11 +691,11 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a33=(a33*a20);
   a33=(a33*a68);
   a03=(a03+a33);
-  if (res[0]!=0) res[0][1]=a03;
-  if (res[0]!=0) res[0][2]=a15;
-  if (res[0]!=0) res[0][3]=a54;
-  if (res[0]!=0) res[0][4]=a38;
-  if (res[0]!=0) res[0][5]=a82;
+  if (out_0) out_0[1]=a03;
+  if (out_0) out_0[2]=a15;
+  if (out_0) out_0[3]=a54;
+  if (out_0) out_0[4]=a38;
+  if (out_0) out_0[5]=a82;
   return 0;
 }
 
