@@ -125,9 +125,10 @@ class RecursiveModel:
 
     # -- recursive Newton-Euler ---------------------------------------------------------------
 
-    def rnea(self, prog, v=None, acc=None, gravity: bool = True, y=None) -> list:
-        """M(q) acc + C(q, v) y + G(q), C of Christoffel symbols; y = None means y = v, the
-        plain recursive Newton-Euler.  Terms of a None argument (or of gravity) are left out.
+    def rnea(self, prog, v=None, acc=None, gravity=True, y=None) -> list:
+        """M(q) acc + C(q, v) y + g G(q), C of Christoffel symbols; y = None means y = v, the
+        plain recursive Newton-Euler.  Terms of a None argument are left out; gravity is
+        True (g = 1), False (g = 0) or an expression for g (the shared law's input).
 
         With y != v every product quadratic in the velocity, Q(v, v), is replaced by its
         symmetric bilinear form 1/2 (Q(v, y) + Q(y, v)): h(v) = C(q, v) v is built from such
@@ -165,7 +166,7 @@ class RecursiveModel:
             return [q[k] * px + p[k] * qx - 2 * x[k] * pq for k in range(3)]
 
         w = wy = wd = zero
-        weight = {True: 1, False: 0}.get(gravity, gravity)     # a bool, or a symbol scaling G
+        weight = {True: 1, False: 0}.get(gravity, gravity)
         lin = [-exact(g) * weight for g in self.robot.gravity]
         wrench = []
         for i, joint in enumerate(self.joints):
