@@ -107,7 +107,7 @@ def test_recursive_programs_equal_the_committed_c(robot):
             np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-11 * max(1.0, np.abs(b).max()))
 
 
-SHARED = ("bias", "coriolis_times", "law_torque", "mass_matrix")
+SHARED = ("bias", "law_torque", "mass_matrix")     # C(q, v) y is the law's at a = 0, g = 0
 
 
 def test_shared_recursions_are_one_c_function_each(robot, tmp_path):
@@ -162,3 +162,91 @@ def test_shared_recursions_are_one_c_function_each(robot, tmp_path):
         for a, b in zip(ours.functions["controller_step"](q[k], qd[k], ref, xc, p, 1e-3),
                         robot.functions["controller_step"](q[k], qd[k], ref, xc, p, 1e-3)):
             np.testing.assert_allclose(np.ravel(a), np.ravel(b), rtol=1e-11, atol=1e-11)
+
+
+ATOL = 1e-15
+
+
+def test_ur5_law_and_tick_equal_the_committed_c():
+    """The UR5's programs as derived now (recursions; the tick inline), evaluated by CasADi,
+    equal the committed generated/ur5 C to rounding (1e-12 relative) at random states: the
+    controller step, the firmware tick (observers, isolation and law at two disagreeing
+    encoders), forward dynamics and the plant step.  Run before regenerating, this is the
+    check that a change of the recursions moved the UR5's results by rounding only."""
+    import ftc_core
+    from codegen.export import to_casadi
+    from codegen.pipeline import build_programs
+    from ftc_core.design import gains_for_bandwidth, tick_params
+
+    _, programs = build_programs(load_robot(ROOT / "codegen" / "robots" / "ur5.toml"))
+    ours = {p.name: to_casadi(p, "r") for p in programs
+            if p.name in ("controller_step", "ftc_tick", "forward_dynamics", "plant_step")}
+    robot = ftc_core.load(ROOT / "generated" / "ur5")
+    n, lim = robot.n, robot.limits
+    layout = robot.manifest["controller"]["tick"]
+    p_tick = tick_params(robot, gains_for_bandwidth(robot, 60.0, dt=1e-3)).vector(layout["params"])
+    p_law = p_tick[:robot.manifest["controller"]["param_count"]]
+    rng = np.random.default_rng(13)
+
+    def same(a, b):
+        a, b = (a, b) if isinstance(b, tuple) else ([a], [b])       # one output or several
+        assert len(a) == len(b)
+        for x, y in zip(a, b):
+            x, y = np.array(x).ravel(), np.ravel(y)
+            np.testing.assert_allclose(x, y, rtol=1e-12, atol=ATOL)
+
+    for _ in range(20):
+        q = rng.uniform(lim.q_min, lim.q_max) * 0.8
+        qd, z = rng.uniform(-1, 1, n), rng.uniform(-1e-4, 1e-4, n)
+        tau = rng.uniform(-0.5, 0.5, n) * lim.tau_max
+        ref = np.concatenate([q + rng.uniform(-0.05, 0.05, n), rng.uniform(-1, 1, n), rng.uniform(-2, 2, n)])
+        xc = rng.uniform(-0.1, 0.1, 3 * n)
+        same(ours["controller_step"](q, qd, ref, xc, p_law, 1e-3),
+             robot.functions["controller_step"](q, qd, ref, xc, p_law, 1e-3))
+        same(ours["forward_dynamics"](q, qd, tau, z, 1.0), robot.functions["forward_dynamics"](q, qd, tau, z, 1.0))
+        x = np.concatenate([q, qd, z])
+        same(ours["plant_step"](x, tau, 1e-3, 1.0), robot.functions["plant_step"](x, tau, 1e-3, 1.0))
+        # the tick a few ticks on from its start, the backup encoder 1-3 mrad off the primary
+        y = np.concatenate([q, q + rng.uniform(1e-3, 3e-3, n)])
+        s = robot.ftc_tick_init(y, qd)
+        for _ in range(3):
+            y = y + 1e-3 * np.concatenate([qd, qd])
+            got = robot.functions["ftc_tick"](y, ref, s, p_tick, 1e-3)
+            same(ours["ftc_tick"](y, ref, s, p_tick, 1e-3), got)
+            s = np.ravel(got[1])
+
+
+def test_hoisted_io_keeps_null_inputs_zero_and_null_outputs_skipped(tmp_path):
+    """export.hoist_io (the reads and writes of arms above 5 joints) gives the function's
+    values, a null input reading as zeros and a null output skipped as CasADi's own C does,
+    with no per-entry null test left."""
+    import ctypes
+    import subprocess
+
+    from codegen.export import casadi_c, hoist_io, to_casadi
+
+    prog = Program("h", "")
+    x, y = prog.input("x", 3, "1", ""), prog.input("y", 2, "1", "")
+    prog.output("out", sp.Matrix([x[0] * y[1] + x[2] - y[0], sp.sin(x[1]) * y[0] + 2]), "1", "")
+    prog.output("other", sp.Matrix([x[0] - y[1]]), "1", "")
+    f = to_casadi(prog, "t")
+    code, _ = casadi_c(f)
+    hoisted = hoist_io(code)
+    assert "arg[0]? arg[0][" in code and "if (res[1]!=0)" in code
+    assert "? arg[0][" not in hoisted and "? arg[1][" not in hoisted and "if (res[" not in hoisted
+    (tmp_path / "h.c").write_text("#include <math.h>\n" + hoisted)
+    lib = tmp_path / "h.so"
+    subprocess.run(["gcc", "-std=c99", "-pedantic", "-O2", "-Wall", "-Wextra", "-Werror", "-Wno-unused-parameter",
+                    "-shared", "-fPIC", str(tmp_path / "h.c"), "-o", str(lib), "-lm"], check=True)
+    fn = getattr(ctypes.CDLL(str(lib)), f.name())
+    xs, ys = np.array([0.3, -1.2, 2.5]), np.array([0.7, -0.4])
+    for given_y in (ys, None):
+        for with_other in (True, False):
+            out, other, work = np.zeros(2), np.full(1, 7.0), np.zeros(max(1, f.sz_w()))
+            arg = (ctypes.c_void_p * 2)(xs.ctypes.data, None if given_y is None else given_y.ctypes.data)
+            res = (ctypes.c_void_p * 2)(out.ctypes.data, other.ctypes.data if with_other else None)
+            iw = (ctypes.c_int * max(1, f.sz_iw()))()
+            assert fn(arg, res, iw, work.ctypes.data_as(ctypes.c_void_p), 0) == 0
+            expected = f(xs, ys if given_y is not None else np.zeros(2))
+            np.testing.assert_array_equal(out, np.array(expected[0]).ravel())
+            np.testing.assert_array_equal(other, np.array(expected[1]).ravel() if with_other else [7.0])

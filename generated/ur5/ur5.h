@@ -89,7 +89,7 @@
 #define UR5_PT_SUPER_TWISTING 133  /* 1 x 0/1: observer: 1 the paper's super-twisting, 0 the linear extended-state */
 #define UR5_PT_SENSOR_FTC 134  /* 1 x 0/1: isolation and switching on (off: the primary always feeds back) */
 /* work sizes large enough for every function of this file */
-#define UR5_SZ_ARG_MAX 11
+#define UR5_SZ_ARG_MAX 12
 #define UR5_SZ_RES_MAX 4
 #define UR5_SZ_IW_MAX 0
 #define UR5_SZ_W_MAX 403
@@ -130,7 +130,7 @@ int ur5_mass_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_in
 #define ur5_mass_matrix_SZ_ARG 3
 #define ur5_mass_matrix_SZ_RES 2
 #define ur5_mass_matrix_SZ_IW 0
-#define ur5_mass_matrix_SZ_W 90
+#define ur5_mass_matrix_SZ_W 87
 void ur5_mass_matrix_casadi_version(int* major, int* minor, int* patch);
 int ur5_mass_matrix_casadi_int_size(void);
 int ur5_mass_matrix_casadi_real_size(void);
@@ -148,10 +148,10 @@ const casadi_int* ur5_coriolis_matrix_sparsity_in(casadi_int i);
 const casadi_int* ur5_coriolis_matrix_sparsity_out(casadi_int i);
 int ur5_coriolis_matrix_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int ur5_coriolis_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define ur5_coriolis_matrix_SZ_ARG 6
+#define ur5_coriolis_matrix_SZ_ARG 8
 #define ur5_coriolis_matrix_SZ_RES 2
 #define ur5_coriolis_matrix_SZ_IW 0
-#define ur5_coriolis_matrix_SZ_W 110
+#define ur5_coriolis_matrix_SZ_W 122
 void ur5_coriolis_matrix_casadi_version(int* major, int* minor, int* patch);
 int ur5_coriolis_matrix_casadi_int_size(void);
 int ur5_coriolis_matrix_casadi_real_size(void);
@@ -193,7 +193,7 @@ int ur5_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz
 #define ur5_energy_SZ_ARG 5
 #define ur5_energy_SZ_RES 2
 #define ur5_energy_SZ_IW 0
-#define ur5_energy_SZ_W 90
+#define ur5_energy_SZ_W 87
 void ur5_energy_casadi_version(int* major, int* minor, int* patch);
 int ur5_energy_casadi_int_size(void);
 int ur5_energy_casadi_real_size(void);
@@ -235,7 +235,7 @@ int ur5_forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casa
 #define ur5_forward_dynamics_SZ_ARG 8
 #define ur5_forward_dynamics_SZ_RES 2
 #define ur5_forward_dynamics_SZ_IW 0
-#define ur5_forward_dynamics_SZ_W 118
+#define ur5_forward_dynamics_SZ_W 120
 void ur5_forward_dynamics_casadi_version(int* major, int* minor, int* patch);
 int ur5_forward_dynamics_casadi_int_size(void);
 int ur5_forward_dynamics_casadi_real_size(void);
@@ -256,7 +256,7 @@ int ur5_plant_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int
 #define ur5_plant_step_SZ_ARG 7
 #define ur5_plant_step_SZ_RES 2
 #define ur5_plant_step_SZ_IW 0
-#define ur5_plant_step_SZ_W 118
+#define ur5_plant_step_SZ_W 120
 void ur5_plant_step_casadi_version(int* major, int* minor, int* patch);
 int ur5_plant_step_casadi_int_size(void);
 int ur5_plant_step_casadi_real_size(void);
@@ -274,10 +274,10 @@ const casadi_int* ur5_controller_step_sparsity_in(casadi_int i);
 const casadi_int* ur5_controller_step_sparsity_out(casadi_int i);
 int ur5_controller_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int ur5_controller_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define ur5_controller_step_SZ_ARG 11
+#define ur5_controller_step_SZ_ARG 12
 #define ur5_controller_step_SZ_RES 4
 #define ur5_controller_step_SZ_IW 0
-#define ur5_controller_step_SZ_W 126
+#define ur5_controller_step_SZ_W 122
 void ur5_controller_step_casadi_version(int* major, int* minor, int* patch);
 int ur5_controller_step_casadi_int_size(void);
 int ur5_controller_step_casadi_real_size(void);
@@ -295,10 +295,10 @@ const casadi_int* ur5_error_dynamics_sparsity_in(casadi_int i);
 const casadi_int* ur5_error_dynamics_sparsity_out(casadi_int i);
 int ur5_error_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int ur5_error_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define ur5_error_dynamics_SZ_ARG 9
+#define ur5_error_dynamics_SZ_ARG 10
 #define ur5_error_dynamics_SZ_RES 4
 #define ur5_error_dynamics_SZ_IW 0
-#define ur5_error_dynamics_SZ_W 156
+#define ur5_error_dynamics_SZ_W 152
 void ur5_error_dynamics_casadi_version(int* major, int* minor, int* patch);
 int ur5_error_dynamics_casadi_int_size(void);
 int ur5_error_dynamics_casadi_real_size(void);

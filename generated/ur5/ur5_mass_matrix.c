@@ -99,21 +99,24 @@ int ur5_rb_mass_matrix(const casadi_real** arg, casadi_real** res, casadi_int* i
 
 /* ur5_mass_matrix:(q[6])->(M[36]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  static const casadi_real ftc_zeros[6] = {0};
+  const casadi_real* in_0 = arg[0] ? arg[0] : ftc_zeros;
+  casadi_real* out_0 = res[0];
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36;
-  a00=arg[0]? arg[0][0] : 0;
+  a00=in_0[0];
   a01=FTC_SIN(a00);
-  a02=arg[0]? arg[0][1] : 0;
+  a02=in_0[1];
   a03=FTC_SIN(a02);
-  a04=arg[0]? arg[0][2] : 0;
+  a04=in_0[2];
   a05=FTC_SIN(a04);
-  a06=arg[0]? arg[0][3] : 0;
+  a06=in_0[3];
   a07=FTC_SIN(a06);
-  a08=arg[0]? arg[0][4] : 0;
+  a08=in_0[4];
   a09=FTC_SIN(a08);
-  a10=arg[0]? arg[0][5] : 0;
+  a10=in_0[5];
   a11=FTC_SIN(a10);
   a12=FTC_COS(a00);
   a02=FTC_COS(a02);
@@ -173,42 +176,42 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a34 = w[45];
   a35 = w[46];
   a36 = w[47];
-  if (res[0]!=0) res[0][0]=a01;
-  if (res[0]!=0) res[0][1]=a03;
-  if (res[0]!=0) res[0][2]=a05;
-  if (res[0]!=0) res[0][3]=a07;
-  if (res[0]!=0) res[0][4]=a09;
-  if (res[0]!=0) res[0][5]=a11;
-  if (res[0]!=0) res[0][6]=a12;
-  if (res[0]!=0) res[0][7]=a02;
-  if (res[0]!=0) res[0][8]=a04;
-  if (res[0]!=0) res[0][9]=a06;
-  if (res[0]!=0) res[0][10]=a08;
-  if (res[0]!=0) res[0][11]=a10;
-  if (res[0]!=0) res[0][12]=a13;
-  if (res[0]!=0) res[0][13]=a14;
-  if (res[0]!=0) res[0][14]=a15;
-  if (res[0]!=0) res[0][15]=a16;
-  if (res[0]!=0) res[0][16]=a17;
-  if (res[0]!=0) res[0][17]=a18;
-  if (res[0]!=0) res[0][18]=a19;
-  if (res[0]!=0) res[0][19]=a20;
-  if (res[0]!=0) res[0][20]=a21;
-  if (res[0]!=0) res[0][21]=a22;
-  if (res[0]!=0) res[0][22]=a23;
-  if (res[0]!=0) res[0][23]=a24;
-  if (res[0]!=0) res[0][24]=a25;
-  if (res[0]!=0) res[0][25]=a26;
-  if (res[0]!=0) res[0][26]=a27;
-  if (res[0]!=0) res[0][27]=a28;
-  if (res[0]!=0) res[0][28]=a29;
-  if (res[0]!=0) res[0][29]=a30;
-  if (res[0]!=0) res[0][30]=a31;
-  if (res[0]!=0) res[0][31]=a32;
-  if (res[0]!=0) res[0][32]=a33;
-  if (res[0]!=0) res[0][33]=a34;
-  if (res[0]!=0) res[0][34]=a35;
-  if (res[0]!=0) res[0][35]=a36;
+  if (out_0) out_0[0]=a01;
+  if (out_0) out_0[1]=a03;
+  if (out_0) out_0[2]=a05;
+  if (out_0) out_0[3]=a07;
+  if (out_0) out_0[4]=a09;
+  if (out_0) out_0[5]=a11;
+  if (out_0) out_0[6]=a12;
+  if (out_0) out_0[7]=a02;
+  if (out_0) out_0[8]=a04;
+  if (out_0) out_0[9]=a06;
+  if (out_0) out_0[10]=a08;
+  if (out_0) out_0[11]=a10;
+  if (out_0) out_0[12]=a13;
+  if (out_0) out_0[13]=a14;
+  if (out_0) out_0[14]=a15;
+  if (out_0) out_0[15]=a16;
+  if (out_0) out_0[16]=a17;
+  if (out_0) out_0[17]=a18;
+  if (out_0) out_0[18]=a19;
+  if (out_0) out_0[19]=a20;
+  if (out_0) out_0[20]=a21;
+  if (out_0) out_0[21]=a22;
+  if (out_0) out_0[22]=a23;
+  if (out_0) out_0[23]=a24;
+  if (out_0) out_0[24]=a25;
+  if (out_0) out_0[25]=a26;
+  if (out_0) out_0[26]=a27;
+  if (out_0) out_0[27]=a28;
+  if (out_0) out_0[28]=a29;
+  if (out_0) out_0[29]=a30;
+  if (out_0) out_0[30]=a31;
+  if (out_0) out_0[31]=a32;
+  if (out_0) out_0[32]=a33;
+  if (out_0) out_0[33]=a34;
+  if (out_0) out_0[34]=a35;
+  if (out_0) out_0[35]=a36;
   return 0;
 }
 
@@ -271,7 +274,7 @@ CASADI_SYMBOL_EXPORT int ur5_mass_matrix_work(casadi_int *sz_arg, casadi_int* sz
   if (sz_arg) *sz_arg = 3;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 90;
+  if (sz_w) *sz_w = 87;
   return 0;
 }
 
@@ -279,7 +282,7 @@ CASADI_SYMBOL_EXPORT int ur5_mass_matrix_work_bytes(casadi_int *sz_arg, casadi_i
   if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 90*sizeof(casadi_real);
+  if (sz_w) *sz_w = 87*sizeof(casadi_real);
   return 0;
 }
 

@@ -91,32 +91,35 @@ static const casadi_int casadi_s0[3] = {6, 1, 1};
 
 /* ur5_steady_friction:(qd[6])->(F[6]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  static const casadi_real ftc_zeros[6] = {0};
+  const casadi_real* in_0 = arg[0] ? arg[0] : ftc_zeros;
+  casadi_real* out_0 = res[0];
   casadi_real a0, a1;
   a0=FTC_R(1.0000000000000000e-03);
-  a1=arg[0]? arg[0][0] : 0;
+  a1=in_0[0];
   a1=casadi_sign(a1);
   a1=(a0*a1);
-  if (res[0]!=0) res[0][0]=a1;
-  a1=arg[0]? arg[0][1] : 0;
+  if (out_0) out_0[0]=a1;
+  a1=in_0[1];
   a1=casadi_sign(a1);
   a1=(a0*a1);
-  if (res[0]!=0) res[0][1]=a1;
-  a1=arg[0]? arg[0][2] : 0;
+  if (out_0) out_0[1]=a1;
+  a1=in_0[2];
   a1=casadi_sign(a1);
   a1=(a0*a1);
-  if (res[0]!=0) res[0][2]=a1;
-  a1=arg[0]? arg[0][3] : 0;
+  if (out_0) out_0[2]=a1;
+  a1=in_0[3];
   a1=casadi_sign(a1);
   a1=(a0*a1);
-  if (res[0]!=0) res[0][3]=a1;
-  a1=arg[0]? arg[0][4] : 0;
+  if (out_0) out_0[3]=a1;
+  a1=in_0[4];
   a1=casadi_sign(a1);
   a1=(a0*a1);
-  if (res[0]!=0) res[0][4]=a1;
-  a1=arg[0]? arg[0][5] : 0;
+  if (out_0) out_0[4]=a1;
+  a1=in_0[5];
   a1=casadi_sign(a1);
   a0=(a0*a1);
-  if (res[0]!=0) res[0][5]=a0;
+  if (out_0) out_0[5]=a0;
   return 0;
 }
 
