@@ -28,10 +28,8 @@ import pytest
 from codegen import c_math
 from firmware_build import ARM_DIR, FLOAT_TRACKING, FW, GEN, HOST, fwtool, make, need_cross_toolchain, qemu, run_host
 
-HAS_TICK = "ed7220c_ftc_tick" in json.loads((GEN / "manifest.json").read_text())["functions"]
-# the control law the firmware calls: controller_step (default) and, once generated, ftc_tick
-LAWS = ["controller_step", pytest.param("ftc_tick", marks=pytest.mark.skipif(
-    not HAS_TICK, reason="generated/ed7220c has no ed7220c_ftc_tick yet"))]
+# the control law the firmware calls: controller_step (default) or ftc_tick
+LAWS = ["controller_step", "ftc_tick"]
 @pytest.fixture(scope="module")
 def build(tmp_path_factory):
     """Host, float and sanitizer builds (one make -j2)."""
@@ -45,8 +43,7 @@ def arm(build):
     """The Cortex-M4F ELFs; skips when the cross toolchain is missing and cannot be installed."""
     need_cross_toolchain(build)
     make(build, "firmware-arm")
-    if HAS_TICK:
-        make(build, "firmware-arm", "FW_LAW_KIND=ftc_tick")
+    make(build, "firmware-arm", "FW_LAW_KIND=ftc_tick")
     return build
 
 
@@ -267,7 +264,7 @@ def test_sanitizers_report_nothing_on_random_and_extreme_inputs(build, exe):
     assert proc.returncode == 0, text
     assert "fuzz: ok" in proc.stdout and "runtime error" not in text and "Sanitizer" not in text
     lines = [line for line in proc.stdout.splitlines() if line.startswith("fuzz: ")]
-    for fn in ["controller_step", "plant_step"] + (["ftc_tick"] if HAS_TICK else []):
+    for fn in ["controller_step", "plant_step", "ftc_tick"]:
         assert any(line.startswith(f"fuzz: {fn}: 30000 iterations") and ", 0 failures" in line
                    for line in lines), (fn, lines)
 

@@ -22,9 +22,7 @@ _runs = {}
 # the pan and elbow sinusoids about a working pose and a 45 N m elbow fault, here at 2 s.
 UR5 = "ur5"
 UR5_TOML = ROOT / "scenarios" / UR5 / "actuator_fault.toml"
-UR5_LAWS = ["controller_step", pytest.param("ftc_tick", marks=pytest.mark.skipif(
-    "ur5_ftc_tick" not in json.loads((ROOT / "generated" / UR5 / "manifest.json").read_text())["functions"],
-    reason="generated/ur5 has no ur5_ftc_tick"))]
+UR5_LAWS = ["controller_step", "ftc_tick"]
 
 
 @pytest.fixture(scope="module")
