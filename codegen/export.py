@@ -348,12 +348,12 @@ def source_name(function: ca.Function) -> str:
     return f"{function.name()}.c"
 
 
-def write_c(out_dir: Path, prefix: str, programs: list[Program], meta: dict, progress: Progress = None,
-            hoisted_io: bool = False) -> dict:
+def write_c(out_dir: Path, prefix: str, programs: list[Program], meta: dict, progress: Progress = None) -> dict:
     """Translate, generate and write every file of generated/<prefix>/; returns the manifest.
     Generated C or header files of an earlier run that this one does not write are removed
-    (a stale translation unit would be compiled and linked with the new ones).  hoisted_io:
-    every function reads its inputs and writes its outputs through hoist_io."""
+    (a stale translation unit would be compiled and linked with the new ones).  Every function
+    reads its inputs and writes its outputs through hoist_io (the ED-7220C's tick 7,126 -> 6,796
+    instructions, the Panda's 12,375 -> 11,951)."""
     functions, callees = [], {}
     for p in programs:
         with stage(progress, f"export {prefix}_{p.name} to CasADi"):
@@ -370,7 +370,7 @@ def write_c(out_dir: Path, prefix: str, programs: list[Program], meta: dict, pro
             else:
                 headers.append((f.name(), h_code))
             code = link_calls(c_code, shared_names - {f.name()})
-            code = c_math.portable(hoist_io(code) if hoisted_io else code)
+            code = c_math.portable(hoist_io(code))
             files[source_name(f)] = banner + c_math.prelude(prefix, code) + code
     files[f"{prefix}.h"] = banner + _header(prefix, joined_header(headers), meta, functions)
     files[f"{prefix}_sim.c"] = banner + c_sim.source(prefix, functions)

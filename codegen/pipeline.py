@@ -27,12 +27,6 @@ PLANT_SUBSTEPS = 1
 # Up to this many joints M, C, G are expanded trig polynomials (lagrange.py): the cheapest C
 # for small arms; above, they are recursions (recursive.py), whose size grows like n^2.
 LAGRANGE_MAX_JOINTS = 5
-# Arms of more joints than this read their inputs and write their outputs through a pointer
-# per argument, not with a null test per entry (export.hoist_io: the Panda's tick 12,375 ->
-# 11,962 instructions for the reads).  It would help
-# every arm (the ED-7220C's tick 7,126 -> 6,796), but the ED-7220C's C is held unchanged
-# while other work on it is in flight: set 0 to give it the same reads.
-HOISTED_IO_ABOVE_JOINTS = LAGRANGE_MAX_JOINTS
 # Above this many joints generation is refused rather than left to run for long: a 12-joint
 # arm took 47 s of CPU and wrote 2.0 MB of C (the 7-joint Panda: 20 s, 0.7 MB; with the
 # shared recursions, recursive.py: 6 s, 0.44 MB: bench/panda.py).
@@ -194,5 +188,5 @@ def generate(robot_path: str | os.PathLike | RobotDescription, out_root: Path, f
     meta = metadata(robot)
     with stage(progress, "Lyapunov proof"):
         meta["controller"]["lyapunov_proof"] = prove(model)     # raises: nothing is written
-    write_c(out_dir, robot.name, programs, meta, progress, hoisted_io=robot.n > HOISTED_IO_ABOVE_JOINTS)
+    write_c(out_dir, robot.name, programs, meta, progress)
     return out_dir, True

@@ -217,7 +217,7 @@ def test_ur5_law_and_tick_equal_the_committed_c():
 
 
 def test_hoisted_io_keeps_null_inputs_zero_and_null_outputs_skipped(tmp_path):
-    """export.hoist_io (the reads and writes of arms above 5 joints) gives the function's
+    """export.hoist_io (every generated function's reads and writes) gives the function's
     values, a null input reading as zeros and a null output skipped as CasADi's own C does,
     with no per-entry null test left."""
     import ctypes
