@@ -107,25 +107,32 @@ static const casadi_int casadi_s1[3] = {1, 1, 1};
 
 /* ed7220c_forward_dynamics:(q[5],qd[5],tau[5],z[5],friction)->(qdd[5]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  static const casadi_real ftc_zeros[5] = {0};
+  const casadi_real* in_0 = arg[0] ? arg[0] : ftc_zeros;
+  const casadi_real* in_1 = arg[1] ? arg[1] : ftc_zeros;
+  const casadi_real* in_2 = arg[2] ? arg[2] : ftc_zeros;
+  const casadi_real* in_3 = arg[3] ? arg[3] : ftc_zeros;
+  const casadi_real* in_4 = arg[4] ? arg[4] : ftc_zeros;
+  casadi_real* out_0 = res[0];
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
   casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
-  a00=arg[2]? arg[2][0] : 0;
-  a01=arg[1]? arg[1][0] : 0;
-  a02=arg[1]? arg[1][1] : 0;
+  a00=in_2[0];
+  a01=in_1[0];
+  a02=in_1[1];
   a03=-FTC_R(1.2426000000000000e-02);
-  a04=arg[0]? arg[0][3] : 0;
+  a04=in_0[3];
   a05=FTC_COS(a04);
   a06=(a03*a05);
-  a07=arg[0]? arg[0][1] : 0;
+  a07=in_0[1];
   a08=FTC_COS(a07);
   a09=FTC_R(1.8944200000000001e-02);
   a10=FTC_R(2.4851999999999999e-02);
   a11=(a10*a05);
-  a12=arg[0]? arg[0][2] : 0;
+  a12=in_0[2];
   a13=FTC_COS(a12);
   a14=FTC_R(1.8059120000000001e-01);
   a15=-FTC_R(4.9703999999999998e-02);
@@ -237,7 +244,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a62=(a04*a62);
   a09=(a09+a62);
   a62=(a02*a09);
-  a63=arg[1]? arg[1][2] : 0;
+  a63=in_1[2];
   a64=FTC_R(9.0295600000000004e-02);
   a16=(a64+a16);
   a65=(a13*a16);
@@ -280,7 +287,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a65=(a65+a56);
   a59=(a63*a65);
   a62=(a62+a59);
-  a59=arg[1]? arg[1][3] : 0;
+  a59=in_1[3];
   a25=(a32*a48);
   a25=(a50+a25);
   a25=(a08*a25);
@@ -328,7 +335,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a62=(a62+a56);
   a62=(a01*a62);
   a09=(a01*a09);
-  a56=arg[1]? arg[1][4] : 0;
+  a56=in_1[4];
   a51=-FTC_R(1.4999999999999999e-04);
   a28=(a51*a12);
   a28=(a28*a04);
@@ -368,7 +375,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a24=(a62*a01);
   a65=FTC_R(19.);
   a09=-FTC_R(1500.);
-  a30=arg[3]? arg[3][0] : 0;
+  a30=in_3[0];
   a20=(a09*a30);
   a55=FTC_R(1.);
   a53=-FTC_R(400.);
@@ -386,7 +393,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a65=FTC_R(1500.);
   a30=(a65*a30);
   a24=(a24+a30);
-  a30=arg[4]? arg[4][0] : 0;
+  a30=in_4[0];
   a24=(a24*a30);
   a00=(a00-a24);
   a24=FTC_R(3.3461010000000002e-01);
@@ -474,7 +481,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a36=(a36*a04);
   a23=(a23+a36);
   a23=(a23/a24);
-  a36=arg[2]? arg[2][4] : 0;
+  a36=in_2[4];
   a25=(a01*a25);
   a68=(a01*a02);
   a68=(a68*a28);
@@ -487,7 +494,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a25=(a25+a68);
   a36=(a36-a25);
   a25=FTC_R(225.);
-  a68=arg[3]? arg[3][4] : 0;
+  a68=in_3[4];
   a25=(a25*a68);
   a28=FTC_R(5.0000000000000003e-02);
   a28=(a28*a56);
@@ -519,8 +526,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a36=(a36/a00);
   a23=(a23*a36);
   a38=(a38-a23);
-  if (res[0]!=0) res[0][0]=a38;
-  a38=arg[2]? arg[2][1] : 0;
+  if (out_0) out_0[0]=a38;
+  a38=in_2[1];
   a23=-FTC_R(8.4473909999999997e+00);
   a00=FTC_R(4.0633020000000002e+00);
   a24=-FTC_R(5.5916999999999994e-01);
@@ -646,7 +653,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a38=(a38-a23);
   a23=FTC_R(27.);
   a14=-FTC_R(2250.);
-  a26=arg[3]? arg[3][1] : 0;
+  a26=in_3[1];
   a14=(a14*a26);
   a60=FTC_R(1.5000000000000000e+00);
   a70=FTC_R(7.5000000000000000e-01);
@@ -686,7 +693,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a21=(a35*a05);
   a39=(a39+a21);
   a39=(a39/a23);
-  a10=arg[2]? arg[2][2] : 0;
+  a10=in_2[2];
   a00=(a00+a28);
   a00=(a07*a00);
   a41=(a13*a41);
@@ -753,7 +760,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=(a10-a00);
   a00=(a62*a63);
   a46=FTC_R(16.);
-  a57=arg[3]? arg[3][2] : 0;
+  a57=in_3[2];
   a09=(a09*a57);
   a64=casadi_sq(a63);
   a64=(a53*a64);
@@ -790,7 +797,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a03=(a03*a23);
   a65=(a65-a03);
   a65=(a65/a00);
-  a03=arg[2]? arg[2][3] : 0;
+  a03=in_2[3];
   a24=(a24*a12);
   a24=(a24*a04);
   a24=(a24+a28);
@@ -857,7 +864,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a24=(a24+a25);
   a03=(a03-a24);
   a24=FTC_R(450.);
-  a25=arg[3]? arg[3][3] : 0;
+  a25=in_3[3];
   a24=(a24*a25);
   a47=FTC_R(1.0000000000000001e-01);
   a47=(a47*a59);
@@ -897,10 +904,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a54=(a54-a39);
   a21=(a21*a03);
   a54=(a54-a21);
-  if (res[0]!=0) res[0][1]=a54;
-  if (res[0]!=0) res[0][2]=a14;
-  if (res[0]!=0) res[0][3]=a03;
-  if (res[0]!=0) res[0][4]=a36;
+  if (out_0) out_0[1]=a54;
+  if (out_0) out_0[2]=a14;
+  if (out_0) out_0[3]=a03;
+  if (out_0) out_0[4]=a36;
   return 0;
 }
 

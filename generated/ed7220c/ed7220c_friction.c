@@ -103,11 +103,16 @@ static const casadi_int casadi_s0[3] = {5, 1, 1};
 
 /* ed7220c_friction:(qd[5],z[5])->(zdot[5],F[5]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  static const casadi_real ftc_zeros[5] = {0};
+  const casadi_real* in_0 = arg[0] ? arg[0] : ftc_zeros;
+  const casadi_real* in_1 = arg[1] ? arg[1] : ftc_zeros;
+  casadi_real* out_0 = res[0];
+  casadi_real* out_1 = res[1];
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19;
-  a00=arg[0]? arg[0][0] : 0;
+  a00=in_0[0];
   a01=-FTC_R(1500.);
-  a02=arg[1]? arg[1][0] : 0;
+  a02=in_1[0];
   a03=(a01*a02);
   a04=FTC_R(1.);
   a05=FTC_R(5.0000000000000000e-01);
@@ -121,10 +126,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a07=casadi_fabs(a00);
   a03=(a03*a07);
   a03=(a00+a03);
-  if (res[0]!=0) res[0][0]=a03;
-  a07=arg[0]? arg[0][1] : 0;
+  if (out_0) out_0[0]=a03;
+  a07=in_0[1];
   a08=-FTC_R(2250.);
-  a09=arg[1]? arg[1][1] : 0;
+  a09=in_1[1];
   a08=(a08*a09);
   a10=FTC_R(1.5000000000000000e+00);
   a11=FTC_R(7.5000000000000000e-01);
@@ -137,9 +142,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=casadi_fabs(a07);
   a08=(a08*a10);
   a08=(a07+a08);
-  if (res[0]!=0) res[0][1]=a08;
-  a10=arg[0]? arg[0][2] : 0;
-  a11=arg[1]? arg[1][2] : 0;
+  if (out_0) out_0[1]=a08;
+  a10=in_0[2];
+  a11=in_1[2];
   a01=(a01*a11);
   a12=casadi_sq(a10);
   a12=(a06*a12);
@@ -150,10 +155,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a04=casadi_fabs(a10);
   a01=(a01*a04);
   a01=(a10+a01);
-  if (res[0]!=0) res[0][2]=a01;
-  a04=arg[0]? arg[0][3] : 0;
+  if (out_0) out_0[2]=a01;
+  a04=in_0[3];
   a12=-FTC_R(450.);
-  a13=arg[1]? arg[1][3] : 0;
+  a13=in_1[3];
   a12=(a12*a13);
   a14=FTC_R(2.9999999999999999e-01);
   a15=FTC_R(1.4999999999999999e-01);
@@ -166,10 +171,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a14=casadi_fabs(a04);
   a12=(a12*a14);
   a12=(a04+a12);
-  if (res[0]!=0) res[0][3]=a12;
-  a14=arg[0]? arg[0][4] : 0;
+  if (out_0) out_0[3]=a12;
+  a14=in_0[4];
   a16=-FTC_R(225.);
-  a17=arg[1]? arg[1][4] : 0;
+  a17=in_1[4];
   a16=(a16*a17);
   a18=FTC_R(7.4999999999999997e-02);
   a19=casadi_sq(a14);
@@ -181,7 +186,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a15=casadi_fabs(a14);
   a16=(a16*a15);
   a16=(a14+a16);
-  if (res[0]!=0) res[0][4]=a16;
+  if (out_0) out_0[4]=a16;
   a00=(a05*a00);
   a15=FTC_R(19.);
   a15=(a15*a03);
@@ -189,7 +194,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a15=FTC_R(1500.);
   a02=(a15*a02);
   a00=(a00+a02);
-  if (res[1]!=0) res[1][0]=a00;
+  if (out_1) out_1[0]=a00;
   a00=FTC_R(27.);
   a00=(a00*a08);
   a08=FTC_R(2250.);
@@ -198,14 +203,14 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=FTC_R(8.0000000000000004e-01);
   a08=(a08*a07);
   a00=(a00+a08);
-  if (res[1]!=0) res[1][1]=a00;
+  if (out_1) out_1[1]=a00;
   a05=(a05*a10);
   a10=FTC_R(16.);
   a10=(a10*a01);
   a05=(a05+a10);
   a15=(a15*a11);
   a05=(a05+a15);
-  if (res[1]!=0) res[1][2]=a05;
+  if (out_1) out_1[2]=a05;
   a05=FTC_R(450.);
   a05=(a05*a13);
   a13=FTC_R(1.0000000000000001e-01);
@@ -214,7 +219,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a13=FTC_R(3.8999999999999999e+00);
   a13=(a13*a12);
   a05=(a05+a13);
-  if (res[1]!=0) res[1][3]=a05;
+  if (out_1) out_1[3]=a05;
   a05=FTC_R(225.);
   a05=(a05*a17);
   a17=FTC_R(5.0000000000000003e-02);
@@ -223,7 +228,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a17=FTC_R(1.1000000000000001e+00);
   a17=(a17*a16);
   a05=(a05+a17);
-  if (res[1]!=0) res[1][4]=a05;
+  if (out_1) out_1[4]=a05;
   return 0;
 }
 

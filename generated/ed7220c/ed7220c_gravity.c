@@ -90,18 +90,21 @@ static const casadi_int casadi_s0[3] = {5, 1, 1};
 
 /* ed7220c_gravity:(q[5])->(G[5]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  static const casadi_real ftc_zeros[4] = {0};
+  const casadi_real* in_0 = arg[0] ? arg[0] : ftc_zeros;
+  casadi_real* out_0 = res[0];
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12;
   a00=FTC_R(0.);
-  if (res[0]!=0) res[0][0]=a00;
-  a01=arg[0]? arg[0][1] : 0;
+  if (out_0) out_0[0]=a00;
+  a01=in_0[1];
   a02=FTC_SIN(a01);
   a03=-FTC_R(8.4473909999999997e+00);
-  a04=arg[0]? arg[0][2] : 0;
+  a04=in_0[2];
   a05=FTC_SIN(a04);
   a06=FTC_R(4.0633020000000002e+00);
   a07=-FTC_R(5.5916999999999994e-01);
-  a08=arg[0]? arg[0][3] : 0;
+  a08=in_0[3];
   a09=FTC_SIN(a08);
   a10=(a07*a09);
   a06=(a06+a10);
@@ -126,21 +129,21 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=(a10*a08);
   a10=(a10*a05);
   a03=(a03+a10);
-  if (res[0]!=0) res[0][1]=a03;
+  if (out_0) out_0[1]=a03;
   a06=(a06+a11);
   a06=(a02*a06);
   a06=(a06+a12);
   a06=(a06+a04);
   a06=(a06+a10);
-  if (res[0]!=0) res[0][2]=a06;
+  if (out_0) out_0[2]=a06;
   a07=(a07*a05);
   a07=(a07*a09);
   a07=(a07+a11);
   a02=(a02*a07);
   a02=(a02+a04);
   a02=(a02+a10);
-  if (res[0]!=0) res[0][3]=a02;
-  if (res[0]!=0) res[0][4]=a00;
+  if (out_0) out_0[3]=a02;
+  if (out_0) out_0[4]=a00;
   return 0;
 }
 

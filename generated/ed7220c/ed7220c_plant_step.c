@@ -112,6 +112,12 @@ static const casadi_int casadi_s2[3] = {1, 1, 1};
 
 /* ed7220c_plant_step:(x[15],tau[5],dt,friction)->(x_next[15]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  static const casadi_real ftc_zeros[15] = {0};
+  const casadi_real* in_0 = arg[0] ? arg[0] : ftc_zeros;
+  const casadi_real* in_1 = arg[1] ? arg[1] : ftc_zeros;
+  const casadi_real* in_2 = arg[2] ? arg[2] : ftc_zeros;
+  const casadi_real* in_3 = arg[3] ? arg[3] : ftc_zeros;
+  casadi_real* out_0 = res[0];
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -122,29 +128,29 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
   casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105, a106, a107;
   casadi_real a108, a109, a110, a111, a112, a113, a114;
-  a000=arg[0]? arg[0][0] : 0;
-  a001=arg[2]? arg[2][0] : 0;
-  a002=arg[0]? arg[0][5] : 0;
+  a000=in_0[0];
+  a001=in_2[0];
+  a002=in_0[5];
   a003=FTC_R(5.0000000000000000e-01);
   a004=(a003*a001);
-  a005=arg[1]? arg[1][0] : 0;
-  a006=arg[0]? arg[0][6] : 0;
+  a005=in_1[0];
+  a006=in_0[6];
   a007=-FTC_R(1.2426000000000000e-02);
-  a008=arg[0]? arg[0][3] : 0;
-  a009=arg[0]? arg[0][8] : 0;
+  a008=in_0[3];
+  a009=in_0[8];
   a010=(a004*a009);
   a010=(a008+a010);
   a011=FTC_COS(a010);
   a012=(a007*a011);
-  a013=arg[0]? arg[0][1] : 0;
+  a013=in_0[1];
   a014=(a004*a006);
   a014=(a013+a014);
   a015=FTC_COS(a014);
   a016=FTC_R(1.8944200000000001e-02);
   a017=FTC_R(2.4851999999999999e-02);
   a018=(a017*a011);
-  a019=arg[0]? arg[0][2] : 0;
-  a020=arg[0]? arg[0][7] : 0;
+  a019=in_0[2];
+  a020=in_0[7];
   a021=(a004*a020);
   a021=(a019+a021);
   a022=FTC_COS(a021);
@@ -347,7 +353,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a071=(a071+a065);
   a071=(a002*a071);
   a065=(a002*a016);
-  a060=arg[0]? arg[0][9] : 0;
+  a060=in_0[9];
   a037=-FTC_R(1.4999999999999999e-04);
   a046=(a037*a021);
   a046=(a046*a010);
@@ -386,7 +392,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a039=(a003*a002);
   a029=FTC_R(19.);
   a034=-FTC_R(1500.);
-  a064=arg[0]? arg[0][10] : 0;
+  a064=in_0[10];
   a062=-FTC_R(6.6666666666666664e-04);
   a042=FTC_R(1.);
   a035=-FTC_R(400.);
@@ -419,7 +425,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a039=(a039+a058);
   a058=(a061*a064);
   a039=(a039+a058);
-  a076=arg[3]? arg[3][0] : 0;
+  a076=in_3[0];
   a039=(a039*a076);
   a071=(a071-a039);
   a039=FTC_R(3.3461010000000002e-01);
@@ -507,7 +513,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a045=(a045*a010);
   a032=(a032+a045);
   a032=(a032/a039);
-  a045=arg[1]? arg[1][4] : 0;
+  a045=in_1[4];
   a065=(a002*a065);
   a084=(a002*a006);
   a084=(a084*a046);
@@ -520,7 +526,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a065=(a065+a084);
   a065=(a045-a065);
   a084=FTC_R(225.);
-  a066=arg[0]? arg[0][14] : 0;
+  a066=in_0[14];
   a070=-FTC_R(4.4444444444444444e-03);
   a049=FTC_R(1.4999999999999999e-01);
   a085=FTC_R(7.4999999999999997e-02);
@@ -571,8 +577,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a047=(a002+a047);
   a091=(a001*a047);
   a000=(a000+a091);
-  if (res[0]!=0) res[0][0]=a000;
-  a000=arg[1]? arg[1][1] : 0;
+  if (out_0) out_0[0]=a000;
+  a000=in_1[1];
   a091=-FTC_R(8.4473909999999997e+00);
   a086=FTC_R(4.0633020000000002e+00);
   a089=-FTC_R(5.5916999999999994e-01);
@@ -698,7 +704,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a056=(a000-a056);
   a103=FTC_R(27.);
   a104=-FTC_R(2250.);
-  a105=arg[0]? arg[0][11] : 0;
+  a105=in_0[11];
   a106=-FTC_R(4.4444444444444447e-04);
   a107=FTC_R(1.5000000000000000e+00);
   a108=FTC_R(7.5000000000000000e-01);
@@ -753,7 +759,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a030=(a044*a011);
   a048=(a048+a030);
   a048=(a048/a109);
-  a017=arg[1]? arg[1][2] : 0;
+  a017=in_1[2];
   a086=(a086+a095);
   a086=(a014*a086);
   a050=(a022*a050);
@@ -820,7 +826,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a024=(a017-a024);
   a083=(a003*a020);
   a097=FTC_R(16.);
-  a031=arg[0]? arg[0][12] : 0;
+  a031=in_0[12];
   a082=casadi_sq(a020);
   a082=(a035*a082);
   a082=FTC_EXP(a082);
@@ -870,7 +876,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a007=(a007*a109);
   a025=(a025-a007);
   a025=(a025/a083);
-  a007=arg[1]? arg[1][3] : 0;
+  a007=in_1[3];
   a089=(a089*a021);
   a089=(a089*a010);
   a089=(a089+a095);
@@ -937,7 +943,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a057=(a057+a094);
   a057=(a007-a057);
   a100=FTC_R(450.);
-  a055=arg[0]? arg[0][13] : 0;
+  a055=in_0[13];
   a037=-FTC_R(2.2222222222222222e-03);
   a038=FTC_R(2.9999999999999999e-01);
   a021=casadi_sq(a009);
@@ -996,23 +1002,23 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a063=(a006+a063);
   a056=(a001*a063);
   a013=(a013+a056);
-  if (res[0]!=0) res[0][1]=a013;
+  if (out_0) out_0[1]=a013;
   a111=(a004*a111);
   a111=(a020+a111);
   a013=(a001*a111);
   a019=(a019+a013);
-  if (res[0]!=0) res[0][2]=a019;
+  if (out_0) out_0[2]=a019;
   a057=(a004*a057);
   a057=(a009+a057);
   a019=(a001*a057);
   a008=(a008+a019);
-  if (res[0]!=0) res[0][3]=a008;
-  a008=arg[0]? arg[0][4] : 0;
+  if (out_0) out_0[3]=a008;
+  a008=in_0[4];
   a065=(a004*a065);
   a065=(a060+a065);
   a019=(a001*a065);
   a008=(a008+a019);
-  if (res[0]!=0) res[0][4]=a008;
+  if (out_0) out_0[4]=a008;
   a008=(a063*a016);
   a019=(a111*a073);
   a008=(a008+a019);
@@ -1089,7 +1095,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a039=(a039-a032);
   a039=(a001*a039);
   a002=(a002+a039);
-  if (res[0]!=0) res[0][5]=a002;
+  if (out_0) out_0[5]=a002;
   a096=(a047*a096);
   a039=(a065*a079);
   a096=(a096+a039);
@@ -1219,16 +1225,16 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a109=(a109-a030);
   a109=(a001*a109);
   a006=(a006+a109);
-  if (res[0]!=0) res[0][6]=a006;
+  if (out_0) out_0[6]=a006;
   a083=(a001*a083);
   a020=(a020+a083);
-  if (res[0]!=0) res[0][7]=a020;
+  if (out_0) out_0[7]=a020;
   a007=(a001*a007);
   a009=(a009+a007);
-  if (res[0]!=0) res[0][8]=a009;
+  if (out_0) out_0[8]=a009;
   a001=(a001*a045);
   a060=(a060+a001);
-  if (res[0]!=0) res[0][9]=a060;
+  if (out_0) out_0[9]=a060;
   a001=casadi_sq(a002);
   a001=(a035*a001);
   a001=FTC_EXP(a001);
@@ -1248,7 +1254,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a001=(a075*a001);
   a001=(a001*a007);
   a064=(a064+a001);
-  if (res[0]!=0) res[0][10]=a064;
+  if (out_0) out_0[10]=a064;
   a064=casadi_sq(a006);
   a064=(a035*a064);
   a064=FTC_EXP(a064);
@@ -1268,7 +1274,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a112=(a112*a107);
   a112=(a112*a108);
   a105=(a105+a112);
-  if (res[0]!=0) res[0][11]=a105;
+  if (out_0) out_0[11]=a105;
   a105=casadi_sq(a020);
   a105=(a035*a105);
   a105=FTC_EXP(a105);
@@ -1288,7 +1294,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a075=(a075*a042);
   a075=(a075*a003);
   a031=(a031+a075);
-  if (res[0]!=0) res[0][12]=a031;
+  if (out_0) out_0[12]=a031;
   a031=casadi_sq(a009);
   a031=(a035*a031);
   a031=FTC_EXP(a031);
@@ -1308,7 +1314,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a022=(a022*a038);
   a022=(a022*a031);
   a055=(a055+a022);
-  if (res[0]!=0) res[0][13]=a055;
+  if (out_0) out_0[13]=a055;
   a055=casadi_sq(a060);
   a035=(a035*a055);
   a035=FTC_EXP(a035);
@@ -1328,7 +1334,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a087=(a087*a049);
   a087=(a087*a085);
   a066=(a066+a087);
-  if (res[0]!=0) res[0][14]=a066;
+  if (out_0) out_0[14]=a066;
   return 0;
 }
 

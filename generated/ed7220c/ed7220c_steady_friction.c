@@ -95,9 +95,12 @@ static const casadi_int casadi_s0[3] = {5, 1, 1};
 
 /* ed7220c_steady_friction:(qd[5])->(F[5]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  static const casadi_real ftc_zeros[5] = {0};
+  const casadi_real* in_0 = arg[0] ? arg[0] : ftc_zeros;
+  casadi_real* out_0 = res[0];
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
   a0=FTC_R(5.0000000000000000e-01);
-  a1=arg[0]? arg[0][0] : 0;
+  a1=in_0[0];
   a2=(a0*a1);
   a3=FTC_R(1.);
   a4=-FTC_R(400.);
@@ -109,9 +112,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1=casadi_sign(a1);
   a5=(a5*a1);
   a2=(a2+a5);
-  if (res[0]!=0) res[0][0]=a2;
+  if (out_0) out_0[0]=a2;
   a2=FTC_R(8.0000000000000004e-01);
-  a5=arg[0]? arg[0][1] : 0;
+  a5=in_0[1];
   a2=(a2*a5);
   a1=FTC_R(1.5000000000000000e+00);
   a6=FTC_R(7.5000000000000000e-01);
@@ -123,8 +126,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a5=casadi_sign(a5);
   a1=(a1*a5);
   a2=(a2+a1);
-  if (res[0]!=0) res[0][1]=a2;
-  a2=arg[0]? arg[0][2] : 0;
+  if (out_0) out_0[1]=a2;
+  a2=in_0[2];
   a1=(a0*a2);
   a5=casadi_sq(a2);
   a5=(a4*a5);
@@ -134,9 +137,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a2=casadi_sign(a2);
   a3=(a3*a2);
   a1=(a1+a3);
-  if (res[0]!=0) res[0][2]=a1;
+  if (out_0) out_0[2]=a1;
   a1=FTC_R(1.0000000000000001e-01);
-  a3=arg[0]? arg[0][3] : 0;
+  a3=in_0[3];
   a1=(a1*a3);
   a2=FTC_R(2.9999999999999999e-01);
   a0=FTC_R(1.4999999999999999e-01);
@@ -148,9 +151,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a3=casadi_sign(a3);
   a2=(a2*a3);
   a1=(a1+a2);
-  if (res[0]!=0) res[0][3]=a1;
+  if (out_0) out_0[3]=a1;
   a1=FTC_R(5.0000000000000003e-02);
-  a2=arg[0]? arg[0][4] : 0;
+  a2=in_0[4];
   a1=(a1*a2);
   a3=FTC_R(7.4999999999999997e-02);
   a5=casadi_sq(a2);
@@ -161,7 +164,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a2=casadi_sign(a2);
   a0=(a0*a2);
   a1=(a1+a0);
-  if (res[0]!=0) res[0][4]=a1;
+  if (out_0) out_0[4]=a1;
   return 0;
 }
 

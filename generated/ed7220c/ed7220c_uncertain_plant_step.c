@@ -112,6 +112,13 @@ static const casadi_int casadi_s2[3] = {1, 1, 1};
 
 /* ed7220c_uncertain_plant_step:(x[15],tau[5],dt,friction,scale[15])->(x_next[15]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  static const casadi_real ftc_zeros[15] = {0};
+  const casadi_real* in_0 = arg[0] ? arg[0] : ftc_zeros;
+  const casadi_real* in_1 = arg[1] ? arg[1] : ftc_zeros;
+  const casadi_real* in_2 = arg[2] ? arg[2] : ftc_zeros;
+  const casadi_real* in_3 = arg[3] ? arg[3] : ftc_zeros;
+  const casadi_real* in_4 = arg[4] ? arg[4] : ftc_zeros;
+  casadi_real* out_0 = res[0];
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -133,29 +140,29 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a216, a217, a218, a219, a220, a221, a222, a223, a224, a225, a226, a227;
   casadi_real a228, a229, a230, a231, a232, a233, a234, a235, a236, a237, a238, a239;
   casadi_real a240, a241;
-  a000=arg[0]? arg[0][0] : 0;
-  a001=arg[2]? arg[2][0] : 0;
-  a002=arg[0]? arg[0][5] : 0;
+  a000=in_0[0];
+  a001=in_2[0];
+  a002=in_0[5];
   a003=FTC_R(5.0000000000000000e-01);
   a004=(a003*a001);
-  a005=arg[1]? arg[1][0] : 0;
-  a006=arg[0]? arg[0][6] : 0;
+  a005=in_1[0];
+  a006=in_0[6];
   a007=-FTC_R(1.2426000000000000e-02);
-  a008=arg[0]? arg[0][3] : 0;
-  a009=arg[0]? arg[0][8] : 0;
+  a008=in_0[3];
+  a009=in_0[8];
   a010=(a004*a009);
   a010=(a008+a010);
   a011=FTC_COS(a010);
   a012=(a007*a011);
-  a013=arg[0]? arg[0][1] : 0;
+  a013=in_0[1];
   a014=(a004*a006);
   a014=(a013+a014);
   a015=FTC_COS(a014);
   a016=FTC_R(1.8944200000000001e-02);
   a017=FTC_R(2.4851999999999999e-02);
   a018=(a017*a011);
-  a019=arg[0]? arg[0][2] : 0;
-  a020=arg[0]? arg[0][7] : 0;
+  a019=in_0[2];
+  a020=in_0[7];
   a021=(a004*a020);
   a021=(a019+a021);
   a022=FTC_COS(a021);
@@ -269,7 +276,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a071=(a010*a071);
   a016=(a016+a071);
   a071=-FTC_R(1.);
-  a072=arg[4]? arg[4][1] : 0;
+  a072=in_4[1];
   a073=(a071+a072);
   a074=FTC_R(5.9950000000000003e-03);
   a074=(a074*a015);
@@ -279,7 +286,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a074=(a074+a076);
   a074=(a073*a074);
   a016=(a016+a074);
-  a074=arg[4]? arg[4][2] : 0;
+  a074=in_4[2];
   a076=(a071+a074);
   a077=-FTC_R(3.8019200000000003e-02);
   a078=(a077*a022);
@@ -314,7 +321,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a083=(a083+a091);
   a083=(a076*a083);
   a016=(a016+a083);
-  a083=arg[4]? arg[4][3] : 0;
+  a083=in_4[3];
   a084=(a071+a083);
   a094=-FTC_R(3.2699999999999999e-03);
   a095=(a094*a011);
@@ -425,7 +432,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a103=(a103+a146);
   a103=(a084*a103);
   a016=(a016+a103);
-  a103=arg[4]? arg[4][4] : 0;
+  a103=in_4[4];
   a146=(a071+a103);
   a147=-FTC_R(9.1559999999999992e-03);
   a148=(a147*a011);
@@ -536,7 +543,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a156=(a156+a199);
   a156=(a146*a156);
   a016=(a016+a156);
-  a156=arg[4]? arg[4][7] : 0;
+  a156=in_4[7];
   a199=(a071+a156);
   a200=FTC_R(6.0000000000000001e-03);
   a201=(a200*a022);
@@ -552,7 +559,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a201=(a201+a200);
   a201=(a199*a201);
   a016=(a016+a201);
-  a200=arg[4]? arg[4][9] : 0;
+  a200=in_4[9];
   a204=(a071+a200);
   a205=FTC_R(6.9999999999999999e-04);
   a206=-FTC_R(1.4000000000000000e-03);
@@ -594,7 +601,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a205=FTC_R(9.1000000000000004e-03);
   a205=(a205*a015);
   a205=(a205*a014);
-  a207=arg[4]? arg[4][6] : 0;
+  a207=in_4[6];
   a071=(a071+a207);
   a205=(a205*a071);
   a016=(a016+a205);
@@ -879,7 +886,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a205=(a205+a210);
   a205=(a002*a205);
   a210=(a002*a016);
-  a065=arg[0]? arg[0][9] : 0;
+  a065=in_0[9];
   a194=-FTC_R(1.4999999999999999e-04);
   a168=(a194*a021);
   a168=(a168*a010);
@@ -922,7 +929,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a176=(a003*a002);
   a163=FTC_R(19.);
   a159=-FTC_R(1500.);
-  a141=arg[0]? arg[0][10] : 0;
+  a141=in_0[10];
   a115=-FTC_R(6.6666666666666664e-04);
   a114=FTC_R(1.);
   a123=-FTC_R(400.);
@@ -955,9 +962,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a176=(a176+a110);
   a110=(a106*a141);
   a176=(a176+a110);
-  a046=arg[3]? arg[3][0] : 0;
+  a046=in_3[0];
   a176=(a176*a046);
-  a060=arg[4]? arg[4][10] : 0;
+  a060=in_4[10];
   a176=(a176*a060);
   a205=(a205-a176);
   a176=FTC_R(3.0421009999999998e-01);
@@ -965,11 +972,11 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=(a039*a038);
   a176=(a176+a029);
   a029=FTC_R(4.0000000000000002e-04);
-  a143=arg[4]? arg[4][8] : 0;
+  a143=in_4[8];
   a029=(a029*a143);
   a176=(a176+a029);
   a143=FTC_R(2.9999999999999999e-02);
-  a196=arg[4]? arg[4][5] : 0;
+  a196=in_4[5];
   a143=(a143*a196);
   a176=(a176+a143);
   a143=FTC_R(1.8224799999999999e-02);
@@ -1283,7 +1290,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a206=(a206+a064);
   a206=(a206+a042);
   a206=(a206/a176);
-  a042=arg[1]? arg[1][4] : 0;
+  a042=in_1[4];
   a210=(a002*a210);
   a064=(a002*a006);
   a064=(a064*a168);
@@ -1296,7 +1303,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a210=(a210+a064);
   a210=(a042-a210);
   a064=FTC_R(225.);
-  a062=arg[0]? arg[0][14] : 0;
+  a062=in_0[14];
   a035=-FTC_R(4.4444444444444444e-03);
   a058=FTC_R(1.4999999999999999e-01);
   a061=FTC_R(7.4999999999999997e-02);
@@ -1333,7 +1340,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a216=(a222*a216);
   a221=(a221+a216);
   a221=(a221*a046);
-  a216=arg[4]? arg[4][14] : 0;
+  a216=in_4[14];
   a221=(a221*a216);
   a210=(a210-a221);
   a205=(a206*a205);
@@ -1351,8 +1358,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a179=(a002+a179);
   a034=(a001*a179);
   a000=(a000+a034);
-  if (res[0]!=0) res[0][0]=a000;
-  a000=arg[1]? arg[1][1] : 0;
+  if (out_0) out_0[0]=a000;
+  a000=in_1[1];
   a034=-FTC_R(8.4473909999999997e+00);
   a221=FTC_R(4.0633020000000002e+00);
   a219=-FTC_R(5.5916999999999994e-01);
@@ -1746,7 +1753,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a177=(a000-a177);
   a069=FTC_R(27.);
   a230=-FTC_R(2250.);
-  a231=arg[0]? arg[0][11] : 0;
+  a231=in_0[11];
   a232=-FTC_R(4.4444444444444447e-04);
   a233=FTC_R(1.5000000000000000e+00);
   a234=FTC_R(7.5000000000000000e-01);
@@ -1782,7 +1789,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a237=(a240*a006);
   a235=(a235+a237);
   a235=(a235*a046);
-  a237=arg[4]? arg[4][11] : 0;
+  a237=in_4[11];
   a235=(a235*a237);
   a177=(a177-a235);
   a235=FTC_R(2.5299080000000002e-01);
@@ -1859,7 +1866,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a160=(a044*a011);
   a166=(a166+a160);
   a166=(a166/a235);
-  a107=arg[1]? arg[1][2] : 0;
+  a107=in_1[2];
   a221=(a221+a225);
   a221=(a014*a221);
   a050=(a022*a050);
@@ -2054,7 +2061,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a199=(a107-a199);
   a079=(a003*a020);
   a212=FTC_R(16.);
-  a203=arg[0]? arg[0][12] : 0;
+  a203=in_0[12];
   a162=casadi_sq(a020);
   a162=(a123*a162);
   a162=FTC_EXP(a162);
@@ -2083,7 +2090,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a162=(a106*a203);
   a079=(a079+a162);
   a079=(a079*a046);
-  a149=arg[4]? arg[4][12] : 0;
+  a149=in_4[12];
   a079=(a079*a149);
   a199=(a199-a079);
   a079=(a166*a177);
@@ -2137,7 +2144,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a160=(a160*a235);
   a007=(a007-a160);
   a007=(a007/a079);
-  a160=arg[1]? arg[1][3] : 0;
+  a160=in_1[3];
   a219=(a219*a021);
   a219=(a219*a010);
   a219=(a219+a225);
@@ -2321,7 +2328,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a012=(a012+a224);
   a012=(a160-a012);
   a073=FTC_R(450.);
-  a014=arg[0]? arg[0][13] : 0;
+  a014=in_0[13];
   a099=-FTC_R(2.2222222222222222e-03);
   a081=FTC_R(2.9999999999999999e-01);
   a197=casadi_sq(a009);
@@ -2357,7 +2364,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a197=(a185*a197);
   a195=(a195+a197);
   a195=(a195*a046);
-  a197=arg[4]? arg[4][13] : 0;
+  a197=in_4[13];
   a195=(a195*a197);
   a012=(a012-a195);
   a177=(a136*a177);
@@ -2388,23 +2395,23 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a063=(a006+a063);
   a188=(a001*a063);
   a013=(a013+a188);
-  if (res[0]!=0) res[0][1]=a013;
+  if (out_0) out_0[1]=a013;
   a189=(a004*a189);
   a189=(a020+a189);
   a013=(a001*a189);
   a019=(a019+a013);
-  if (res[0]!=0) res[0][2]=a019;
+  if (out_0) out_0[2]=a019;
   a012=(a004*a012);
   a012=(a009+a012);
   a019=(a001*a012);
   a008=(a008+a019);
-  if (res[0]!=0) res[0][3]=a008;
-  a008=arg[0]? arg[0][4] : 0;
+  if (out_0) out_0[3]=a008;
+  a008=in_0[4];
   a210=(a004*a210);
   a210=(a065+a210);
   a019=(a001*a210);
   a008=(a008+a019);
-  if (res[0]!=0) res[0][4]=a008;
+  if (out_0) out_0[4]=a008;
   a008=(a063*a016);
   a019=(a189*a215);
   a008=(a008+a019);
@@ -2483,7 +2490,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a176=(a176-a206);
   a176=(a001*a176);
   a002=(a002+a176);
-  if (res[0]!=0) res[0][5]=a002;
+  if (out_0) out_0[5]=a002;
   a226=(a179*a226);
   a176=(a210*a071);
   a226=(a226+a176);
@@ -2626,16 +2633,16 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a235=(a235-a136);
   a235=(a001*a235);
   a006=(a006+a235);
-  if (res[0]!=0) res[0][6]=a006;
+  if (out_0) out_0[6]=a006;
   a079=(a001*a079);
   a020=(a020+a079);
-  if (res[0]!=0) res[0][7]=a020;
+  if (out_0) out_0[7]=a020;
   a160=(a001*a160);
   a009=(a009+a160);
-  if (res[0]!=0) res[0][8]=a009;
+  if (out_0) out_0[8]=a009;
   a001=(a001*a042);
   a065=(a065+a001);
-  if (res[0]!=0) res[0][9]=a065;
+  if (out_0) out_0[9]=a065;
   a001=casadi_sq(a002);
   a001=(a123*a001);
   a001=FTC_EXP(a001);
@@ -2655,7 +2662,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a001=(a037*a001);
   a001=(a001*a160);
   a141=(a141+a001);
-  if (res[0]!=0) res[0][10]=a141;
+  if (out_0) out_0[10]=a141;
   a141=casadi_sq(a006);
   a141=(a123*a141);
   a141=FTC_EXP(a141);
@@ -2675,7 +2682,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a238=(a238*a233);
   a238=(a238*a234);
   a231=(a231+a238);
-  if (res[0]!=0) res[0][11]=a231;
+  if (out_0) out_0[11]=a231;
   a231=casadi_sq(a020);
   a231=(a123*a231);
   a231=FTC_EXP(a231);
@@ -2695,7 +2702,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a037=(a037*a114);
   a037=(a037*a003);
   a203=(a203+a037);
-  if (res[0]!=0) res[0][12]=a203;
+  if (out_0) out_0[12]=a203;
   a203=casadi_sq(a009);
   a203=(a123*a203);
   a203=FTC_EXP(a203);
@@ -2715,7 +2722,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a144=(a144*a081);
   a144=(a144*a203);
   a014=(a014+a144);
-  if (res[0]!=0) res[0][13]=a014;
+  if (out_0) out_0[13]=a014;
   a014=casadi_sq(a065);
   a123=(a123*a014);
   a123=FTC_EXP(a123);
@@ -2735,7 +2742,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a217=(a217*a058);
   a217=(a217*a061);
   a062=(a062+a217);
-  if (res[0]!=0) res[0][14]=a062;
+  if (out_0) out_0[14]=a062;
   return 0;
 }
 
