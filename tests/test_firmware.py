@@ -152,7 +152,8 @@ def test_float_library_calls_only_float_maths(build):
     double_obj = build / "host" / "lib" / "ed7220c.o"
     double_maths = set(subprocess.run(["nm", "-u", str(double_obj)], capture_output=True, text=True,
                                       check=True).stdout.split()) - {"U"}
-    assert {"sin", "cos", "exp"} <= double_maths
+    # double maths there (gcc merges a sin and cos of one angle into sincos)
+    assert "exp" in double_maths and ({"sin", "cos"} <= double_maths or "sincos" in double_maths), double_maths
 
 
 def _float_step(build: Path, tmp_path: Path, robot):
