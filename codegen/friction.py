@@ -79,7 +79,6 @@ class FrictionModel:
     """The base of friction models (see the module docstring)."""
     kind: ClassVar[str]
     states: ClassVar[int]
-    state_unit: ClassVar[str]
     parameters: ClassVar[tuple[Parameter, ...]]
 
     def check(self) -> tuple[str, str] | None:
@@ -178,7 +177,6 @@ class LuGre(FrictionModel):
 
     kind: ClassVar[str] = "lugre"
     states: ClassVar[int] = 1
-    state_unit: ClassVar[str] = "rad"
     parameters: ClassVar[tuple[Parameter, ...]] = (
         Parameter("sigma0", "N m/rad", 0.0, True, 1e9, "bristle stiffness"),
         Parameter("sigma1", "N m s/rad", 0.0, False, 1e6, "bristle damping"),

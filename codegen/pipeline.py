@@ -74,9 +74,10 @@ def is_fresh(robot: RobotDescription, out_dir: Path) -> bool:
 
 def metadata(robot: RobotDescription) -> dict:
     from .c_sim import NOISE_DOC, NOISE_STREAMS, loop_layouts, reference_layout
+    from . import c_init
     from .plant import state_layout as plant_state
 
-    nz = state_count(robot.joints)
+    nz, plant = state_count(robot.joints), plant_state(robot)
     return {
         "robot": robot.name,
         "source": display_source(robot.source),
@@ -85,10 +86,10 @@ def metadata(robot: RobotDescription) -> dict:
         "generator": {"ftc_codegen": GENERATOR_VERSION, "sympy": version("sympy"),
                       "casadi": version("casadi")},
         "nq": robot.n,
-        "nx": 2 * robot.n + nz,
+        "nx": c_init.size(plant),
         "nz": nz,
         "gravity": list(robot.gravity),
-        "plant": {"substeps": PLANT_SUBSTEPS, "state": plant_state(robot),
+        "plant": {"substeps": PLANT_SUBSTEPS, "state": plant,
                   "scheme": "Strang split: exact half-steps of the friction states (LuGre: bristles) around "
                             "an explicit-midpoint rigid-body step, zero-order-hold torque"},
         "joints": [{"name": j.name, "q_min": j.q_min, "q_max": j.q_max, "qd_max": j.qd_max,

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import sympy as sp
 
+from . import c_init
 from .friction import joint_states, naming, state_count
 from .dynamics import RigidBodyModel, bias, friction_torque, ldl_factor, ldl_substitute, mass_symbols, trig_assignments
 from .program import Program
@@ -80,7 +81,7 @@ def _blocks(x, robot) -> list:
 def plant_inputs(prog: Program, robot):
     """The inputs every plant step shares, in order: x, tau, dt, friction."""
     n = robot.n
-    x = prog.input("x", sum(e["size"] for e in state_layout(robot)), "rad, rad/s, rad", "state [q, qd, z]")
+    x = prog.input("x", c_init.size(state_layout(robot)), "rad, rad/s, rad", "state [q, qd, z]")
     tau = prog.input("tau", n, "N m", "joint torque held over the period (zero-order hold)")
     dt = prog.input("dt", 1, "s", "period")[0]
     friction = prog.input("friction", 1, "1", "1 = friction on (each joint's model), 0 = frictionless")[0]

@@ -14,6 +14,7 @@ import pytest
 
 import ftc_core
 from codegen import friction
+from codegen.trigpoly import exact
 from codegen.pipeline import generate
 from codegen.robot_description import RobotFileError, parse_robot
 from conftest import PLANAR2_TOML
@@ -27,8 +28,8 @@ class _SmoothCoulombTerms:
         import sympy as sp
 
         self.rate = ()
-        self.force = name(friction._exact(model.fc) * sp.tanh(v / friction._exact(model.v_smooth))
-                          + friction._exact(model.viscous) * v, "force")
+        self.force = name(exact(model.fc) * sp.tanh(v / exact(model.v_smooth))
+                          + exact(model.viscous) * v, "force")
 
     def update(self, h):
         return ()
@@ -46,7 +47,6 @@ class SmoothCoulomb(friction.FrictionModel):
 
     kind: ClassVar[str] = "smooth_coulomb"
     states: ClassVar[int] = 0
-    state_unit: ClassVar[str] = "rad"
     parameters: ClassVar[tuple] = (
         friction.Parameter("fc", "N m", 0.0, False, 1e5, "Coulomb level"),
         friction.Parameter("viscous", "N m s/rad", 0.0, False, 1e6, "viscous friction"),
@@ -60,7 +60,7 @@ class SmoothCoulomb(friction.FrictionModel):
     def urdf_dynamics(self):
         return self.viscous, self.fc
 
-    def at(self, v, z, name=friction._inline):
+    def at(self, v, z, name=lambda expr, role: expr):
         assert z == ()
         return _SmoothCoulombTerms(self, v, name)
 
@@ -140,15 +140,16 @@ def test_the_generated_friction_is_each_joints_model(mixed):
 
 def test_the_loops_run_a_robot_with_fewer_friction_states_than_joints(mixed):
     ref = [Sinusoid(0.2, 0.5, 0.5, ramp=0.5), Sinusoid(-0.3, 0.4, 0.7, ramp=0.5)]
-    params = gains_for_bandwidth(mixed, 30.0)
+    params = gains_for_bandwidth(mixed, 60.0, dt=1e-3)        # the scenarios' default bandwidth
     rms = lambda result: np.sqrt(np.mean(result.error ** 2, axis=0))  # noqa: E731
     res = simulate(mixed, ref, 3.0, params)
     assert res.x.shape[1] == 5 and np.all(np.isfinite(res.x))
     assert res.z.shape == (res.t.size, 1) and np.array_equal(res.qd, res.x[:, 2:4])   # x_layout's parts
-    # the law compensates each joint's own model: measured 0.016 and 0.039 mrad, against
-    # 0.21 and 1.69 mrad with the compensation off
-    assert np.all(rms(res) < 1e-4)
-    assert rms(simulate(mixed, ref, 3.0, gains_for_bandwidth(mixed, 30.0, friction_comp=False)))[1] > 1e-3
+    # the law compensates each joint's own model: measured 2.9 and 7.3 urad (the same with
+    # glibc's AVX2/FMA paths off), against 32 and 252 urad with the compensation off
+    assert np.all(rms(res) < 2e-5)
+    off = simulate(mixed, ref, 3.0, gains_for_bandwidth(mixed, 60.0, dt=1e-3, friction_comp=False))
+    assert rms(off)[1] > 1.5e-4
     ftc = simulate_ftc(mixed, ref, 3.0, tick_params(mixed, params))
     assert np.all(np.isfinite(ftc.tau)) and np.all(np.isfinite(ftc.x))
-    assert np.all(rms(ftc) < 4e-4)                  # measured 0.10 and 0.16 mrad
+    assert np.all(rms(ftc) < 1.5e-4)                  # measured 44 and 64 urad
