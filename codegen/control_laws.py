@@ -24,8 +24,7 @@ import sympy as sp
 
 from . import c_init
 from .friction import joint_states, naming, state_count
-from .dynamics import RigidBodyModel, ldl_factor, ldl_substitute, mass_symbols, trig_assignments
-from .lagrange import LagrangeModel
+from .dynamics import RigidBodyModel, mass_symbols, trig_assignments
 from .program import Program
 
 class Param(NamedTuple):
@@ -246,11 +245,13 @@ def controller_step(model: RigidBodyModel) -> Program:
 
 def error_dynamics(model: RigidBodyModel, fd: Program) -> Program:
     """Closed-loop error dynamics xi' = h(xi, f) of the exact, frictionless model under the
-    law, xi = [e1, e2, f_hat], with its Jacobians A = dh/dxi and B = dh/df (f: additive
-    fault torque) for linear analysis (python-control) at any reference point."""
+    law, xi = [e1, e2, f_hat], f an additive fault torque.  Its linearisation at the
+    reference (xi = 0, f = 0) has a closed form in M and C, which ftc_core.design.linearize
+    builds from the generated mass and Coriolis matrices (a test holds it to this function's
+    finite differences); generated here, those Jacobians were an eighth of a 7-DoF arm's C."""
     n = model.robot.n
     prog = Program("error_dynamics", "Closed-loop error dynamics [e1, e2, f_hat]' under "
-                   "the backstepping law, exact frictionless model, and its Jacobians")
+                   "the backstepping law, exact frictionless model")
     xi = prog.input("xi", 3 * n, "rad, rad/s, N m", "error state [e1, e2, f_hat]")
     fault = prog.input("f", n, "N m", "additive actuator-fault torque")
     ref = prog.input("ref", 3 * n, "rad, rad/s, rad/s^2", "reference [q_d, qd_d, qdd_d]")
@@ -269,31 +270,4 @@ def error_dynamics(model: RigidBodyModel, fd: Program) -> Program:
     f_hat_dot = g.adapt_f * (g.gamma_f.multiply_elementwise(e2) - g.leak_f.multiply_elementwise(f_hat))
     prog.output("xi_dot", sp.Matrix.vstack(v - qd_d, qdd - alpha1_dot, f_hat_dot),
                 "rad/s, rad/s^2, N m/s", "error-state derivative")
-    if isinstance(model, LagrangeModel):
-        prog.jacobian("A", "xi_dot", "xi", "mixed", "d xi_dot / d xi (row-major 3n x 3n)")
-        prog.jacobian("B", "xi_dot", "f", "mixed", "d xi_dot / d f (row-major 3n x n)")
-    else:
-        a, b = _reference_jacobians(prog, model, q_d, qd_d, g)
-        prog.output("A", a, "mixed", "d xi_dot / d xi at the reference, xi = 0, f = 0 (row-major 3n x 3n)")
-        prog.output("B", b, "mixed", "d xi_dot / d f at the reference, xi = 0, f = 0 (row-major 3n x n)")
     return prog
-
-
-def _reference_jacobians(prog: Program, model: RigidBodyModel, q_d, qd_d, g: Gains):
-    """A and B of the error dynamics at xi = 0, f = 0, in closed form (AD of a recursive
-    model's forward dynamics would make most of the C file).  There
-        M (e2' ) = -C(q, v) e2 - Lambda e1 - Kd e2 - f_hat + f
-    has a zero right-hand side, so M^-1's derivatives drop out: with M, C at (q_d, qd_d),
-        A = [[-K1, 1, 0], [-M^-1 Lambda, -M^-1 (C + Kd), -M^-1], [0, a_f Gamma_f, -a_f leak_f]],
-        B = [0; M^-1; 0]."""
-    n = model.robot.n
-    trig_assignments(prog, model, q_d)
-    factor = ldl_factor(prog, mass_symbols(prog, model))
-    inv = sp.Matrix.hstack(*[ldl_substitute(prog, factor, sp.eye(n)[:, j]) for j in range(n)])
-    damping = model.coriolis_matrix(prog, qd_d) + sp.diag(*g.inertia.multiply_elementwise(g.k2))
-    z, eye = sp.zeros(n, n), sp.eye(n)
-    a = sp.Matrix.vstack(
-        sp.Matrix.hstack(-sp.diag(*g.k1), eye, z),
-        sp.Matrix.hstack(-inv * sp.diag(*g.lam), -inv * damping, -inv),
-        sp.Matrix.hstack(z, g.adapt_f * sp.diag(*g.gamma_f), -g.adapt_f * sp.diag(*g.leak_f)))
-    return a, sp.Matrix.vstack(z, inv, z)

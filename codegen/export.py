@@ -163,18 +163,12 @@ def to_casadi(prog: Program, prefix: str, callees: dict | None = None) -> ca.Fun
     outputs = [ca.vertcat(*[tr(e) for e in p.value]) for p in prog.outputs]  # row-major
     out_names = [p.name for p in prog.outputs]
     in_names = [p.name for p in prog.inputs]
-    for name, of, wrt, _, _ in prog.jacobians:
-        jac = ca.jacobian(outputs[out_names.index(of)], inputs[in_names.index(wrt)])
-        outputs.append(ca.densify(ca.vec(jac.T)))                 # dense, row-major
-        out_names.append(name)
     options = {"cse": True, "never_inline": True} if prog.name in callees else {"cse": True}
     return ca.Function(f"{prefix}_{prog.name}", inputs, outputs, in_names, out_names, options)
 
 
 def _callee(prog: Program, prefix: str, callees: dict) -> ca.Function:
     if prog.name not in callees:
-        if prog.jacobians:
-            raise ValueError(f"{prog.name}: a called program cannot declare Jacobians")
         callees[prog.name] = (prog, None)                 # marks it a callee while it is built
         callees[prog.name] = (prog, to_casadi(prog, prefix, callees))
     known, function = callees[prog.name]
@@ -240,13 +234,6 @@ def _header(prefix: str, casadi_header: str, meta: dict, functions: list[ca.Func
 def _port_entries(ports) -> list[dict]:
     return [{"name": p.name, "shape": list(p.shape), "unit": p.unit, "doc": p.doc,
              **({"nonfinite_ok": True} if p.nonfinite_ok else {})} for p in ports]
-
-
-def _output_entries(prog: Program) -> list[dict]:
-    sizes = {p.name: p.shape[0] * p.shape[1] for p in prog.inputs + prog.outputs}
-    return _port_entries(prog.outputs) + [
-        {"name": name, "shape": [sizes[of], sizes[wrt]], "unit": unit, "doc": doc}
-        for name, of, wrt, unit, doc in prog.jacobians]
 
 
 def casadi_c(function: ca.Function) -> tuple[str, str]:
@@ -380,14 +367,14 @@ def write_c(out_dir: Path, prefix: str, programs: list[Program], meta: dict, pro
     manifest = dict(meta)
     manifest["functions"] = {
         f.name(): {"doc": p.doc, "source": source_name(f), "inputs": _port_entries(p.inputs),
-                   "outputs": _output_entries(p),
+                   "outputs": _port_entries(p.outputs),
                    "work": {k: int(getattr(f, f"sz_{k}")()) for k in ("arg", "res", "iw", "w")},
                    "sx_instructions": int(f.n_instructions())}
         for f, p in zip(functions, programs)}
     if shared:       # called by the functions above, one translation unit each
         manifest["shared_functions"] = {
             f.name(): {"doc": p.doc, "source": source_name(f), "inputs": _port_entries(p.inputs),
-                       "outputs": _output_entries(p), "sx_instructions": int(f.n_instructions())}
+                       "outputs": _port_entries(p.outputs), "sx_instructions": int(f.n_instructions())}
             for p, f in shared}
     if init is not None:     # the start values of the states: <r>_init.c (c_init.py)
         manifest["init"] = c_init.manifest(prefix, meta)

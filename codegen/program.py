@@ -52,8 +52,6 @@ class Program:
     # (symbol, expression), or (tuple of symbols, Call) for a call of another program
     assignments: list[tuple[sp.Symbol, sp.Expr] | tuple[tuple, Call]] = field(default_factory=list)
     outputs: list[Port] = field(default_factory=list)
-    # (name, output, input, unit, doc): d output / d input, formed by the exporter (CasADi AD)
-    jacobians: list[tuple[str, str, str, str, str]] = field(default_factory=list)
     _counter: int = 0
 
     def input(self, name: str, size: int, unit: str, doc: str, nonfinite_ok: bool = False) -> sp.Matrix:
@@ -81,10 +79,6 @@ class Program:
 
     def output(self, name: str, value: sp.Matrix, unit: str, doc: str) -> None:
         self.outputs.append(Port(name, sp.Matrix(value), unit, doc))
-
-    def jacobian(self, name: str, of: str, wrt: str, unit: str, doc: str) -> None:
-        """Declare an output d(of)/d(wrt), row-major, appended after the plain outputs."""
-        self.jacobians.append((name, of, wrt, unit, doc))
 
     def inline(self, other: "Program", args: list[sp.Matrix], hint: str) -> list[sp.Matrix]:
         """Evaluate `other` at `args` (one matrix per input) inside this program.

@@ -6,9 +6,9 @@ whose characteristic polynomial is
     J s^3 + J (k1 + k2) s^2 + (J k1 k2 + gamma_f + lam) s + gamma_f k1       (adaptation on)
     s^2 + (k1 + k2) s + k1 k2 + lam / J                                      (adaptation off).
 gains_for_bandwidth places the adaptive loop's three poles at -omega: k2 = 3 omega - k1,
-gamma_f = J omega^3 / k1, and (k1 - omega)^3 = lam k1 / J.  The linearisation itself comes
-from the generated <robot>_error_dynamics Jacobians (CasADi AD at generation time), so
-python-control sees the full coupled model, not this idealisation.
+gamma_f = J omega^3 / k1, and (k1 - omega)^3 = lam k1 / J.  The linearisation itself is the full
+coupled model at a reference point, built from the generated mass and Coriolis matrices
+(linearize), so python-control sees the coupling, not this idealisation.
 """
 from __future__ import annotations
 
@@ -158,13 +158,28 @@ def linearize(robot, params: ControllerParams, ref_point, dt: float | None = Non
     control.ss: state [e1, e2, f_hat], input the additive fault torque, output e1.
     With dt, returns (continuous, its ZOH sampling at dt): the coupled continuous loop seen
     at the servo instants.  The sampled-data effect of computing the torque once per
-    period is what sampled_data_loop / discrete_spectral_radius capture, per joint."""
+    period is what sampled_data_loop / discrete_spectral_radius capture, per joint.
+
+    The exact, frictionless model under the law gives M e2' = -C(q, v) e2 - lam e1 - Kd e2
+    - f_hat + f (Kd = inertia k2), whose right-hand side vanishes at xi = 0, f = 0, so the
+    derivatives of M^-1 and C drop out there: with M, C at (q_d, qd_d),
+        A = [[-K1, 1, 0], [-M^-1 lam, -M^-1 (C + Kd), -M^-1], [0, a_f gamma_f, -a_f leak_f]],
+        B = [0; M^-1; 0]
+    (tests hold A and B to finite differences of the generated <robot>_error_dynamics)."""
     import control
 
     n = robot.n
-    p = params.vector(robot.manifest["controller"]["params"])
-    _, a, b = robot.functions["error_dynamics"](np.zeros(3 * n), np.zeros(n), ref_point, p)
-    c = np.hstack([np.eye(n), np.zeros((n, 2 * n))])
+    ref = np.asarray(ref_point, dtype=float)
+    q_d, qd_d = ref[:n], ref[n:2 * n]
+    inv = np.linalg.inv(robot.mass_matrix(q_d))
+    damping = robot.coriolis_matrix(q_d, qd_d) + np.diag(params.inertia * params.k2)
+    adapt = float(params.adapt_f)
+    z, eye = np.zeros((n, n)), np.eye(n)
+    a = np.block([[-np.diag(params.k1), eye, z],
+                  [-inv * params.lam, -inv @ damping, -inv],
+                  [z, adapt * np.diag(params.gamma_f), -adapt * np.diag(params.leak_f)]])
+    b = np.vstack([z, inv, z])
+    c = np.hstack([eye, np.zeros((n, 2 * n))])
     sys = control.ss(a, b, c, np.zeros((n, n)))
     return sys if dt is None else (sys, control.c2d(sys, dt))
 

@@ -1,11 +1,12 @@
-"""Gain design and linear analysis: the generated closed-loop Jacobians (python-control)
-against the analytic poles of the decoupled error system."""
+"""Gain design and linear analysis: the coupled linearisation (python-control) against the
+analytic poles of the decoupled error system and against the generated error dynamics."""
 import control
 import numpy as np
 import pytest
 
+import ftc_core
 from codegen.robot_description import load_robot
-from conftest import PLANAR2_TOML
+from conftest import PLANAR2_TOML, ROOT
 from ftc_core.design import (adaptive_poles, discrete_spectral_radius, gains_for_bandwidth,
                              linearize, nominal_poles)
 
@@ -32,7 +33,7 @@ def _diagonal_mass_pose():
     return np.array([0.3, np.arccos(c2)])
 
 
-def test_generated_linearisation_equals_analytic_poles_where_m_is_diagonal(planar2):
+def test_linearisation_equals_analytic_poles_where_m_is_diagonal(planar2):
     q = _diagonal_mass_pose()
     m = planar2.mass_matrix(q)
     assert abs(m[0, 1]) < 1e-12
@@ -49,6 +50,37 @@ def test_generated_linearisation_equals_analytic_poles_where_m_is_diagonal(plana
                                np.zeros(2)])                     # f_hat frozen: two zero poles
     np.testing.assert_allclose(np.sort_complex(control.poles(nominal)), np.sort_complex(analytic),
                                atol=1e-6 * 70)
+
+
+@pytest.mark.parametrize("name", ["ed7220c", "ur5"])      # a Lagrange model and a recursive one
+def test_linearisation_equals_the_generated_error_dynamics_derivatives(name):
+    """linearize's closed-form A and B (from the generated M and C) equal central finite
+    differences of the generated <robot>_error_dynamics at xi = 0, f = 0, at random moving
+    reference points with the adaptation on and off.  Measured worst difference 3.4e-12 of
+    the largest entry (step 1e-5; rounding eps |xi_dot| / h bounds it near 1e-11), held to
+    1e-10; leaving out C(q_d, qd_d), the smallest term, moves A by ~1e-4 of its largest entry."""
+    robot = ftc_core.load(ROOT / "generated" / name)
+    n, rng = robot.n, np.random.default_rng(7)
+    xi_dot = robot.functions["error_dynamics"]
+    layout = robot.manifest["controller"]["params"]
+    for adapt in (True, False):
+        params = gains_for_bandwidth(robot, 60.0, dt=1e-3).with_(adapt_f=adapt, leak_f=0.5)
+        p = params.vector(layout)
+        for _ in range(3):
+            lo, hi = robot.limits.q_min, robot.limits.q_max
+            ref = np.concatenate([rng.uniform(lo, hi), rng.uniform(-1, 1, n), rng.uniform(-2, 2, n)])
+            sys = linearize(robot, params, ref)
+            h = 1e-5
+            def column(k, of_fault):
+                dx = np.zeros(n if of_fault else 3 * n)
+                dx[k] = h
+                plus = xi_dot(np.zeros(3 * n) if of_fault else dx, dx if of_fault else np.zeros(n), ref, p)
+                minus = xi_dot(np.zeros(3 * n) if of_fault else -dx, -dx if of_fault else np.zeros(n), ref, p)
+                return (np.ravel(plus) - np.ravel(minus)) / (2 * h)
+            a = np.column_stack([column(k, False) for k in range(3 * n)])
+            b = np.column_stack([column(k, True) for k in range(n)])
+            np.testing.assert_allclose(sys.A, a, rtol=0, atol=1e-10 * np.abs(a).max())
+            np.testing.assert_allclose(sys.B, b, rtol=0, atol=1e-10 * np.abs(b).max())
 
 
 def test_coupled_ed7220c_loop_is_stable_continuous_and_discrete(robot):

@@ -92,7 +92,7 @@ def test_recursive_programs_equal_the_committed_c(robot):
                                    robot.energy(q[k], qd[k], z[k]), rtol=1e-12, atol=1e-13)
         np.testing.assert_allclose(np.array(funcs["forward_dynamics"](q[k], qd[k], tau, z[k], 1.0)).ravel(),
                                    robot.forward_dynamics(q[k], qd[k], tau, z[k]), rtol=1e-11, atol=1e-11)
-        # the law and the closed-loop Jacobians at the reference (xi = 0, where design.py uses them)
+        # the law, and the closed-loop error dynamics off the reference
         ref = np.concatenate([q[k], qd[k], rng.uniform(-1, 1, robot.n)])
         p = rng.uniform(0.2, 0.9, robot.manifest["controller"]["param_count"])
         xc = rng.uniform(-0.1, 0.1, 3 * robot.n)
@@ -100,11 +100,10 @@ def test_recursive_programs_equal_the_committed_c(robot):
         theirs = robot.functions["controller_step"](q[k], qd[k], ref, xc, p, 1e-3)
         for a, b in zip(ours, theirs):
             np.testing.assert_allclose(np.array(a).ravel(), np.ravel(b), rtol=1e-11, atol=1e-11)
-        ours = funcs["error_dynamics"](np.zeros(3 * robot.n), np.zeros(robot.n), ref, p)
-        theirs = robot.functions["error_dynamics"](np.zeros(3 * robot.n), np.zeros(robot.n), ref, p)
-        for a, b in zip(ours, theirs):
-            a, b = np.array(a).ravel(), np.ravel(b)
-            np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-11 * max(1.0, np.abs(b).max()))
+        xi, fault = rng.uniform(-0.1, 0.1, 3 * robot.n), rng.uniform(-1, 1, robot.n)
+        ours = np.array(funcs["error_dynamics"](xi, fault, ref, p)).ravel()
+        theirs = np.ravel(robot.functions["error_dynamics"](xi, fault, ref, p))
+        np.testing.assert_allclose(ours, theirs, rtol=1e-11, atol=1e-11 * max(1.0, np.abs(theirs).max()))
 
 
 SHARED = ("bias", "law_torque", "mass_matrix")     # C(q, v) y is the law's at a = 0, g = 0

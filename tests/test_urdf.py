@@ -144,6 +144,21 @@ def test_urdf_to_compiled_c(tmp_path):
                                rtol=1e-12)
 
 
+def test_the_panda_generates_within_400_kib_of_c(tmp_path):
+    """Issue 13's size target for a 7-DoF arm: `python -m codegen panda.urdf --tip panda_link8`
+    (example-robot-data's Franka Panda) writes at most 400 KiB of C and headers (measured
+    394.1 KiB; the generated text is the same on every machine for one CasADi and SymPy).
+    bench/panda.py measures its time, compile and instruction counts."""
+    from importlib.metadata import distribution
+
+    urdf = Path(distribution("example-robot-data").locate_file(
+        "cmeel.prefix/share/example-robot-data/robots/panda_description/urdf/panda.urdf"))
+    assert main([str(urdf), "--tip", "panda_link8", "--out", str(tmp_path)]) == 0
+    files = sorted((tmp_path / "panda").glob("*.[ch]"))
+    assert len(files) > 10
+    assert sum(f.stat().st_size for f in files) / 1024 <= 400
+
+
 UR5_SCENARIOS = sorted((ROOT / "scenarios" / "ur5").glob("*.toml"))
 
 
