@@ -398,8 +398,6 @@ int ed7220c_error_dynamics_batch(casadi_int count, const casadi_real** arg, casa
     a[2] = arg[2] + k * 15;
     a[3] = arg[3] + k * 53;
     r[0] = res[0] + k * 15;
-    r[1] = res[1] + k * 225;
-    r[2] = res[2] + k * 75;
     if (ed7220c_error_dynamics(a, r, iw, w, 0)) return 1;
   }
   return 0;

@@ -296,7 +296,7 @@ const casadi_int* ur5_error_dynamics_sparsity_out(casadi_int i);
 int ur5_error_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int ur5_error_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define ur5_error_dynamics_SZ_ARG 10
-#define ur5_error_dynamics_SZ_RES 4
+#define ur5_error_dynamics_SZ_RES 2
 #define ur5_error_dynamics_SZ_IW 0
 #define ur5_error_dynamics_SZ_W 152
 void ur5_error_dynamics_casadi_version(int* major, int* minor, int* patch);

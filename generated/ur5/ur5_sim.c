@@ -380,8 +380,6 @@ int ur5_error_dynamics_batch(casadi_int count, const casadi_real** arg, casadi_r
     a[2] = arg[2] + k * 18;
     a[3] = arg[3] + k * 63;
     r[0] = res[0] + k * 18;
-    r[1] = res[1] + k * 324;
-    r[2] = res[2] + k * 108;
     if (ur5_error_dynamics(a, r, iw, w, 0)) return 1;
   }
   return 0;
