@@ -35,7 +35,7 @@ The parameters and state reach the stages as per-joint records (codegen/tick_sta
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import sympy as sp
 
@@ -117,7 +117,7 @@ def ftc_tick(model: RigidBodyModel) -> Program:
                    "isolation and switching, adaptive backstepping")
     inputs = _declare_inputs(prog, n, nz)
     layout, states = param_layout(n), state_layout(n, nz)
-    params = [joint_params(inputs.p, layout, i, n, inputs.dt) for i in range(n)]
+    params = [_band_while_moving(joint_params(inputs.p, layout, i, n, inputs.dt), inputs.ref[n + i]) for i in range(n)]
     memories = [joint_memory(inputs.s, states, i, slots) for i, slots in enumerate(_friction_slots(joints))]
     sensing = [sense(prog, joint, Pair(inputs.y[i], inputs.y[n + i]), memories[i], params[i])
                for i, joint in enumerate(model.robot.joints)]
@@ -133,6 +133,14 @@ def ftc_tick(model: RigidBodyModel) -> Program:
                 "mixed", "tick state after dt")
     prog.output("diag", _diagnostics(law, sensing, memories, n), "mixed", "[" + ", ".join(DIAG) + "]")
     return prog
+
+
+def _band_while_moving(params: JointParams, qd_d) -> JointParams:
+    """The observers' dead band opens only while the joint's reference moves: held still, the
+    plain observer pins the estimate to the reading, so the law holds the joint in stiction as
+    it did without the band; inside the band the estimate would float and the law dither the
+    joint, which a reading stuck at that moment turns into a runaway."""
+    return replace(params, obs_deadband=params.obs_deadband * flag(sp.Abs(qd_d) > 0))
 
 
 def _friction_slots(joints) -> list[tuple[int, int]]:

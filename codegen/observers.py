@@ -5,6 +5,12 @@
   - linear extended-state observer (super_twisting = 0): phi1 = phi2 = e, poles at -omega_o
     (ftc_core.design.linear_observer_gains); d estimates the acceleration the model misses
     (the equivalent output injection);
+  - either corrected by the output error beyond a dead band, e - clamp(e, -b, b): a quantised
+    reading is anywhere within half a count of the truth, so an error inside the band says
+    nothing the model does not, and correcting by it only feeds the quantisation into the
+    velocity estimate.  b is the obs_deadband parameter (ftc_core.design.tick_params: a third
+    of a count for the linear observers, 0 for the paper's), and codegen/ftc_tick.py opens the
+    band only while the joint's reference moves (b = 0: the plain observers);
   - the paper's super-twisting observer (super_twisting = 1, Eqs 44-45): phi1 = |e|^1/2 sgn e,
     phi2 = sgn e, l3 = 0.
 The choice is a parameter of the generated code (one C function serves both).  Explicit
@@ -27,6 +33,7 @@ class ObserverGains:
     l2: sp.Expr
     l3: sp.Expr
     super_twisting: sp.Expr
+    deadband: sp.Expr     # rad: the output error inside +-deadband corrects nothing
 
 
 @dataclass(frozen=True)
@@ -46,7 +53,9 @@ class Correction:
 
 
 def correction(prog: Program, error: sp.Expr, gains: ObserverGains) -> Correction:
-    """phi1(e), phi2(e) of the chosen observer for the output error e (already let-bound)."""
+    """phi1(e), phi2(e) of the chosen observer for the output error e (already let-bound),
+    taken beyond the dead band."""
+    error = prog.let(error - sp.Min(sp.Max(error, -gains.deadband), gains.deadband), "edb")
     sgn = sp.sign(error)
     phi1 = prog.let(select(gains.super_twisting, sp.sqrt(sp.Abs(error)) * sgn, error), "p1")
     phi2 = prog.let(select(gains.super_twisting, sgn, error), "p2")

@@ -241,6 +241,15 @@ RANGE_MARGIN = 0.2           # rad beyond a joint's range where a reading become
 RANGE_JUMP = 1.0
 OBSERVERS = ("linear", "super_twisting")
 OBSERVER_BANDWIDTH = 80.0     # rad/s, the linear observers' triple pole
+# The linear observers' dead band, in encoder counts: an output error within +-this corrects
+# nothing (codegen/observers.py), so the quantisation stops reaching the velocity estimate and
+# the torque; it is open while the joint's reference moves (codegen/ftc_tick.py).  Chosen on
+# `make campaign` (2000 runs, seed 1), where it trades torque chatter against fault-free
+# tracking: at 0, 1/3 and 1/2 count the largest fault-free chatter is 0.359, 0.294 and
+# 0.283 N m, the p90 worst-joint RMS 0.395, 0.519 and 0.571 mrad, and the abrupt actuator
+# faults' p90 post-fault RMS 2.95, 2.96 and 2.97 mrad.  At 1/3: 0.283 N m on seed 2, 0.295 with
+# model error (campaigns/ed7220c_model_error.toml).
+OBSERVER_DEADBAND_COUNTS = 1.0 / 3.0
 ENCODER_COUNTS_PER_DEGREE = 48.0   # the ED-7220C's encoders: the scenarios' and campaigns' default
 ENCODER_QUANTUM = float(np.radians(1.0 / ENCODER_COUNTS_PER_DEGREE))   # rad
 ENCODER_NOISE = 1e-4          # rad, per encoder
@@ -321,7 +330,9 @@ def tick_params(robot, controller: ControllerParams, threshold=None, observer: s
     friction_error = own_friction_error(robot)
     injection = np.maximum(INJECTION_FRACTION * f_plus, friction_error)
     model = np.maximum(MODEL_FRACTION * f_plus, 2 * friction_error)
-    params = TickParams(controller, obs_l1=l1, obs_l2=l2, obs_l3=l3, thr_residual=residual, thr_disagree=disagree,
+    deadband = full(OBSERVER_DEADBAND_COUNTS * q_quantum if observer == "linear" else 0.0)
+    params = TickParams(controller, obs_l1=l1, obs_l2=l2, obs_l3=l3, obs_deadband=deadband,
+                        thr_residual=residual, thr_disagree=disagree,
                         thr_injection=injection, thr_model=model, linear_range=full(LINEAR_RANGE),
                         range_margin=full(RANGE_MARGIN), range_jump=full(RANGE_JUMP),
                         adapt_deadzone=full(adaptation_deadzone(q_quantum, noise_std)),

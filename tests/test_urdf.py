@@ -147,7 +147,7 @@ def test_urdf_to_compiled_c(tmp_path):
 def test_the_panda_generates_within_400_kib_of_c(tmp_path):
     """Issue 13's size target for a 7-DoF arm: `python -m codegen panda.urdf --tip panda_link8`
     (example-robot-data's Franka Panda) writes at most 400 KiB of C and headers (measured
-    394.1 KiB; the generated text is the same on every machine for one CasADi and SymPy).
+    397.0 KiB; the generated text is the same on every machine for one CasADi and SymPy).
     bench/panda.py measures its time, compile and instruction counts."""
     from importlib.metadata import distribution
 
