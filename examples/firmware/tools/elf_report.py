@@ -49,6 +49,20 @@ def callees(insns) -> set:
             for m in [re.search(r"<([^>+]+)>", ops)] if m and mn in ("bl", "blx", "b", "b.w")}
 
 
+def body_of(funcs: dict, name: str) -> str:
+    """The function that does name's work: name itself, or, when gcc compiled it to one tail
+    call (b <f>; it does once CasADi's static worker is too large to inline into its public
+    wrapper), the function it branches to, followed along such chains."""
+    seen = {name}
+    while len(funcs.get(name, [])) == 1 and funcs[name][0][0] in ("b", "b.w"):
+        target = re.search(r"<([^>+]+)>", funcs[name][0][1])
+        if not target or target.group(1) in seen or target.group(1) not in funcs:
+            break
+        name = target.group(1)
+        seen.add(name)
+    return name
+
+
 def call_graph(funcs: dict, root: str) -> list:
     seen, todo = [], [root]
     while todo:
@@ -71,14 +85,19 @@ def stack_usage(su_dir: Path) -> dict:
     return out
 
 
+def frame(stack: dict, name: str, default=(None, "?")) -> tuple:
+    """name's (bytes, kind) from the -fstack-usage files: gcc's .su names a clone "f.constprop"
+    where the ELF has "f.constprop.0"."""
+    return stack.get(name, stack.get(re.sub(r"\.\d+$", "", name), default))
+
+
 def worst_stack(funcs: dict, stack: dict, root: str, memo=None) -> tuple[int, list]:
     """Deepest static frame sum along the call graph from root (functions without .su: 0)."""
     memo = {} if memo is None else memo
     if root in memo:
         return memo[root]
     memo[root] = (0, [root])   # recursion guard
-    # gcc's .su names a clone "f.constprop" where the ELF has "f.constprop.0"
-    own = stack.get(root, stack.get(re.sub(r"\.\d+$", "", root), (0, "")))[0]
+    own = frame(stack, root, (0, ""))[0]
     best = (0, [])
     for callee in sorted(callees(funcs.get(root, [])) - {root}):
         depth = worst_stack(funcs, stack, callee, memo)

@@ -43,7 +43,8 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))   # elf_report, beside this file
-from elf_report import call_graph, cycles, disassembly, measured, stack_usage, symbols, tool, worst_stack  # noqa: E402
+from elf_report import (body_of, call_graph, cycles, disassembly, frame, measured, stack_usage,  # noqa: E402
+                        symbols, tool, worst_stack)
 
 ROOT = Path(__file__).resolve().parents[3]
 ROBOT = "ed7220c"          # the default robot
@@ -263,18 +264,21 @@ def report(args) -> None:
           f"whole program: app, board HAL with its stand-in plant model, library, newlib)")
     for tick in args.tick:
         graph = call_graph(funcs, tick)
-        own = stack.get(tick, (None, "?"))
+        work = body_of(funcs, tick)      # the law's own body (past a tail-call wrapper)
+        own = frame(stack, work)
         worst, path = worst_stack(funcs, stack, tick)
-        entry = {"bytes": syms.get(tick, (0, 0))[1], "static_instructions": len(funcs.get(tick, [])),
-                 "vdiv_vsqrt": sum(mn in ("vdiv.f32", "vsqrt.f32") for mn, _ in funcs.get(tick, [])),
+        entry = {"bytes": syms.get(work, (0, 0))[1], "static_instructions": len(funcs.get(work, [])),
+                 "vdiv_vsqrt": sum(mn in ("vdiv.f32", "vsqrt.f32") for mn, _ in funcs.get(work, [])),
+                 "body": work,
                  "call_graph": graph, "call_graph_bytes": sum(syms.get(f, (0, 0))[1] for f in graph),
                  "call_graph_static_instructions": sum(len(funcs[f]) for f in graph),
                  "stack_bytes": own[0], "stack_kind": own[1], "worst_stack_static": worst,
                  "worst_stack_path": path}
-        body = funcs.get(tick, [])
+        body = funcs.get(work, [])
         entry["cpi_model"] = sum(cycles(mn, ops) for mn, ops in body) / max(1, len(body))
         rows["functions"][tick] = entry
-        print(f"{tick}: {entry['bytes']} B text, {entry['static_instructions']} instructions "
+        print(f"{tick}{'' if work == tick else f' (a tail call to {work}, whose body follows)'}: "
+              f"{entry['bytes']} B text, {entry['static_instructions']} instructions "
               f"(objdump -d), {entry['vdiv_vsqrt']} vdiv/vsqrt; stack frame {own[0]} B ({own[1]}, -fstack-usage)")
         print(f"  with callees ({', '.join(graph[1:]) or 'none'}): {entry['call_graph_bytes']} B = "
               f"{entry['call_graph_bytes'] / 1024:.1f} KiB text (target <= {TEXT_BUDGET_KIB} KiB), "
