@@ -3,8 +3,8 @@
 The chatter is the campaign's metric (ftc_core.campaign.metrics.chatter): per joint, the RMS of
 the commanded torque minus its centred 20 ms moving average.  This script runs the first
 `--runs` fault-free draws of a campaign (seed from the file) in the tick at the campaign's
-defaults, and again with the encoders made ideal, quantised only, noisy only, and with the
-friction compensation off.  It prints per joint the largest and the median chatter of each
+defaults, and again without the observers' dead band, with the encoders made ideal, quantised
+only, noisy only, and with the friction compensation off.  It prints per joint the largest and the median chatter of each
 variant.
 
     .venv/bin/python bench/chatter_sources.py [--campaign campaigns/ed7220c.toml] [--runs 25]
@@ -38,6 +38,7 @@ def main(argv=None) -> int:
     shipped = params_for(robot, campaign, config)
     variants = {  # label: (tick parameters, encoder count, encoder noise)
         "as shipped": (shipped, campaign.q_quantum, campaign.noise_std),
+        "observer dead band off": (shipped.with_(obs_deadband=0.0), campaign.q_quantum, campaign.noise_std),
         "ideal encoders": (shipped, 0.0, 0.0),
         "quantisation only": (shipped, campaign.q_quantum, 0.0),
         "noise only": (shipped, 0.0, campaign.noise_std),
