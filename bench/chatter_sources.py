@@ -4,8 +4,8 @@ The chatter is the campaign's metric (ftc_core.campaign.metrics.chatter): per jo
 the commanded torque minus its centred 20 ms moving average.  This script runs the first
 `--runs` fault-free draws of a campaign (seed from the file) in the tick at the campaign's
 defaults, and again without the observers' dead band, with the encoders made ideal, quantised
-only, noisy only, and with the friction compensation off.  It prints per joint the largest and the median chatter of each
-variant.
+only, noisy only, and with the friction compensation off.  It prints per joint the largest and
+the median chatter of each variant.
 
     .venv/bin/python bench/chatter_sources.py [--campaign campaigns/ed7220c.toml] [--runs 25]
 """

@@ -45,8 +45,8 @@ TICK_JOINT_PARAMS = [
     Param("obs_l1", "1/s", "observer position gain l1 (super-twisting: lambda, rad^0.5/s)", bounds=POSITIVE),
     Param("obs_l2", "1/s^2", "observer velocity gain l2 (super-twisting: alpha, rad/s^2)", bounds=POSITIVE),
     Param("obs_l3", "1/s^3", "observer disturbance gain l3 (0 for the super-twisting observer)", bounds=NONNEGATIVE),
-    Param("obs_deadband", "rad", "observer: an output error inside +-this corrects nothing (half a count)",
-          bounds=NONNEGATIVE),
+    Param("obs_deadband", "rad", "observer: an output error inside +-this corrects nothing, while the reference "
+          "moves (design: a third of a count)", bounds=NONNEGATIVE),
     Param("thr_residual", "rad", "blame: |R| of an encoder beyond the other's by this much", bounds=POSITIVE),
     Param("thr_disagree", "rad", "detection: |y_primary - y_backup| beyond this", bounds=POSITIVE),
     Param("thr_injection", "rad/s^2", "blame: |d - baseline| of an observer beyond the other's by this much",

@@ -60,25 +60,25 @@ def test_linearisation_equals_the_generated_error_dynamics_derivatives(name):
     the largest entry (step 1e-5; rounding eps |xi_dot| / h bounds it near 1e-11), held to
     1e-10; leaving out C(q_d, qd_d), the smallest term, moves A by ~1e-4 of its largest entry."""
     robot = ftc_core.load(ROOT / "generated" / name)
-    n, rng = robot.n, np.random.default_rng(7)
+    n, rng, h = robot.n, np.random.default_rng(7), 1e-5
     xi_dot = robot.functions["error_dynamics"]
     layout = robot.manifest["controller"]["params"]
+
+    def derivatives(ref, p, of_fault: bool) -> np.ndarray:
+        """Columns d xi_dot / d xi (or d f) by central differences at xi = 0, f = 0."""
+        size = n if of_fault else 3 * n
+        at = lambda step: np.ravel(xi_dot(*((np.zeros(3 * n), step) if of_fault else (step, np.zeros(n))), ref, p))
+        return np.column_stack([(at(h * e) - at(-h * e)) / (2 * h) for e in np.eye(size)])
+
     for adapt in (True, False):
+        # leak_f > 0 (the default is 0) so that A's -a_f leak_f entries are tested too
         params = gains_for_bandwidth(robot, 60.0, dt=1e-3).with_(adapt_f=adapt, leak_f=0.5)
         p = params.vector(layout)
         for _ in range(3):
             lo, hi = robot.limits.q_min, robot.limits.q_max
             ref = np.concatenate([rng.uniform(lo, hi), rng.uniform(-1, 1, n), rng.uniform(-2, 2, n)])
             sys = linearize(robot, params, ref)
-            h = 1e-5
-            def column(k, of_fault):
-                dx = np.zeros(n if of_fault else 3 * n)
-                dx[k] = h
-                plus = xi_dot(np.zeros(3 * n) if of_fault else dx, dx if of_fault else np.zeros(n), ref, p)
-                minus = xi_dot(np.zeros(3 * n) if of_fault else -dx, -dx if of_fault else np.zeros(n), ref, p)
-                return (np.ravel(plus) - np.ravel(minus)) / (2 * h)
-            a = np.column_stack([column(k, False) for k in range(3 * n)])
-            b = np.column_stack([column(k, True) for k in range(n)])
+            a, b = derivatives(ref, p, False), derivatives(ref, p, True)
             np.testing.assert_allclose(sys.A, a, rtol=0, atol=1e-10 * np.abs(a).max())
             np.testing.assert_allclose(sys.B, b, rtol=0, atol=1e-10 * np.abs(b).max())
 

@@ -324,8 +324,9 @@ def test_arm_size_and_stack_within_budget(arm, law):
     report = json.loads(out.read_text())
     law = report["functions"][fn]
     assert 0 < law["call_graph_bytes"] <= fwtool.TEXT_BUDGET_KIB * 1024
-    # the exported symbol may be a tail call into its body (a 0-byte frame): the deepest static
-    # frame sum along its call graph is what it needs
+    # the exported symbol may be a tail call into its body: the report follows it (body), and
+    # the deepest static frame sum along its call graph is what it needs
+    assert law["static_instructions"] > 1000 and law["stack_bytes"] > 0, law["body"]
     assert 0 < law["worst_stack_static"] <= fwtool.STACK_BUDGET_BYTES and law["stack_kind"] == "static"
     assert 0 < report["qemu"]["stack_used"] <= 4096
     assert law["call_graph_static_instructions"] > 1000 and report["law_instructions_mean"] > 1000

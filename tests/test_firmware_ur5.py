@@ -142,6 +142,7 @@ def test_ur5_report_and_figures(ur5_arm, law, tmp_path):
     f = report["functions"][fn]
     assert report["data"] + report["bss"] <= 128 * 1024 and report["text"] <= 1024 * 1024
     assert f["call_graph_static_instructions"] > 1000 and report["law_instructions_mean"] > 1000
+    assert f["static_instructions"] > 1000 and f["stack_bytes"] > 0, f["body"]     # the body, past a tail call
     assert 0 < f["worst_stack_static"] and 0 < report["qemu"]["stack_used"] <= report["qemu"]["stack_size"]
     figures = tmp_path / "FIGURES-ur5.md"
     fwtool.figures([out], figures, 168.0, 2.0, robot=UR5)
