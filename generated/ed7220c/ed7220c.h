@@ -74,7 +74,7 @@
 #define ED7220C_PT_OBS_L1 53  /* 5 x 1/s: observer position gain l1 (super-twisting: lambda, rad^0.5/s) */
 #define ED7220C_PT_OBS_L2 58  /* 5 x 1/s^2: observer velocity gain l2 (super-twisting: alpha, rad/s^2) */
 #define ED7220C_PT_OBS_L3 63  /* 5 x 1/s^3: observer disturbance gain l3 (0 for the super-twisting observer) */
-#define ED7220C_PT_OBS_DEADBAND 68  /* 5 x rad: observer: an output error inside +-this corrects nothing (half a count) */
+#define ED7220C_PT_OBS_DEADBAND 68  /* 5 x rad: observer: an output error inside +-this corrects nothing, while the reference moves (design: a third of a count) */
 #define ED7220C_PT_THR_RESIDUAL 73  /* 5 x rad: blame: |R| of an encoder beyond the other's by this much */
 #define ED7220C_PT_THR_DISAGREE 78  /* 5 x rad: detection: |y_primary - y_backup| beyond this */
 #define ED7220C_PT_THR_INJECTION 83  /* 5 x rad/s^2: blame: |d - baseline| of an observer beyond the other's by this much */

@@ -74,7 +74,7 @@
 #define UR5_PT_OBS_L1 63  /* 6 x 1/s: observer position gain l1 (super-twisting: lambda, rad^0.5/s) */
 #define UR5_PT_OBS_L2 69  /* 6 x 1/s^2: observer velocity gain l2 (super-twisting: alpha, rad/s^2) */
 #define UR5_PT_OBS_L3 75  /* 6 x 1/s^3: observer disturbance gain l3 (0 for the super-twisting observer) */
-#define UR5_PT_OBS_DEADBAND 81  /* 6 x rad: observer: an output error inside +-this corrects nothing (half a count) */
+#define UR5_PT_OBS_DEADBAND 81  /* 6 x rad: observer: an output error inside +-this corrects nothing, while the reference moves (design: a third of a count) */
 #define UR5_PT_THR_RESIDUAL 87  /* 6 x rad: blame: |R| of an encoder beyond the other's by this much */
 #define UR5_PT_THR_DISAGREE 93  /* 6 x rad: detection: |y_primary - y_backup| beyond this */
 #define UR5_PT_THR_INJECTION 99  /* 6 x rad/s^2: blame: |d - baseline| of an observer beyond the other's by this much */
