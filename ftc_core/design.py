@@ -211,6 +211,44 @@ def own_friction_error(robot, samples: int = 256) -> np.ndarray:
     return FRICTION_UNCERTAINTY * fs * np.max(np.diagonal(inv, axis1=1, axis2=2), axis=0)
 
 
+def shift_error(robot, joint: int, offset: float, samples: int = 64) -> float:
+    """rad/s^2: a bound on the error of the non-feeding observer's model when its angle of
+    `joint` is `offset` from the feedback's (codegen/ftc_tick.py shifts the model from the
+    feedback to first order in gravity, with the feedback's M), max over configurations: the
+    gravity remainder G(q + offset) - G(q) - dG/dq offset through M^-1, plus the change of
+    M^-1's row times the torque it acts on, bounded by tau_max + |G|."""
+    qs = configurations(robot, samples)
+    inv = np.linalg.inv(robot.mass_matrix(qs))
+    shifted = qs.copy()
+    shifted[:, joint] += offset
+    step = 1e-5
+    up, down = qs.copy(), qs.copy()
+    up[:, joint] += step
+    down[:, joint] -= step
+    slope = (robot.gravity(up) - robot.gravity(down)) / (2 * step)
+    gravity, gravity_shifted = robot.gravity(qs), robot.gravity(shifted)
+    remainder = np.abs(np.einsum("kj,kj->k", inv[:, joint, :], gravity_shifted - gravity - slope * offset))
+    row_change = np.abs(np.linalg.inv(robot.mass_matrix(shifted))[:, joint, :] - inv[:, joint, :])
+    torque = robot.limits.tau_max + np.abs(gravity)
+    return float(np.max(remainder + np.einsum("kj,kj->k", row_change, torque)))
+
+
+def linear_ranges(robot, thr_model, points: int = 16) -> np.ndarray:
+    """The tick's linear_range per joint, rad: LINEAR_RANGE, or the whole span of readings
+    (the travel plus RANGE_MARGIN each side) where shift_error stays within
+    SHIFT_ERROR_FRACTION x thr_model over the travel.  That holds on a joint whose angle enters
+    neither M nor G (a vertical waist, a wrist roll about a symmetric tool), where a stuck or
+    drifting encoder is otherwise never blamed by the model once |D| passes LINEAR_RANGE
+    however large its observer's injection grows, and the joint runs away unisolated."""
+    out = np.full(robot.n, LINEAR_RANGE)
+    travel = robot.limits.q_max - robot.limits.q_min
+    for j in range(robot.n):
+        worst = max(shift_error(robot, j, d) for d in np.linspace(0, travel[j], points)[1:])
+        if worst <= SHIFT_ERROR_FRACTION * thr_model[j]:
+            out[j] = travel[j] + 2 * RANGE_MARGIN
+    return out
+
+
 def observer_gains(robot, f_plus=None) -> tuple[np.ndarray, np.ndarray]:
     """Super-twisting gains lambda = 1.5 sqrt(f+), alpha = 1.1 f+ (Levant's rule, proven to
     converge by Seeber & Horn 2017)."""
@@ -229,7 +267,10 @@ MODEL_FRACTION = 0.3         # |d| gap
 # light joint, the ED-7220C's wrists, friction error is most of the model error: 0.5 Fs / M is
 # 21 rad/s^2 on the wrist roll, above 8 % of f+).
 FRICTION_UNCERTAINTY = 0.5
-LINEAR_RANGE = 0.25          # rad: |D| up to which the model test may blame
+LINEAR_RANGE = 0.25          # rad: |D| up to which the model test may blame (linear_ranges) ...
+# ... on a joint whose angle moves the model; where the first-order shift stays within this
+# fraction of thr_model over the joint's whole travel, the test may blame at any |D|
+SHIFT_ERROR_FRACTION = 0.5
 RANGE_MARGIN = 0.2           # rad beyond a joint's range where a reading becomes suspect ...
 # ... and how far from its observer's prediction such a reading may be and still be the
 # joint's true angle: an encoder that followed its joint out of the range (a joint running away
@@ -333,7 +374,7 @@ def tick_params(robot, controller: ControllerParams, threshold=None, observer: s
     deadband = full(OBSERVER_DEADBAND_COUNTS * q_quantum if observer == "linear" else 0.0)
     params = TickParams(controller, obs_l1=l1, obs_l2=l2, obs_l3=l3, obs_deadband=deadband,
                         thr_residual=residual, thr_disagree=disagree,
-                        thr_injection=injection, thr_model=model, linear_range=full(LINEAR_RANGE),
+                        thr_injection=injection, thr_model=model, linear_range=linear_ranges(robot, model),
                         range_margin=full(RANGE_MARGIN), range_jump=full(RANGE_JUMP),
                         adapt_deadzone=full(adaptation_deadzone(q_quantum, noise_std)),
                         super_twisting=observer == "super_twisting")

@@ -110,3 +110,28 @@ def test_pole_report_gives_frequency_damping_and_discrete_radius(robot):
         np.testing.assert_allclose(entry["damping"], -poles.real / np.abs(poles), rtol=1e-9)
         assert np.all(entry["damping"] > 0.8)                  # well damped (k1 off the triple root)
         assert 0.9 < entry["discrete_radius"] < 1.0
+
+
+def test_the_model_test_blames_at_any_disagreement_only_where_the_shift_is_exact():
+    """linear_range: the span of readings on a joint whose angle moves neither M nor G (the
+    first-order shift of the other observer's model is then exact in that angle), 0.25 rad
+    elsewhere.  The ED-7220C's waist and wrist roll enter neither (shift error exactly 0); on the
+    UR5 the pan does not and the wrist 3 barely (worst error 0.107 of thr_model over its
+    travel, measured); on every other joint the error reaches 1.95-32x thr_model (measured), so
+    it keeps LINEAR_RANGE."""
+    from ftc_core import design
+
+    for name, spanning in (("ed7220c", {0, 4}), ("ur5", {0, 5})):
+        arm = ftc_core.load(name)
+        params = design.tick_params(arm, gains_for_bandwidth(arm, 60.0, dt=1e-3))
+        travel = arm.limits.q_max - arm.limits.q_min
+        expected = [travel[j] + 2 * design.RANGE_MARGIN if j in spanning else design.LINEAR_RANGE for j in range(arm.n)]
+        np.testing.assert_array_equal(params.linear_range, expected)
+        for j in range(arm.n):
+            worst = max(design.shift_error(arm, j, d) for d in np.linspace(0, travel[j], 16)[1:]) / params.thr_model[j]
+            if name == "ed7220c" and j in spanning:
+                assert worst == 0.0, (name, j)
+            elif j in spanning:
+                assert worst <= design.SHIFT_ERROR_FRACTION, (name, j)
+            else:
+                assert worst >= 1.5, (name, j)                # measured 1.95-32

@@ -192,3 +192,37 @@ def test_ur5_campaign_runs(tmp_path):
     assert ftc(["campaign", str(ROOT / "campaigns" / "ur5.toml"), "--runs", "3", "--workers", "1",
                 "--out", str(tmp_path), "--quiet"]) == 0
     assert json.loads((tmp_path / "summary.json").read_text())["runs"] == 3
+
+
+def test_a_ur5_wrist_stuck_at_rest_is_isolated_and_not_run_away():
+    """Run 139 of `ftc campaign campaigns/ur5.toml`: the wrist 3 primary sticks while its
+    reference holds, just before a waypoint move.  The joint creeps off the stuck reading and,
+    when the move starts, runs away from it; the stuck observer's injection grows past thr_model
+    only once the encoders are 0.25 rad apart.  The wrist 3's angle barely moves the model
+    (design.linear_ranges), so the model test blames at any disagreement and the stuck primary
+    is latched: over 8 noise seeds at 6.757-6.764 s, the joint at most 0.273 rad off.
+    With the model test confined to 0.25 rad, 4 of the 8 run away (thousands of rad) and the
+    healthy backup is latched failed once its reading leaves the range."""
+    from ftc_core.campaign import draw, spec
+    from ftc_core.design import LINEAR_RANGE, gains_for_bandwidth, tick_params
+    from ftc_core.sensor_faults import SensorFault
+    from ftc_core.simulate import simulate_ftc
+
+    campaign = spec.load(ROOT / "campaigns" / "ur5.toml")
+    run = draw.draw(campaign, 1, 139)
+    assert (run.fault_class, run.joint, run.encoder, run.motion) == ("sensor_stuck", 5, "primary", "waypoints")
+    arm = ftc_core.load("ur5")
+    params = tick_params(arm, gains_for_bandwidth(arm, 60.0, dt=1e-3), q_quantum=campaign.q_quantum,
+                         noise_std=campaign.noise_std)
+    confined = params.with_(linear_range=np.full(arm.n, LINEAR_RANGE))
+    sense = dict(sensor_faults=[SensorFault(5, "primary", "stuck", run.onset)], q_quantum=campaign.q_quantum,
+                 noise_std=campaign.noise_std)
+    ran_away = 0
+    for seed in range(8):
+        res = simulate_ftc(arm, run.references, 10.0, params, seed=seed, **sense)
+        assert res.isolation_time(5, "primary") <= run.onset + 0.45               # measured +0.39 s
+        assert res.isolation_time(5, "backup") == np.inf
+        assert np.abs(res.error[:, 5]).max() <= 0.3                                # measured <= 0.273 rad
+        old = simulate_ftc(arm, run.references, 10.0, confined, seed=seed, **sense)
+        ran_away += np.abs(old.error[:, 5]).max() > 0.5 and old.isolation_time(5, "backup") < np.inf
+    assert ran_away >= 2                                                           # measured 4 of 8
