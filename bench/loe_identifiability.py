@@ -18,12 +18,13 @@ through its compensation, which the first fit alone takes for a loss; the second
 Batch (default): one fit over the window from 0.3 s after the onset to the end, knowing the
 onset, the best a batch identifier can do.  `--online T`: recursive fits with exponential
 forgetting over T seconds from t = 0, the estimate held at its last accepted value, judged at
-the end, as a tick could run it.  Per fault class and motion it prints the runs, how many were
+the end, as a tick could run it.  `--windows T`: one batch fit per consecutive T-second window
+from t = 0, the estimate taking each accepted window's value (a tick's other option).  Per fault class and motion it prints the runs, how many were
 accepted (ever, after the onset), how many end within 0.05 of rho (additive faults: of 0), and
 the largest rho accepted on runs without a loss; a run is exciting when the nominal torque's
 standard deviation from 0.3 s after the onset exceeds `--excitation`.
 
-    .venv/bin/python bench/loe_identifiability.py [--campaign campaigns/ed7220c_loe.toml] [--runs 300] [--online 3]
+    .venv/bin/python bench/loe_identifiability.py [--campaign campaigns/ed7220c_loe.toml] [--runs 300] [--online 3 | --windows 2]
 """
 from __future__ import annotations
 
@@ -86,6 +87,7 @@ def main(argv=None) -> int:
     ap.add_argument("--excitation", type=float, default=0.3)
     ap.add_argument("--r2", type=float, default=0.5)
     ap.add_argument("--online", type=float, default=None, metavar="T")
+    ap.add_argument("--windows", type=float, default=None, metavar="T")
     args = ap.parse_args(argv)
     campaign = spec.load(args.campaign)
     robot = ftc_core.load(campaign.robot)
@@ -108,7 +110,19 @@ def main(argv=None) -> int:
         for j in range(robot.n) if run.fault_free else [run.joint]:
             signals = [low_pass(s, LOWPASS, dt) for s in
                        (missing_all[:, j], res.tau[:, j], res.tau[:, j] + res.f_hat[:steps, j])]
-            if args.online is None:
+            if args.windows is not None:
+                size = int(round(args.windows / dt))
+                track, ever = np.zeros(steps), False
+                value = 0.0
+                for start in range(0, steps - size + 1, size):
+                    w = slice(start, start + size)
+                    estimate, accepted = identify(*(s[w] for s in signals), np.mean, args.excitation, args.r2)
+                    if accepted:
+                        value = float(estimate)
+                        ever = ever or start + size > onset
+                    track[start + size - 1:] = value
+                final = float(track[-1])
+            elif args.online is None:
                 window = slice(onset + int(SETTLE / dt), steps)
                 estimate, accepted = identify(*(s[window] for s in signals), np.mean, args.excitation, args.r2)
                 final, ever = (float(estimate) if accepted else 0.0), bool(accepted)
@@ -124,7 +138,7 @@ def main(argv=None) -> int:
             row = rows[(run.fault_class or "fault_free", run.motion)]
             row[:5] = [row[0] + 1, row[1] + exciting, row[2] + ever, row[3] + right, row[4] + (right and exciting)]
             if rho == 0.0:
-                row[5] = max(row[5], final if args.online is None else float(track.max()))
+                row[5] = max(row[5], final if args.online is None and args.windows is None else float(track.max()))
     mode = "batch, from the onset + 0.3 s" if args.online is None else f"online, forgetting over {args.online:g} s"
     print(f"{args.campaign}, seed {campaign.seed}, first {args.runs} draws, rho adaptation off; {mode}; "
           f"exciting: nominal torque std > {args.excitation:g} N m; R^2 >= {args.r2:g} on both fits")
