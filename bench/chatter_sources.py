@@ -5,7 +5,9 @@ the commanded torque minus its centred 20 ms moving average.  This script runs t
 `--runs` fault-free draws of a campaign (seed from the file) in the tick at the campaign's
 defaults, and again without the observers' dead band, with the encoders made ideal, quantised
 only, noisy only, and with the friction compensation off.  It prints per joint the largest and
-the median chatter of each variant.
+the median chatter of each variant, and of the reference torque alone (M q_d'' + C q_d' + G +
+the steady friction at q_d', along the reference): what any controller that tracks the motion
+commands, which the metric counts too.
 
     .venv/bin/python bench/chatter_sources.py [--campaign campaigns/ed7220c.toml] [--runs 25]
 """
@@ -24,6 +26,7 @@ from ftc_core.campaign import draw, spec  # noqa: E402
 from ftc_core.campaign.execute import params_for  # noqa: E402
 from ftc_core.campaign.metrics import chatter  # noqa: E402
 from ftc_core.simulate import simulate_ftc  # noqa: E402
+from ftc_core.trajectory import reference  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -61,7 +64,19 @@ def main(argv=None) -> int:
                            for run in runs])
         print(f"  {label:26s} {np.array2string(values.max(axis=0), precision=3)} | "
               f"{np.array2string(np.median(values, axis=0), precision=3)}")
+    values = np.array([chatter(reference_torque(robot, run, campaign).T, window) for run in runs])
+    print(f"  {'reference torque alone':26s} {np.array2string(values.max(axis=0), precision=3)} | "
+          f"{np.array2string(np.median(values, axis=0), precision=3)}")
     return 0
+
+
+def reference_torque(robot, run, campaign) -> np.ndarray:
+    """(steps, n): the model torque along the run's reference, with the steady friction."""
+    n = robot.n
+    ref = reference(run.references, campaign.dt * np.arange(campaign.steps))
+    q, qd, qdd = ref[:, :n], ref[:, n:2 * n], ref[:, 2 * n:]
+    return (np.einsum("kij,kj->ki", robot.mass_matrix(q), qdd) + np.einsum("kij,kj->ki", robot.coriolis_matrix(q, qd), qd)
+            + robot.gravity(q) + robot.steady_friction(qd))
 
 
 if __name__ == "__main__":
