@@ -12,6 +12,8 @@ coupled model at a reference point, built from the generated mass and Coriolis m
 """
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 
 from .controller import ControllerParams
@@ -233,6 +235,9 @@ def shift_error(robot, joint: int, offset: float, samples: int = 64) -> float:
     return float(np.max(remainder + np.einsum("kj,kj->k", row_change, torque)))
 
 
+_LINEAR_RANGES = weakref.WeakKeyDictionary()   # robot -> {(thr_model, points): linear ranges}
+
+
 def linear_ranges(robot, thr_model, points: int = 16) -> np.ndarray:
     """The tick's linear_range per joint, rad: LINEAR_RANGE, or the whole span of readings
     (the travel plus RANGE_MARGIN each side) where shift_error stays within
@@ -240,13 +245,17 @@ def linear_ranges(robot, thr_model, points: int = 16) -> np.ndarray:
     neither M nor G (a vertical waist, a wrist roll about a symmetric tool), where a stuck or
     drifting encoder is otherwise never blamed by the model once |D| passes LINEAR_RANGE
     however large its observer's injection grows, and the joint runs away unisolated."""
-    out = np.full(robot.n, LINEAR_RANGE)
-    travel = robot.limits.q_max - robot.limits.q_min
-    for j in range(robot.n):
-        worst = max(shift_error(robot, j, d) for d in np.linspace(0, travel[j], points)[1:])
-        if worst <= SHIFT_ERROR_FRACTION * thr_model[j]:
-            out[j] = travel[j] + 2 * RANGE_MARGIN
-    return out
+    key = (tuple(np.asarray(thr_model, dtype=float)), points)
+    known = _LINEAR_RANGES.setdefault(robot, {})
+    if key not in known:           # 30 ms on the ED-7220C: once per robot, not per scenario variant
+        out = np.full(robot.n, LINEAR_RANGE)
+        travel = robot.limits.q_max - robot.limits.q_min
+        for j in range(robot.n):
+            worst = max(shift_error(robot, j, d) for d in np.linspace(0, travel[j], points)[1:])
+            if worst <= SHIFT_ERROR_FRACTION * thr_model[j]:
+                out[j] = travel[j] + 2 * RANGE_MARGIN
+        known[key] = out
+    return known[key].copy()
 
 
 def observer_gains(robot, f_plus=None) -> tuple[np.ndarray, np.ndarray]:
