@@ -74,10 +74,10 @@ class SxTranslator:
             return _power(args[0], node.exp)
         if node.func in _UNARY:
             return _UNARY[node.func](args[0])
-        if isinstance(node, sp.Max):      # a select, not a libm fmax call (NaN picks the other)
-            return _fold(args, lambda a, b: ca.if_else(a > b, a, b))
+        if isinstance(node, sp.Max):      # one SX op; its C is a select (select_min_max), not libm's
+            return _fold(args, ca.fmax)
         if isinstance(node, sp.Min):
-            return _fold(args, lambda a, b: ca.if_else(a < b, a, b))
+            return _fold(args, ca.fmin)
         if isinstance(node, sp.Piecewise) and len(node.args) == 2 and node.args[1].cond == sp.true \
                 and {node.args[0].expr, node.args[1].expr} == {sp.Integer(0), sp.Integer(1)}:
             test = args[0][1]                      # a 0/1 flag is the comparison itself
@@ -308,6 +308,23 @@ _READ = re.compile(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0")
 _WRITE = re.compile(r"if \(res\[(\d+)\]!=0\) res\[\1\]\[")
 
 
+_MIN_MAX = re.compile(r"(casadi_real (casadi_fm(?:ax|in))\(casadi_real x, casadi_real y\) \{\n)"
+                      r"/\* Pre-c99 compatibility \*/\n#if __STDC_VERSION__ < 199901L\n"
+                      r"(  return x[<>]y \? x : y;\n)#else\n  return fm(?:ax|in)\(x, y\);\n#endif\n\}\n")
+
+
+def select_min_max(c_code: str) -> str:
+    """CasADi's C with its fmax and fmin helpers as the selects `x>y ? x : y` and `x<y ? x : y`
+    in every C standard (CasADi calls libm's fmax in C99, a call on x86 and on the Cortex-M4F).
+    The select is what the SymPy Max and Min mean here: a NaN in either operand gives y, as the
+    if_else(a > b, a, b) written before did, in one instruction (x86 maxsd) instead of two
+    masked selects and an add."""
+    out, count = _MIN_MAX.subn(lambda m: m.group(1) + m.group(3) + "}\n", c_code)
+    if ("casadi_fmax(" in c_code or "casadi_fmin(" in c_code) and not count:
+        raise RuntimeError("CasADi's C changed shape: no fmax/fmin helper to rewrite")
+    return out
+
+
 def hoist_io(c_code: str) -> str:
     """CasADi's C with each function's input reads `arg[i]? arg[i][k] : 0` (a null test per
     entry read: ~400 instructions of the Panda's tick) as `in_i[k]`, in_i = arg[i] or, when
@@ -357,7 +374,7 @@ def write_c(out_dir: Path, prefix: str, programs: list[Program], meta: dict, pro
             else:
                 headers.append((f.name(), h_code))
             code = link_calls(c_code, shared_names - {f.name()})
-            code = c_math.portable(hoist_io(code))
+            code = c_math.portable(hoist_io(select_min_max(code)))
             files[source_name(f)] = banner + c_math.prelude(prefix, code) + code
     files[f"{prefix}.h"] = banner + _header(prefix, joined_header(headers), meta, functions)
     files[f"{prefix}_sim.c"] = banner + c_sim.source(prefix, functions)
