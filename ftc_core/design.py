@@ -213,48 +213,54 @@ def own_friction_error(robot, samples: int = 256) -> np.ndarray:
     return FRICTION_UNCERTAINTY * fs * np.max(np.diagonal(inv, axis1=1, axis2=2), axis=0)
 
 
-def shift_error(robot, joint: int, offset: float, samples: int = 64) -> float:
-    """rad/s^2: a bound on the error of the non-feeding observer's model when its angle of
-    `joint` is `offset` from the feedback's (codegen/ftc_tick.py shifts the model from the
-    feedback to first order in gravity, with the feedback's M), max over configurations: the
+def shift_errors(robot, joint: int, offsets, samples: int = 64) -> np.ndarray:
+    """rad/s^2, per offset: a bound on the error of the non-feeding observer's model when its
+    angle of `joint` is that far from the feedback's (codegen/ftc_tick.py shifts the model from
+    the feedback to first order in gravity, with the feedback's M), max over configurations: the
     gravity remainder G(q + offset) - G(q) - dG/dq offset through M^-1, plus the change of
     M^-1's row times the torque it acts on, bounded by tau_max + |G|."""
     qs = configurations(robot, samples)
     inv = np.linalg.inv(robot.mass_matrix(qs))
-    shifted = qs.copy()
-    shifted[:, joint] += offset
+    gravity = robot.gravity(qs)
     step = 1e-5
     up, down = qs.copy(), qs.copy()
     up[:, joint] += step
     down[:, joint] -= step
     slope = (robot.gravity(up) - robot.gravity(down)) / (2 * step)
-    gravity, gravity_shifted = robot.gravity(qs), robot.gravity(shifted)
-    remainder = np.abs(np.einsum("kj,kj->k", inv[:, joint, :], gravity_shifted - gravity - slope * offset))
-    row_change = np.abs(np.linalg.inv(robot.mass_matrix(shifted))[:, joint, :] - inv[:, joint, :])
     torque = robot.limits.tau_max + np.abs(gravity)
-    return float(np.max(remainder + np.einsum("kj,kj->k", row_change, torque)))
+    out = []
+    for offset in offsets:
+        shifted = qs.copy()
+        shifted[:, joint] += offset
+        remainder = np.abs(np.einsum("kj,kj->k", inv[:, joint, :], robot.gravity(shifted) - gravity - slope * offset))
+        row_change = np.abs(np.linalg.inv(robot.mass_matrix(shifted))[:, joint, :] - inv[:, joint, :])
+        out.append(np.max(remainder + np.einsum("kj,kj->k", row_change, torque)))
+    return np.array(out)
 
 
-_LINEAR_RANGES = weakref.WeakKeyDictionary()   # robot -> {(thr_model, points): linear ranges}
+def worst_shift_error(robot, joint: int, points: int = 16) -> float:
+    """rad/s^2: the largest shift_errors over the joint's travel (`points` offsets up to it)."""
+    travel = robot.limits.q_max[joint] - robot.limits.q_min[joint]
+    return float(shift_errors(robot, joint, np.linspace(0, travel, points)[1:]).max())
 
 
-def linear_ranges(robot, thr_model, points: int = 16) -> np.ndarray:
+_LINEAR_RANGES = weakref.WeakKeyDictionary()   # robot -> {thr_model: linear ranges}
+
+
+def linear_ranges(robot, thr_model) -> np.ndarray:
     """The tick's linear_range per joint, rad: LINEAR_RANGE, or the whole span of readings
-    (the travel plus RANGE_MARGIN each side) where shift_error stays within
-    SHIFT_ERROR_FRACTION x thr_model over the travel.  That holds on a joint whose angle enters
-    neither M nor G (a vertical waist, a wrist roll about a symmetric tool), where a stuck or
-    drifting encoder is otherwise never blamed by the model once |D| passes LINEAR_RANGE
-    however large its observer's injection grows, and the joint runs away unisolated."""
-    key = (tuple(np.asarray(thr_model, dtype=float)), points)
+    (the travel plus RANGE_MARGIN each side) where worst_shift_error stays within
+    SHIFT_ERROR_FRACTION x thr_model.  That holds on a joint whose angle enters neither M nor G
+    (a vertical waist, a wrist roll about a symmetric tool), where a stuck or drifting encoder
+    is otherwise never blamed by the model once |D| passes LINEAR_RANGE however large its
+    observer's injection grows, and the joint runs away unisolated."""
+    key = tuple(np.asarray(thr_model, dtype=float))
     known = _LINEAR_RANGES.setdefault(robot, {})
-    if key not in known:           # 30 ms on the ED-7220C: once per robot, not per scenario variant
-        out = np.full(robot.n, LINEAR_RANGE)
+    if key not in known:           # once per robot, not per scenario variant or panel Run
         travel = robot.limits.q_max - robot.limits.q_min
-        for j in range(robot.n):
-            worst = max(shift_error(robot, j, d) for d in np.linspace(0, travel[j], points)[1:])
-            if worst <= SHIFT_ERROR_FRACTION * thr_model[j]:
-                out[j] = travel[j] + 2 * RANGE_MARGIN
-        known[key] = out
+        known[key] = np.array([travel[j] + 2 * RANGE_MARGIN
+                               if worst_shift_error(robot, j) <= SHIFT_ERROR_FRACTION * thr_model[j]
+                               else LINEAR_RANGE for j in range(robot.n)])
     return known[key].copy()
 
 

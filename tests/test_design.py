@@ -128,7 +128,7 @@ def test_the_model_test_blames_at_any_disagreement_only_where_the_shift_is_exact
         expected = [travel[j] + 2 * design.RANGE_MARGIN if j in spanning else design.LINEAR_RANGE for j in range(arm.n)]
         np.testing.assert_array_equal(params.linear_range, expected)
         for j in range(arm.n):
-            worst = max(design.shift_error(arm, j, d) for d in np.linspace(0, travel[j], 16)[1:]) / params.thr_model[j]
+            worst = design.worst_shift_error(arm, j) / params.thr_model[j]
             if name == "ed7220c" and j in spanning:
                 assert worst == 0.0, (name, j)
             elif j in spanning:
