@@ -34,6 +34,11 @@ def campaign_dir() -> Path:
     return _data("campaigns")
 
 
+def campaign_names() -> list[str]:
+    """The built-in fault campaigns' names, sorted."""
+    return sorted(p.stem for p in campaign_dir().glob("*.toml"))
+
+
 def model_roots(generated: Sequence[os.PathLike] = ()) -> list[Path]:
     """Folders holding <robot>/manifest.json, in lookup order."""
     env = [Path(p) for p in os.environ.get(ENV_GENERATED, "").split(os.pathsep) if p]

@@ -34,7 +34,8 @@ def test_compiles_clean_with_strict_c99(tmp_path, source):
     kinds = {line.split()[-2] for line in symbols if len(line.split()) >= 2}
     assert not kinds & {"D", "d", "B", "b", "C"}, "mutable global data"
     undefined = {line.split()[-1] for line in symbols if line.split()[-2] == "U"}
-    libm = {"sin", "cos", "sincos", "exp", "fabs", "fmax", "fmin", "sqrt", "pow", "tanh", "floor"}
+    # no fmax/fmin: export.select_min_max makes CasADi's helpers selects, not libm calls
+    libm = {"sin", "cos", "sincos", "exp", "fabs", "sqrt", "pow", "tanh", "floor"}
     assert {u for u in undefined if not u.startswith("ed7220c_")} <= libm, undefined
 
 

@@ -20,7 +20,7 @@ def add_parser(sub) -> None:
     p = sub.add_parser("campaign", help="randomized fault campaign: runs.parquet, summary.json, report.html")
     from .. import locate
 
-    names = ", ".join(sorted(path.stem for path in locate.campaign_dir().glob("*.toml")))
+    names = ", ".join(locate.campaign_names())
     p.add_argument("spec", help=f"a built-in campaign's name ({names}: campaigns/) or a campaign file, e.g. "
                    "campaigns/ed7220c.toml")
     p.add_argument("--runs", type=int, help="number of runs (default: the file's `runs`)")

@@ -174,7 +174,7 @@ class Campaign:
 
 
 def builtin_names() -> list[str]:
-    return sorted(p.stem for p in locate.campaign_dir().glob("*.toml"))
+    return locate.campaign_names()
 
 
 def resolve(name_or_path) -> Path:
