@@ -308,7 +308,7 @@ _READ = re.compile(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0")
 _WRITE = re.compile(r"if \(res\[(\d+)\]!=0\) res\[\1\]\[")
 
 
-_MIN_MAX = re.compile(r"(casadi_real (casadi_fm(?:ax|in))\(casadi_real x, casadi_real y\) \{\n)"
+_MIN_MAX = re.compile(r"(casadi_real casadi_fm(?:ax|in)\(casadi_real x, casadi_real y\) \{\n)"
                       r"/\* Pre-c99 compatibility \*/\n#if __STDC_VERSION__ < 199901L\n"
                       r"(  return x[<>]y \? x : y;\n)#else\n  return fm(?:ax|in)\(x, y\);\n#endif\n\}\n")
 
@@ -319,7 +319,7 @@ def select_min_max(c_code: str) -> str:
     The select is what the SymPy Max and Min mean here: a NaN in either operand gives y, as the
     if_else(a > b, a, b) written before did, in one instruction (x86 maxsd) instead of two
     masked selects and an add."""
-    out, count = _MIN_MAX.subn(lambda m: m.group(1) + m.group(3) + "}\n", c_code)
+    out, count = _MIN_MAX.subn(lambda m: m.group(1) + m.group(2) + "}\n", c_code)
     if ("casadi_fmax(" in c_code or "casadi_fmin(" in c_code) and not count:
         raise RuntimeError("CasADi's C changed shape: no fmax/fmin helper to rewrite")
     return out
