@@ -17,8 +17,11 @@ draws the decision as a state diagram).  Per joint, in codegen/sensor_ftc.py:
      thr_injection (an acceleration the torque does not explain; model error is common to both
      observers and cancels), both within evidence_window of the detection's start, when the
      baseline is fresh; or, at any time, its |d| exceeds the other's by thr_model, the bound
-     of what model error can make a healthy observer inject, while |D| < linear_range (the
-     observers' model is shifted to first order from the feedback).  Blamed for `persistence`
+     of what model error can make a healthy observer inject: the active encoder (its observer
+     modelled at the feedback, exactly) at any disagreement, the other only while |D| <
+     linear_range and the observers' velocities differ by less than velocity_range (its model
+     is moved from the feedback's to first order in gravity, and takes the feedback's velocity
+     in the Coriolis terms).  Blamed for `persistence`
      consecutive ticks (or invalid) -> latched failed, and the other encoder feeds back.  A
      detection that blames neither is `unisolated`: the active encoder keeps feeding back (what
      the loop does without sensor FTC), no encoder is latched on it and the adaptive estimates

@@ -144,21 +144,27 @@ def isolate(prog: Program, readings: Pair[EncoderReading], residuals: Residuals,
 
     An encoder is blamed only by evidence that a healthy encoder cannot produce (ftc_tick.py's
     docstring): a residual or injection gap beyond its threshold while the baseline is fresh,
-    or a model gap beyond thr_model while |D| is within the linear range.  Suspect (blamed or
+    or a model gap beyond thr_model: for the active encoder at any time, for the other while |D|
+    and the observers' velocity difference are within the linear and velocity ranges.  Suspect (blamed or
     invalid) for `persistence` consecutive ticks -> latched failed."""
     ftc_on = params.sensor_ftc
     # the baseline is the observers' common model mismatch when the detection began; the
     # mismatch moves with the motion, so the comparison with it is trusted only for a while
     fresh = flag(residuals.ticks_detected <= params.evidence_window)
-    # the other observer's model is shifted to first order from the feedback: trusted near it
-    in_linear_range = flag(sp.Abs(residuals.disagreement) < params.linear_range)
+    # the active encoder's observer is modelled at the feedback, exactly, so a healthy one's |d|
+    # stays below thr_model however far the other has gone; the other observer's model is
+    # shifted to first order from the feedback in gravity and takes the feedback's velocity in
+    # the Coriolis terms, so it is trusted only near it
+    primary, backup = memory.encoders
+    near_feedback = (flag(sp.Abs(residuals.disagreement) < params.linear_range)
+                     * flag(sp.Abs(primary.observer.q2 - backup.observer.q2) < params.velocity_range))
 
-    def blame(sign: int, hint: str) -> sp.Expr:
+    def blame(sign: int, active: sp.Expr, hint: str) -> sp.Expr:
         fresh_evidence = fresh * either(flag(sign * residuals.residual_gap > params.thr_residual),
                                         flag(sign * residuals.injection_gap > params.thr_injection))
-        model_evidence = in_linear_range * flag(sign * residuals.model_gap > params.thr_model)
+        model_evidence = either(active, near_feedback) * flag(sign * residuals.model_gap > params.thr_model)
         return prog.let(residuals.detected * either(fresh_evidence, model_evidence), hint)
-    blamed = Pair(blame(1, "bp"), blame(-1, "bb"))
+    blamed = Pair(blame(1, 1 - memory.active, "bp"), blame(-1, memory.active, "bb"))
     unisolated = prog.let(ftc_on * residuals.detected * (1 - blamed.primary) * (1 - blamed.backup), "uni")
 
     def verdict(reading: EncoderReading, blamed_now, encoder) -> Verdict:

@@ -54,6 +54,8 @@ TICK_JOINT_PARAMS = [
     Param("thr_model", "rad/s^2", "blame: |d| of an observer beyond the other's by this much (the model's bound)",
           bounds=POSITIVE),
     Param("linear_range", "rad", "the model test blames only while |D| is below this (first-order model shift)"),
+    Param("velocity_range", "rad/s", "... and while the observers' velocities differ by less than this "
+          "(the Coriolis terms at the feedback's velocity)"),
     Param("range_margin", "rad", "readings outside [q_min - margin, q_max + margin] are invalid ..."),
     Param("range_jump", "rad", "... unless within this of their observer's prediction (the joint is there)"),
     Param("adapt_deadzone", "rad", "rho_hat adapts only while |q_fb - q_d| exceeds this"),

@@ -264,6 +264,50 @@ def linear_ranges(robot, thr_model) -> np.ndarray:
     return known[key].copy()
 
 
+def velocity_errors(robot, joint: int, deltas, samples: int = 64) -> np.ndarray:
+    """rad/s^2, per velocity difference delta: a bound on the error of the non-feeding
+    observer's model when its velocity of `joint` is delta from the feedback's
+    (codegen/ftc_tick.py takes the Coriolis and centrifugal torque b(v) = C(q, v) v at the
+    feedback's velocity), max over configurations and over velocities within qd_max.  b is
+    quadratic in v, so b(v + delta e_j) - b(v) = 2 delta Gamma_j v + delta^2 Gamma_jj, and
+    through row j of M^-1 its size is at most |a_jj| delta^2 + 2 |delta| sum_l |a_jl| qd_max_l,
+    a_jl = (M^-1 Gamma_jl)_j."""
+    qs = configurations(robot, samples)
+    row = np.linalg.inv(robot.mass_matrix(qs))[:, joint, :]
+    unit = np.eye(robot.n)
+    coriolis = lambda v: np.einsum("kil,l->ki", robot.coriolis_matrix(qs, np.broadcast_to(v, qs.shape)), v)
+    own = coriolis(unit[joint])
+    # Gamma_jl = (b(e_j + e_l) - b(e_j) - b(e_l)) / 2 for l != j, and Gamma_jj = b(e_j)
+    gammas = [own if l == joint else (coriolis(unit[joint] + unit[l]) - own - coriolis(unit[l])) / 2
+              for l in range(robot.n)]
+    a = np.abs(np.stack([np.einsum("ki,ki->k", row, gamma) for gamma in gammas], axis=1))
+    linear = 2 * a @ robot.limits.qd_max
+    deltas = np.abs(np.asarray(deltas, dtype=float))
+    return np.max(a[:, joint, None] * deltas**2 + linear[:, None] * deltas, axis=0)
+
+
+_VELOCITY_RANGES = weakref.WeakKeyDictionary()   # robot -> {thr_model: velocity ranges}
+
+
+def velocity_ranges(robot, thr_model) -> np.ndarray:
+    """The tick's velocity_range per joint, rad/s: the largest difference between the two
+    observers' velocities at which velocity_errors stays within SHIFT_ERROR_FRACTION x
+    thr_model (at most MAX_VELOCITY_RANGE).  Beyond it the model test does not blame: a joint
+    running away past a stuck reading at 28 rad/s made the healthy observer's model, taken at
+    the stuck one's velocity, inject more than thr_model (docs/sensor_ftc.md)."""
+    key = tuple(np.asarray(thr_model, dtype=float))
+    known = _VELOCITY_RANGES.setdefault(robot, {})
+    if key not in known:
+        grid = np.geomspace(1e-3, MAX_VELOCITY_RANGE, 2001)
+        ranges = []
+        for j in range(robot.n):
+            within = velocity_errors(robot, j, grid) <= SHIFT_ERROR_FRACTION * thr_model[j]
+            # the error grows with |delta|: the range ends at the first point beyond the budget
+            ranges.append(MAX_VELOCITY_RANGE if within.all() else (grid[np.argmin(within) - 1] if within[0] else 0.0))
+        known[key] = np.array(ranges)
+    return known[key].copy()
+
+
 def observer_gains(robot, f_plus=None) -> tuple[np.ndarray, np.ndarray]:
     """Super-twisting gains lambda = 1.5 sqrt(f+), alpha = 1.1 f+ (Levant's rule, proven to
     converge by Seeber & Horn 2017)."""
@@ -284,8 +328,13 @@ MODEL_FRACTION = 0.3         # |d| gap
 FRICTION_UNCERTAINTY = 0.5
 LINEAR_RANGE = 0.25          # rad: |D| up to which the model test may blame (linear_ranges) ...
 # ... on a joint whose angle moves the model; where the first-order shift stays within this
-# fraction of thr_model over the joint's whole travel, the test may blame at any |D|
+# fraction of thr_model over the joint's whole travel, the test may blame at any |D|; the same
+# fraction bounds the error of taking the Coriolis terms at the feedback's velocity
+# (velocity_ranges)
 SHIFT_ERROR_FRACTION = 0.5
+# rad/s: the velocity_range of a joint whose velocity moves no observer's model (a wrist roll),
+# beyond any velocity a joint reaches (1 rad a tick at 1 kHz)
+MAX_VELOCITY_RANGE = 1e3
 RANGE_MARGIN = 0.2           # rad beyond a joint's range where a reading becomes suspect ...
 # ... and how far from its observer's prediction such a reading may be and still be the
 # joint's true angle: an encoder that followed its joint out of the range (a joint running away
@@ -390,6 +439,7 @@ def tick_params(robot, controller: ControllerParams, threshold=None, observer: s
     params = TickParams(controller, obs_l1=l1, obs_l2=l2, obs_l3=l3, obs_deadband=deadband,
                         thr_residual=residual, thr_disagree=disagree,
                         thr_injection=injection, thr_model=model, linear_range=linear_ranges(robot, model),
+                        velocity_range=velocity_ranges(robot, model),
                         range_margin=full(RANGE_MARGIN), range_jump=full(RANGE_JUMP),
                         adapt_deadzone=full(adaptation_deadzone(q_quantum, noise_std)),
                         super_twisting=observer == "super_twisting")

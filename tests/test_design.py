@@ -135,3 +135,38 @@ def test_the_model_test_blames_at_any_disagreement_only_where_the_shift_is_exact
                 assert worst <= design.SHIFT_ERROR_FRACTION, (name, j)
             else:
                 assert worst >= 1.5, (name, j)                # measured 1.95-32
+
+
+def test_the_model_test_stops_where_the_velocity_difference_moves_the_model():
+    """velocity_range: the observers' velocity difference up to which taking the Coriolis and
+    centrifugal torque at the feedback's velocity errs by at most half of thr_model.  The
+    bound (velocity_errors) must hold for sampled velocities within qd_max, the range must end
+    where the bound crosses the budget, and the wrist roll, whose velocity moves no model term
+    on the ED-7220C, keeps MAX_VELOCITY_RANGE.  Measured: 3.04, 4.21, 6.03 and 16.6 rad/s on the
+    others, above the 1-2 rad/s a stuck encoder's observer can lag a joint within qd_max."""
+    from ftc_core import design
+
+    arm = ftc_core.load("ed7220c")
+    params = design.tick_params(arm, gains_for_bandwidth(arm, 60.0, dt=1e-3))
+    ranges = params.velocity_range
+    assert ranges[4] == design.MAX_VELOCITY_RANGE
+    np.testing.assert_allclose(ranges[:4], [3.04, 4.21, 6.03, 16.6], rtol=0.01)
+    assert np.all(ranges >= 2 * arm.limits.qd_max)
+    qs = design.configurations(arm, 64)
+    inv = np.linalg.inv(arm.mass_matrix(qs))
+    rng = np.random.default_rng(1)
+    bias = lambda v: np.einsum("kil,kl->ki", arm.coriolis_matrix(qs, v), v)
+    for j in range(arm.n):
+        budget = design.SHIFT_ERROR_FRACTION * params.thr_model[j]
+        if j < 4:
+            inside, beyond = design.velocity_errors(arm, j, [ranges[j], ranges[j] * 1.01])
+            assert inside <= budget < beyond, j
+        for delta in (0.5, 3.0, 20.0):
+            bound = design.velocity_errors(arm, j, [delta])[0]
+            for _ in range(8):
+                v = rng.uniform(-1, 1, qs.shape) * arm.limits.qd_max
+                shifted = v.copy()
+                shifted[:, j] += delta
+                error = np.abs(np.einsum("kl,kl->k", inv[:, j, :], bias(shifted) - bias(v))).max()
+                assert error <= bound * (1 + 1e-9) + 1e-12, (j, delta)
+                assert error >= 0.2 * bound or bound == 0, (j, delta)     # not loose: measured 0.37-0.92 of it

@@ -233,6 +233,68 @@ def test_a_healthy_encoder_that_follows_its_joint_out_of_range_is_not_failed(rob
     assert range_only.diag_block("failb")[:, ELBOW].max() == 1
 
 
+def test_a_stuck_primary_the_elbow_runs_away_behind_is_latched_at_any_disagreement(robot, params):
+    """Run 105 of `ftc campaign campaigns/ed7220c.toml --seed 2`: the elbow primary sticks
+    during a waypoint move and the joint runs away from it.  The active encoder's observer is
+    modelled at the feedback, exactly, so the model test may blame it at any disagreement (a
+    healthy one's |d| stays below thr_model); the backup's model, shifted from the feedback,
+    makes its |d| large too, and the stuck primary's exceeds it by thr_model only 0.65-0.79 s
+    after the onset (measured, noise seeds 0-3), when the joint is 1.5-2.2 rad off.  Then the
+    backup feeds back and the joint returns.  Confined to |D| < 0.25 rad, as before, the
+    primary was never latched; without sensor FTC the elbow spins 125 rad."""
+    from ftc_core.campaign import draw, spec
+    from conftest import ROOT
+
+    campaign = spec.load(ROOT / "campaigns" / "ed7220c.toml")
+    run = draw.draw(campaign, 2, 105)
+    assert (run.fault_class, run.joint, run.encoder, run.motion) == ("sensor_stuck", ELBOW, "primary", "waypoints")
+    sense = dict(SENSING, sensor_faults=[SensorFault(ELBOW, "primary", "stuck", run.onset)])
+    for seed in range(4):
+        res = simulate_ftc(robot, run.references, 10.0, params, **dict(sense, seed=seed))
+        assert res.isolation_time(ELBOW, "primary") <= run.onset + 0.9, seed         # measured +0.65-0.79 s
+        assert res.isolation_time(ELBOW, "backup") == np.inf
+        assert np.abs(res.error[:, ELBOW]).max() <= 2.6, seed                         # measured 1.5-2.2 rad
+        assert np.abs(res.error[-500:, ELBOW]).max() <= 0.003, seed                   # back: measured 1.5-1.6 mrad
+    off = simulate_ftc(robot, run.references, 10.0, params.with_(sensor_ftc=False), **sense)
+    assert np.abs(off.error[:, ELBOW]).max() > 100                                    # measured 125 rad
+
+
+def test_the_model_test_blames_the_active_encoder_anywhere_and_the_other_only_near_the_feedback(robot, params):
+    """One tick from a crafted elbow state, long after the detection began (only the model test
+    can blame), one observer injecting 1.5 thr_model more than the other: the active encoder's
+    observer is modelled at the feedback, so it is blamed at any disagreement; the other's model
+    is moved from the feedback's state, so it is blamed only while |D| < linear_range and the
+    observers' velocities differ by less than velocity_range."""
+    from ftc_core.design import MAX_VELOCITY_RANGE
+
+    tick, layout = robot.functions["ftc_tick"], robot.manifest["controller"]["tick"]
+    elbow_index = {e["name"]: e["offset"] + ELBOW for e in layout["state"]}
+    q = np.array([0.0, -0.5, 0.8, 0.3, 0.0])
+
+    def blamed(p, disagreement, active, injecting, velocity_gap=0.0) -> dict:
+        y = np.concatenate([q, q])
+        y[robot.n + ELBOW] -= disagreement
+        s = robot.ftc_tick_init(y)          # both observers at their readings, at rest
+        crafted = {"ndet": 10 * p.evidence_window, "active": active,
+                   "dp" if injecting == "primary" else "db": 1.5 * p.thr_model[ELBOW],
+                   "q2b" if active == 0 else "q2p": velocity_gap}
+        for name, value in crafted.items():
+            s[elbow_index[name]] = value
+        ref = np.concatenate([q, np.zeros(2 * robot.n)])
+        _, s_next, _ = tick(y, ref, s, p.vector(layout["params"]), 1e-3)
+        return {encoder: s_next[elbow_index["cnt" + encoder[0]]] for encoder in ("primary", "backup")}
+
+    assert params.linear_range[ELBOW] == 0.25
+    assert blamed(params, 1.0, 0, "primary") == {"primary": 1, "backup": 0}        # active: at any |D|
+    assert blamed(params, 1.0, 1, "primary") == {"primary": 0, "backup": 0}        # inactive, |D| beyond 0.25
+    assert blamed(params, 0.1, 0, "backup") == {"primary": 0, "backup": 1}         # inactive, near
+    fast = 1.5 * params.velocity_range[ELBOW]
+    assert blamed(params, 0.1, 0, "backup", fast) == {"primary": 0, "backup": 0}   # ... but at another velocity
+    unlimited = params.with_(velocity_range=np.full(robot.n, MAX_VELOCITY_RANGE))
+    assert blamed(unlimited, 0.1, 0, "backup", fast) == {"primary": 0, "backup": 1}
+    assert blamed(params, 1.0, 1, "backup", fast) == {"primary": 0, "backup": 1}   # active backup: anywhere
+
+
 def test_the_observers_dead_band_cuts_the_chatter_in_motion_and_is_closed_at_rest(robot, params):
     """The dead band (design.OBSERVER_DEADBAND_COUNTS, a third of a count) on MOTION: the
     fault-free torque chatter (the campaign's metric: RMS of tau minus its 20 ms moving average)

@@ -198,11 +198,13 @@ def test_a_ur5_wrist_stuck_at_rest_is_isolated_and_not_run_away():
     """Run 139 of `ftc campaign campaigns/ur5.toml`: the wrist 3 primary sticks while its
     reference holds, just before a waypoint move.  The joint creeps off the stuck reading and,
     when the move starts, runs away from it; the stuck observer's injection grows past thr_model
-    only once the encoders are 0.25 rad apart.  The wrist 3's angle barely moves the model
-    (design.linear_ranges), so the model test blames at any disagreement and the stuck primary
-    is latched: over 8 noise seeds at 6.757-6.764 s, the joint at most 0.273 rad off.
-    With the model test confined to 0.25 rad, 4 of the 8 run away (thousands of rad) and the
-    healthy backup is latched failed once its reading leaves the range."""
+    only once the encoders are 0.25 rad apart.  The model test blames the active encoder at any
+    disagreement (its observer is modelled at the feedback, exactly), so the stuck primary is
+    latched: over 8 noise seeds 0.388-0.395 s after the onset, the joint at most 0.273 rad off,
+    and the same with the other observer's test confined to |D| < 0.25 rad (the wrist 3's
+    linear_range spans its readings: its angle barely moves the model).  When the model test
+    stopped at 0.25 rad for both encoders, 4 of the 8 ran away (thousands of rad) and the
+    healthy backup was latched failed once its reading left the range."""
     from ftc_core.campaign import draw, spec
     from ftc_core.design import LINEAR_RANGE, gains_for_bandwidth, tick_params
     from ftc_core.sensor_faults import SensorFault
@@ -217,12 +219,11 @@ def test_a_ur5_wrist_stuck_at_rest_is_isolated_and_not_run_away():
     confined = params.with_(linear_range=np.full(arm.n, LINEAR_RANGE))
     sense = dict(sensor_faults=[SensorFault(5, "primary", "stuck", run.onset)], q_quantum=campaign.q_quantum,
                  noise_std=campaign.noise_std)
-    ran_away = 0
     for seed in range(8):
         res = simulate_ftc(arm, run.references, 10.0, params, seed=seed, **sense)
         assert res.isolation_time(5, "primary") <= run.onset + 0.45               # measured +0.39 s
         assert res.isolation_time(5, "backup") == np.inf
         assert np.abs(res.error[:, 5]).max() <= 0.3                                # measured <= 0.273 rad
-        old = simulate_ftc(arm, run.references, 10.0, confined, seed=seed, **sense)
-        ran_away += np.abs(old.error[:, 5]).max() > 0.5 and old.isolation_time(5, "backup") < np.inf
-    assert ran_away >= 2                                                           # measured 4 of 8
+        if seed < 2:
+            narrow = simulate_ftc(arm, run.references, 10.0, confined, seed=seed, **sense)
+            assert narrow.isolation_time(5, "primary") == res.isolation_time(5, "primary")
