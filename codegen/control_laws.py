@@ -182,11 +182,13 @@ class ControlTick:
 
 
 def control_law(prog: Program, model: RigidBodyModel, q, v, ref, xc, g: Gains, dt, adapt_gate=None,
-                rho_gate=None) -> ControlTick:
+                rho_gate=None, friction_velocity=None) -> ControlTick:
     """The discrete law at (q, v) into `prog`: backstepping torque, saturation, anti-windup,
     adaptation with projection, exact LuGre observer update.  The trig symbols of q are
     assigned here.  adapt_gate, rho_gate: per joint 0/1, 0 holds that joint's f_hat, rho_hat
-    (the firmware tick's conditions); None: adapt everywhere."""
+    (the firmware tick's conditions); None: adapt everywhere.  friction_velocity: the
+    velocity the friction model is evaluated at (the tick's: 0 where its reading says the joint
+    is at rest); None: v."""
     n, joints = model.robot.n, model.robot.joints
     q_d, qd_d, qdd_d = ref[:n, 0], ref[n:2 * n, 0], ref[2 * n:, 0]
     z_hat, f_hat, rho_hat = (xc[e["offset"]:e["offset"] + e["size"], 0]
@@ -199,7 +201,7 @@ def control_law(prog: Program, model: RigidBodyModel, q, v, ref, xc, g: Gains, d
     f_model, z_next = [], []
     name = naming(prog, stribeck="g", rate_coefficient="a", rate="zd", force="fh")
     for i, (joint, zi) in enumerate(zip(joints, joint_states(z_hat, joints))):
-        terms = joint.friction.at(v[i], zi, name)
+        terms = joint.friction.at(v[i] if friction_velocity is None else friction_velocity[i], zi, name)
         f_model.append(terms.force)
         z_next.extend(terms.update(dt))
     friction_model = sp.Matrix(f_model)

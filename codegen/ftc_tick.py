@@ -185,18 +185,26 @@ def run_law(prog: Program, model: RigidBodyModel, inputs: TickInputs, states: li
     reading stuck at rest is off the truth by up to half a count plus its noise, a constant
     error that would wind f_hat up until the joint breaks away with the stuck reading still in
     the loop; a reading that moves keeps f_hat adapting, so actuator faults are compensated
-    down to the fault-free error.  rho_hat holds inside the dead zone |q_fb - q_d| <=
-    adapt_deadzone, an error the encoder cannot resolve, where noise would trade it against
-    f_hat (Peterson and Narendra's bounded-error adaptation)."""
+    down to the fault-free error.  While the feeding reading is unchanged so long, the friction
+    model also takes the joint at rest (velocity 0: the bristles hold their deflection): the
+    reading says it moved less than a count in frozen_ticks, and the friction at the observer's
+    small velocity estimate only pushed a joint whose reading had stuck, the way the stuck
+    reading never shows (an elbow stuck at rest slid away at 0.015 rad/s, 7 rad in 8 s).
+    rho_hat holds inside the dead zone |q_fb - q_d| <= adapt_deadzone, an error the encoder
+    cannot resolve, where noise would trade it against f_hat (Peterson and Narendra's
+    bounded-error adaptation)."""
     n = len(sensing)
     q_fb = sp.Matrix([joint.feedback.q for joint in sensing])
     inside = [flag(sp.Abs(q_fb[i] - inputs.ref[i]) <= params[i].adapt_deadzone) for i in range(n)]
     frozen = [flag(fed[i].ticks_unchanged >= params[i].frozen_ticks) for i in range(n)]
     adapt_gate = sp.Matrix([(1 - joint.isolation.unisolated) * (1 - frozen[i]) for i, joint in enumerate(sensing)])
-    return control_law(prog, model, q_fb, sp.Matrix([joint.feedback.v for joint in sensing]), inputs.ref,
+    v_fb = sp.Matrix([joint.feedback.v for joint in sensing])
+    # bound once: inline, SymPy rewrites |v (1 - frozen)| and the like at every use (+30 ops)
+    at_rest = prog.let_matrix(sp.Matrix([v_fb[i] * (1 - frozen[i]) for i in range(n)]), "vf")
+    return control_law(prog, model, q_fb, v_fb, inputs.ref,
                        law_state(inputs.s, states, control_laws.state_layout(n, state_count(model.robot.joints))),
-                       gains, inputs.dt,
-                       adapt_gate=adapt_gate, rho_gate=sp.Matrix([1 - inside[i] for i in range(n)]))
+                       gains, inputs.dt, adapt_gate=adapt_gate,
+                       rho_gate=sp.Matrix([1 - inside[i] for i in range(n)]), friction_velocity=at_rest)
 
 
 def observer_accelerations(prog: Program, model: RigidBodyModel, law: control_laws.ControlTick,

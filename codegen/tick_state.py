@@ -65,7 +65,8 @@ TICK_FLAG_PARAMS = [
           bounds={"ge": 1}),
     Param("evidence_window", "ticks", "the injection test blames only this long after a detection begins",
           default=100),
-    Param("frozen_ticks", "ticks", "f_hat holds once the feeding reading is unchanged this long", default=50,
+    Param("frozen_ticks", "ticks", "f_hat holds, and the law's friction takes the joint at rest, once the feeding "
+          "reading is unchanged this long", default=50,
           bounds={"ge": 1}),
     Param("baseline_tau", "s", "time constant of the observers' common injection baseline", default=0.02,
           bounds=POSITIVE),

@@ -190,47 +190,52 @@ def test_tick_torque_is_finite_for_any_reading(robot, params):
 def test_a_reading_stuck_at_rest_does_not_wind_f_hat_up(robot, params):
     """A primary stuck while the arm holds still: the frozen reading is off the true angle by
     up to half a count plus its noise, a constant error the loop cannot remove.  Adapting on it
-    winds f_hat up until the joint breaks away with the stuck reading still in the loop; the
-    tick holds f_hat once the feeding reading has not changed for frozen_ticks (50 ms).
-    Measured, seeds 3-7 on every joint: max error 0.05-0.39 mrad on the waist, shoulder and
-    wrist pitch; the wrist roll (seed 3) stops 5.1 mrad off, where it ran away (70 rad)
-    without the hold.  Known gap, asserted as measured: the elbow (seeds 6 and 7) still slides
-    away at 0.015 rad/s, driven by the law's friction compensation at the stuck observer's
-    small velocity, not by f_hat (it stays at 0.18 N m); the application's stop ends it."""
+    winds f_hat up until the joint breaks away with the stuck reading still in the loop, and
+    the law's friction compensation at the stuck observer's small velocity pushes the joint the
+    way the reading never shows.  Once the feeding reading has not changed for frozen_ticks
+    (50 ms) the tick holds f_hat and takes the friction model at rest.  Measured, seeds 3-7 on
+    every joint: max error 0.05-1.14 mrad, |f_hat| <= 0.185 N m.  With neither
+    (frozen_ticks = 10**9) the wrist roll (seed 3) runs away 8.5 rad and the elbow (seed 6)
+    slides 7.1 rad; with the hold alone the elbow slid the same 7 rad."""
     from ftc_core.trajectory import Hold
 
     hold = [Hold(0.0), Hold(-0.5), Hold(0.8), Hold(0.3), Hold(0.0)]
     stuck = lambda joint: [SensorFault(joint, "primary", "stuck", 2.0)]
-    for joint in (0, 1, 3):
-        res = simulate_ftc(robot, hold, 10.0, params, sensor_faults=stuck(joint), **SENSING)
-        assert np.abs(res.error[:, joint]).max() <= 1e-3, joint                 # measured <= 0.39 mrad
-    held = simulate_ftc(robot, hold, 10.0, params, sensor_faults=stuck(4), **SENSING)
-    assert np.abs(held.error[:, 4]).max() <= 1e-2                              # measured 5.1 mrad
-    assert np.abs(held.f_hat[:, 4]).max() <= 0.05                              # measured 0.013 N m
-    unheld = simulate_ftc(robot, hold, 10.0, params.with_(frozen_ticks=10**9), sensor_faults=stuck(4), **SENSING)
-    assert np.abs(unheld.error[:, 4]).max() > 0.5                             # measured 70 rad
-    elbow = simulate_ftc(robot, hold, 10.0, params, sensor_faults=stuck(2), **dict(SENSING, seed=6))
-    assert np.abs(elbow.error[:, 2]).max() > 0.5                              # known gap: measured 7 rad
+    neither = params.with_(frozen_ticks=10**9)
+    for joint, seed in ((0, 3), (1, 3), (3, 3), (4, 3), (2, 6)):
+        res = simulate_ftc(robot, hold, 10.0, params, sensor_faults=stuck(joint), **dict(SENSING, seed=seed))
+        assert np.abs(res.error[:, joint]).max() <= 1.5e-3, joint                # measured <= 1.14 mrad
+        assert np.abs(res.f_hat[:, joint]).max() <= 0.25, joint                  # measured <= 0.185 N m
+        if joint in (2, 4):
+            unheld = simulate_ftc(robot, hold, 10.0, neither, sensor_faults=stuck(joint), **dict(SENSING, seed=seed))
+            assert np.abs(unheld.error[:, joint]).max() > 0.5, joint             # measured 7.1 and 8.5 rad
 
 
 def test_a_healthy_encoder_that_follows_its_joint_out_of_range_is_not_failed(robot, params):
-    """The elbow of the test above (stuck primary at rest, seed 6) slides out of its range: its
-    backup reads the truth there, within range_jump of its observer, so it stays valid and is
-    not latched failed (nothing tells the encoders apart: the disagreement is reported
-    unisolated for the application's stop).  With range_jump 0 the range alone decides, and
-    the healthy backup is latched, as 9 runs of 2000 in the campaign were before."""
-    from ftc_core.trajectory import Hold
+    """Run 1381 of `ftc campaign campaigns/ed7220c_slow.toml`: the elbow primary sticks during a
+    slow sinusoid and the joint runs away behind it, out of its range, before the model test
+    latches the stuck primary (1.9 s after the onset, measured, noise seeds 0-2).  Out there
+    the backup reads the truth, within range_jump of its observer, so it stays valid and is
+    never latched failed; the disagreement is reported unisolated until then, for the
+    application's stop.  With range_jump 0 the range alone decides: the healthy backup is
+    latched (0.58 s after the onset) and the elbow spins 63 rad, as 9 runs of 2000 in the
+    campaign did before range_jump."""
+    from ftc_core.campaign import draw, spec
+    from conftest import ROOT
 
-    hold = [Hold(0.0), Hold(-0.5), Hold(0.8), Hold(0.3), Hold(0.0)]
-    run = lambda p: simulate_ftc(robot, hold, 10.0, p, sensor_faults=[SensorFault(ELBOW, "primary", "stuck", 2.0)],
-                                 **dict(SENSING, seed=6))
-    res = run(params)
+    campaign = spec.load(ROOT / "campaigns" / "ed7220c_slow.toml")
+    run = draw.draw(campaign, 1, 1381)
+    assert (run.fault_class, run.joint, run.encoder, run.motion) == ("sensor_stuck", ELBOW, "primary", "sinusoid")
+    sense = dict(SENSING, sensor_faults=[SensorFault(ELBOW, "primary", "stuck", run.onset)], seed=0)
+    res = simulate_ftc(robot, run.references, 10.0, params, **sense)
     q = res.x[:, ELBOW]
     assert (q.min() < robot.limits.q_min[ELBOW] - 0.2) or (q.max() > robot.limits.q_max[ELBOW] + 0.2)
-    assert res.diag_block("failb")[:, ELBOW].max() == 0
+    assert res.isolation_time(ELBOW, "backup") == np.inf
+    assert res.isolation_time(ELBOW, "primary") <= run.onset + 2.2                  # measured +1.91 s
     assert res.diag_block("unisolated")[:, ELBOW].max() == 1
-    range_only = run(params.with_(range_jump=0.0))
-    assert range_only.diag_block("failb")[:, ELBOW].max() == 1
+    range_only = simulate_ftc(robot, run.references, 10.0, params.with_(range_jump=0.0), **sense)
+    assert range_only.isolation_time(ELBOW, "backup") < np.inf
+    assert np.abs(range_only.error[:, ELBOW]).max() > 10                            # measured 63 rad
 
 
 def test_a_stuck_primary_the_elbow_runs_away_behind_is_latched_at_any_disagreement(robot, params):
