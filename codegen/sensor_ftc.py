@@ -145,8 +145,8 @@ def isolate(prog: Program, readings: Pair[EncoderReading], residuals: Residuals,
     An encoder is blamed only by evidence that a healthy encoder cannot produce (ftc_tick.py's
     docstring): a residual or injection gap beyond its threshold while the baseline is fresh,
     or a model gap beyond thr_model: for the active encoder at any time, for the other while |D|
-    and the observers' velocity difference are within the linear and velocity ranges.  Suspect (blamed or
-    invalid) for `persistence` consecutive ticks -> latched failed."""
+    and the observers' velocity difference are within the linear and velocity ranges.  Suspect
+    (blamed or invalid) for `persistence` consecutive ticks -> latched failed."""
     ftc_on = params.sensor_ftc
     # the baseline is the observers' common model mismatch when the detection began; the
     # mismatch moves with the motion, so the comparison with it is trusted only for a while

@@ -53,7 +53,8 @@ TICK_JOINT_PARAMS = [
           bounds=POSITIVE),
     Param("thr_model", "rad/s^2", "blame: |d| of an observer beyond the other's by this much (the model's bound)",
           bounds=POSITIVE),
-    Param("linear_range", "rad", "the model test blames only while |D| is below this (first-order model shift)"),
+    Param("linear_range", "rad", "the model test blames the inactive encoder only while |D| is below this "
+          "(first-order model shift)"),
     Param("velocity_range", "rad/s", "... and while the observers' velocities differ by less than this "
           "(the Coriolis terms at the feedback's velocity)"),
     Param("range_margin", "rad", "readings outside [q_min - margin, q_max + margin] are invalid ..."),

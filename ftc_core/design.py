@@ -251,9 +251,10 @@ def linear_ranges(robot, thr_model) -> np.ndarray:
     """The tick's linear_range per joint, rad: LINEAR_RANGE, or the whole span of readings
     (the travel plus RANGE_MARGIN each side) where worst_shift_error stays within
     SHIFT_ERROR_FRACTION x thr_model.  That holds on a joint whose angle enters neither M nor G
-    (a vertical waist, a wrist roll about a symmetric tool), where a stuck or drifting encoder
-    is otherwise never blamed by the model once |D| passes LINEAR_RANGE however large its
-    observer's injection grows, and the joint runs away unisolated."""
+    (a vertical waist, a wrist roll about a symmetric tool), where a stuck or drifting inactive
+    encoder is otherwise never blamed by the model once |D| passes LINEAR_RANGE however large
+    its observer's injection grows (the active encoder is blamed at any |D|: its observer is
+    modelled at the feedback)."""
     key = tuple(np.asarray(thr_model, dtype=float))
     known = _LINEAR_RANGES.setdefault(robot, {})
     if key not in known:           # once per robot, not per scenario variant or panel Run
@@ -326,7 +327,7 @@ MODEL_FRACTION = 0.3         # |d| gap
 # light joint, the ED-7220C's wrists, friction error is most of the model error: 0.5 Fs / M is
 # 21 rad/s^2 on the wrist roll, above 8 % of f+).
 FRICTION_UNCERTAINTY = 0.5
-LINEAR_RANGE = 0.25          # rad: |D| up to which the model test may blame (linear_ranges) ...
+LINEAR_RANGE = 0.25          # rad: |D| up to which the model test may blame the inactive encoder ...
 # ... on a joint whose angle moves the model; where the first-order shift stays within this
 # fraction of thr_model over the joint's whole travel, the test may blame at any |D|; the same
 # fraction bounds the error of taking the Coriolis terms at the feedback's velocity
