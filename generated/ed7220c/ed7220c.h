@@ -79,7 +79,7 @@
 #define ED7220C_PT_THR_DISAGREE 78  /* 5 x rad: detection: |y_primary - y_backup| beyond this */
 #define ED7220C_PT_THR_INJECTION 83  /* 5 x rad/s^2: blame: |d - baseline| of an observer beyond the other's by this much */
 #define ED7220C_PT_THR_MODEL 88  /* 5 x rad/s^2: blame: |d| of an observer beyond the other's by this much (the model's bound) */
-#define ED7220C_PT_LINEAR_RANGE 93  /* 5 x rad: the model test blames only while |D| is below this (first-order model shift) */
+#define ED7220C_PT_LINEAR_RANGE 93  /* 5 x rad: the model test blames the inactive encoder only while |D| is below this (first-order model shift) */
 #define ED7220C_PT_VELOCITY_RANGE 98  /* 5 x rad/s: ... and while the observers' velocities differ by less than this (the Coriolis terms at the feedback's velocity) */
 #define ED7220C_PT_RANGE_MARGIN 103  /* 5 x rad: readings outside [q_min - margin, q_max + margin] are invalid ... */
 #define ED7220C_PT_RANGE_JUMP 108  /* 5 x rad: ... unless within this of their observer's prediction (the joint is there) */

@@ -79,7 +79,7 @@
 #define UR5_PT_THR_DISAGREE 93  /* 6 x rad: detection: |y_primary - y_backup| beyond this */
 #define UR5_PT_THR_INJECTION 99  /* 6 x rad/s^2: blame: |d - baseline| of an observer beyond the other's by this much */
 #define UR5_PT_THR_MODEL 105  /* 6 x rad/s^2: blame: |d| of an observer beyond the other's by this much (the model's bound) */
-#define UR5_PT_LINEAR_RANGE 111  /* 6 x rad: the model test blames only while |D| is below this (first-order model shift) */
+#define UR5_PT_LINEAR_RANGE 111  /* 6 x rad: the model test blames the inactive encoder only while |D| is below this (first-order model shift) */
 #define UR5_PT_VELOCITY_RANGE 117  /* 6 x rad/s: ... and while the observers' velocities differ by less than this (the Coriolis terms at the feedback's velocity) */
 #define UR5_PT_RANGE_MARGIN 123  /* 6 x rad: readings outside [q_min - margin, q_max + margin] are invalid ... */
 #define UR5_PT_RANGE_JUMP 129  /* 6 x rad: ... unless within this of their observer's prediction (the joint is there) */
