@@ -5,7 +5,9 @@ defaults: controller gains 60 rad/s, linear observers at 80 rad/s, thresholds de
 encoders (detection 1.7 mrad, docs/sensor_ftc.md), 5 blamed ticks to latch an encoder."""
 import numpy as np
 import pytest
+from conftest import ROOT
 
+from ftc_core.campaign import draw, spec
 from ftc_core.design import gains_for_bandwidth, tick_params
 from ftc_core.sensor_faults import SensorFault
 from ftc_core.simulate import simulate_ftc
@@ -26,6 +28,11 @@ def params(robot):
 @pytest.fixture(scope="module")
 def fault_free(robot, params):
     return simulate_ftc(robot, MOTION, 10.0, params, **SENSING)
+
+
+def _campaign_run(file: str, seed: int, index: int):
+    """Run `index` of `ftc campaign campaigns/<file> --seed <seed>` as drawn (its fault and references)."""
+    return draw.draw(spec.load(ROOT / "campaigns" / file), seed, index)
 
 
 def _alarms(res) -> float:
@@ -220,11 +227,7 @@ def test_a_healthy_encoder_that_follows_its_joint_out_of_range_is_not_failed(rob
     application's stop.  With range_jump 0 the range alone decides: the healthy backup is
     latched (0.58 s after the onset) and the elbow spins 63 rad, as 9 runs of 2000 in the
     campaign did before range_jump."""
-    from ftc_core.campaign import draw, spec
-    from conftest import ROOT
-
-    campaign = spec.load(ROOT / "campaigns" / "ed7220c_slow.toml")
-    run = draw.draw(campaign, 1, 1381)
+    run = _campaign_run("ed7220c_slow.toml", 1, 1381)
     assert (run.fault_class, run.joint, run.encoder, run.motion) == ("sensor_stuck", ELBOW, "primary", "sinusoid")
     sense = dict(SENSING, sensor_faults=[SensorFault(ELBOW, "primary", "stuck", run.onset)], seed=0)
     res = simulate_ftc(robot, run.references, 10.0, params, **sense)
@@ -247,11 +250,7 @@ def test_a_stuck_primary_the_elbow_runs_away_behind_is_latched_at_any_disagreeme
     after the onset (measured, noise seeds 0-3), when the joint is 1.5-2.2 rad off.  Then the
     backup feeds back and the joint returns.  Confined to |D| < 0.25 rad, as before, the
     primary was never latched; without sensor FTC the elbow spins 125 rad."""
-    from ftc_core.campaign import draw, spec
-    from conftest import ROOT
-
-    campaign = spec.load(ROOT / "campaigns" / "ed7220c.toml")
-    run = draw.draw(campaign, 2, 105)
+    run = _campaign_run("ed7220c.toml", 2, 105)
     assert (run.fault_class, run.joint, run.encoder, run.motion) == ("sensor_stuck", ELBOW, "primary", "waypoints")
     sense = dict(SENSING, sensor_faults=[SensorFault(ELBOW, "primary", "stuck", run.onset)])
     for seed in range(4):
