@@ -23,8 +23,7 @@ def select(c, a, b) -> sp.Expr:
 
 
 def either(*flags) -> sp.Expr:
-    """The 0/1 or of 0/1 flags: 1 - prod(1 - f)."""
-    out = sp.Integer(1)
-    for f in flags:
-        out *= 1 - f
-    return 1 - out
+    """The 0/1 or of 0/1 flags: their Max, which the C writes as selects (export.select_min_max);
+    the product form 1 - prod(1 - f) gives the same values at 2-3 more operations per flag (the
+    Panda's tick 11,958 -> 11,731 instructions)."""
+    return sp.Max(*flags)
