@@ -15,8 +15,8 @@ draws the decision as a state diagram).  Per joint, in codegen/sensor_ftc.py:
      healthy encoder cannot produce: its |R| exceeds the other's by thr_residual (a reading that
      moved in a way no motion explains) or its |d - baseline| exceeds the other's by
      thr_injection (an acceleration the torque does not explain; model error is common to both
-     observers and cancels), both within evidence_window of the detection's start, when the
-     baseline is fresh; or, at any time, its |d| exceeds the other's by thr_model, the bound
+     observers and cancels), both while the detection is young (its age, which falls back only
+     while the encoders agree, within evidence_window), when the baseline is fresh; or, at any time, its |d| exceeds the other's by thr_model, the bound
      of what model error can make a healthy observer inject: the active encoder (its observer
      modelled at the feedback, exactly) at any disagreement, the other only while |D| <
      linear_range and the observers' velocities differ by less than velocity_range (its model
@@ -271,7 +271,7 @@ def advance(prog: Program, memory: JointMemory, sensing: JointSensing, fed: FedR
     baseline = memory.baseline + (1 - sensing.residuals.detected) * (params.dt / params.baseline_tau) * (
         mean_d - memory.baseline)
     return JointMemory(encoders, z_other_next, fed.y, fed.ticks_unchanged, baseline,
-                       sensing.residuals.ticks_detected, isolation.active)
+                       sensing.residuals.detection_age, isolation.active)
 
 
 def _reseed(prog: Program, advanced: Pair[ObserverState], isolation) -> Pair[ObserverState]:

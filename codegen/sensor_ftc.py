@@ -33,7 +33,7 @@ class Residuals:
     """The joint's disagreement, its detection and the blame tests' gaps (primary minus backup)."""
     disagreement: sp.Expr     # D = y_primary - y_backup
     detected: sp.Expr         # 0/1, |D| beyond thr_disagree (hysteresis), both valid, neither failed
-    ticks_detected: sp.Expr   # ticks the detection has lasted, 0 without one
+    detection_age: sp.Expr    # ticks: up one per detected tick, down one per agreeing tick (ndet)
     residual_gap: sp.Expr     # |R_p| - |R_b|
     injection_gap: sp.Expr    # |d_p - baseline| - |d_b - baseline|
     model_gap: sp.Expr        # |d_p| - |d_b|
@@ -125,16 +125,23 @@ def form_residuals(prog: Program, readings: Pair[EncoderReading], memory: JointM
     both_valid = readings.primary.valid * readings.backup.valid
     healthy_pair = (1 - primary.failed) * (1 - backup.failed)
     disagreement = prog.let(readings.primary.y - readings.backup.y, "D")
-    # a detection begins at thr_disagree and lasts while |D| > thr_disagree / 2 (no flicker)
-    lasting = flag(memory.ticks_detected > sp.Rational(1, 2))
+    # a detection begins at thr_disagree and lasts while |D| > thr_disagree / 2 (no flicker); it
+    # begins at thr_disagree / 2 too while an earlier one's age (below) has not run out
+    lasting = flag(memory.detection_age > sp.Rational(1, 2))
     over = flag(sp.Abs(disagreement) > params.thr_disagree * (1 - lasting / 2))
     detected = prog.let(over * both_valid * healthy_pair, "det")
-    ticks_detected = prog.let(detected * (memory.ticks_detected + 1), "nd")
+    # the age rises one per detected tick and falls one per tick of agreement, within
+    # [0, 2 evidence_window], instead of restarting: the baseline is held while detected, so a
+    # detection that ends for a few ticks (a stuck reading the joint sweeps through) and begins
+    # again must not find it fresh.  After a long detection the tests against it are trusted
+    # again once the encoders have agreed for evidence_window ticks (5 baseline time constants)
+    detection_age = prog.let(sp.Min(sp.Max(memory.detection_age + 2 * detected - 1, 0),
+                                    2 * params.evidence_window), "nd")
     deviation = per_encoder(lambda encoder: sp.Abs(encoder.observer.d - memory.baseline), memory.encoders)
     residual_gap = prog.let(sp.Abs(readings.primary.residual) - sp.Abs(readings.backup.residual), "rg")
     injection_gap = prog.let(deviation.primary - deviation.backup, "ig")
     model_gap = prog.let(sp.Abs(primary.observer.d) - sp.Abs(backup.observer.d), "mg")
-    return Residuals(disagreement, detected, ticks_detected, residual_gap, injection_gap, model_gap)
+    return Residuals(disagreement, detected, detection_age, residual_gap, injection_gap, model_gap)
 
 
 def isolate(prog: Program, readings: Pair[EncoderReading], residuals: Residuals, memory: JointMemory,
@@ -150,7 +157,7 @@ def isolate(prog: Program, readings: Pair[EncoderReading], residuals: Residuals,
     ftc_on = params.sensor_ftc
     # the baseline is the observers' common model mismatch when the detection began; the
     # mismatch moves with the motion, so the comparison with it is trusted only for a while
-    fresh = flag(residuals.ticks_detected <= params.evidence_window)
+    fresh = flag(residuals.detection_age <= params.evidence_window)
     # the active encoder's observer is modelled at the feedback, exactly, so a healthy one's |d|
     # stays below thr_model however far the other has gone; the other observer's model is
     # shifted to first order from the feedback in gravity and takes the feedback's velocity in

@@ -64,8 +64,8 @@ TICK_JOINT_PARAMS = [
 TICK_FLAG_PARAMS = [
     Param("persistence", "ticks", "consecutive blamed ticks before an encoder is latched failed", default=5,
           bounds={"ge": 1}),
-    Param("evidence_window", "ticks", "the injection test blames only this long after a detection begins",
-          default=100),
+    Param("evidence_window", "ticks", "the residual and injection tests blame only while the detection's age "
+          "(up one per detected tick, down one per agreeing tick) is within this", default=100),
     Param("frozen_ticks", "ticks", "f_hat holds, and the law's friction takes the joint at rest, once the feeding "
           "reading is unchanged this long", default=50,
           bounds={"ge": 1}),
@@ -107,13 +107,13 @@ class JointMemory:
     y_fed: sp.Expr            # the last valid reading fed back
     ticks_unchanged: sp.Expr  # ticks it has not changed (nfrozen)
     baseline: sp.Expr         # the observers' common injection baseline (base)
-    ticks_detected: sp.Expr   # ticks the current detection has lasted (ndet)
+    detection_age: sp.Expr    # ticks: up one per detected tick, down one per agreeing tick (ndet)
     active: sp.Expr           # 0/1: 1 the backup is the active encoder
 
 
 # JointMemory's fields (but encoders) -> the layout's names; EncoderMemory's -> their stems
 JOINT_NAMES = {"z_other": "z_other", "y_fed": "y_fed", "ticks_unchanged": "nfrozen", "baseline": "base",
-               "ticks_detected": "ndet", "active": "active"}
+               "detection_age": "ndet", "active": "active"}
 FRICTION_FIELDS = ("z_other",)     # layout names whose entries are per friction state, not per joint
 OBSERVER_STEMS = ("q1", "q2", "d")
 ENCODER_STEMS = ("cnt", "fail", "tfail")

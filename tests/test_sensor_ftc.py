@@ -263,6 +263,26 @@ def test_a_stuck_primary_the_elbow_runs_away_behind_is_latched_at_any_disagreeme
     assert np.abs(off.error[:, ELBOW]).max() > 100                                    # measured 125 rad
 
 
+def _one_tick(robot, p, joint: int, disagreement: float, crafted: dict) -> dict:
+    """One tick from a crafted state: both encoders read CRAFTED_Q but the joint's backup, which
+    reads `disagreement` less; the observers start at their readings, at rest
+    (ftc_tick_init), with the joint's `crafted` state entries set.  Gives the joint's entries of
+    s_next by name."""
+    tick, layout = robot.functions["ftc_tick"], robot.manifest["controller"]["tick"]
+    index = {e["name"]: e["offset"] + joint for e in layout["state"] if e["size"] > joint}
+    y = np.concatenate([CRAFTED_Q, CRAFTED_Q])
+    y[robot.n + joint] -= disagreement
+    s = robot.ftc_tick_init(y)
+    for name, value in crafted.items():
+        s[index[name]] = value
+    ref = np.concatenate([CRAFTED_Q, np.zeros(2 * robot.n)])
+    _, s_next, _ = tick(y, ref, s, p.vector(layout["params"]), 1e-3)
+    return {name: s_next[i] for name, i in index.items()}
+
+
+CRAFTED_Q = np.array([0.0, -0.5, 0.8, 0.3, 0.0])
+
+
 def test_the_model_test_blames_the_active_encoder_anywhere_and_the_other_only_near_the_feedback(robot, params):
     """One tick from a crafted elbow state, long after the detection began (only the model test
     can blame), one observer injecting 1.5 thr_model more than the other: the active encoder's
@@ -271,22 +291,12 @@ def test_the_model_test_blames_the_active_encoder_anywhere_and_the_other_only_ne
     observers' velocities differ by less than velocity_range."""
     from ftc_core.design import MAX_VELOCITY_RANGE
 
-    tick, layout = robot.functions["ftc_tick"], robot.manifest["controller"]["tick"]
-    elbow_index = {e["name"]: e["offset"] + ELBOW for e in layout["state"]}
-    q = np.array([0.0, -0.5, 0.8, 0.3, 0.0])
-
     def blamed(p, disagreement, active, injecting, velocity_gap=0.0) -> dict:
-        y = np.concatenate([q, q])
-        y[robot.n + ELBOW] -= disagreement
-        s = robot.ftc_tick_init(y)          # both observers at their readings, at rest
-        crafted = {"ndet": 10 * p.evidence_window, "active": active,
+        crafted = {"ndet": 2 * p.evidence_window, "active": active,
                    "dp" if injecting == "primary" else "db": 1.5 * p.thr_model[ELBOW],
                    "q2b" if active == 0 else "q2p": velocity_gap}
-        for name, value in crafted.items():
-            s[elbow_index[name]] = value
-        ref = np.concatenate([q, np.zeros(2 * robot.n)])
-        _, s_next, _ = tick(y, ref, s, p.vector(layout["params"]), 1e-3)
-        return {encoder: s_next[elbow_index["cnt" + encoder[0]]] for encoder in ("primary", "backup")}
+        s_next = _one_tick(robot, p, ELBOW, disagreement, crafted)
+        return {encoder: s_next["cnt" + encoder[0]] for encoder in ("primary", "backup")}
 
     assert params.linear_range[ELBOW] == 0.25
     assert blamed(params, 1.0, 0, "primary") == {"primary": 1, "backup": 0}        # active: at any |D|
@@ -297,6 +307,56 @@ def test_the_model_test_blames_the_active_encoder_anywhere_and_the_other_only_ne
     unlimited = params.with_(velocity_range=np.full(robot.n, MAX_VELOCITY_RANGE))
     assert blamed(unlimited, 0.1, 0, "backup", fast) == {"primary": 0, "backup": 1}
     assert blamed(params, 1.0, 1, "backup", fast) == {"primary": 0, "backup": 1}   # active backup: anywhere
+
+
+def test_the_detection_age_falls_back_only_while_the_encoders_agree(robot, params):
+    """One tick from a crafted elbow state, the primary's observer injecting 1.5 thr_injection
+    beyond the baseline (below thr_model, so only the injection test can blame).  The detection's
+    age rises one per detected tick and falls one per agreeing tick, within [0, 2 W]
+    (W = evidence_window), and the injection test blames only while the age is within W: a
+    new or young detection blames the primary; one that begins again a few ticks after a long
+    one ended (age 2 W - 3) does not, since the baseline, held through the long detection, has
+    not been low-passed again."""
+    window = params.evidence_window
+    injection = {"dp": 1.5 * params.thr_injection[ELBOW]}
+    assert 1.5 * params.thr_injection[ELBOW] < params.thr_model[ELBOW]
+    apart = 10 * params.thr_disagree[ELBOW]
+
+    def after(age, disagreement):
+        s_next = _one_tick(robot, params, ELBOW, disagreement, dict(injection, ndet=age))
+        return s_next["ndet"], s_next["cntp"]
+
+    assert after(0, apart) == (1, 1)                       # a new detection: the baseline is fresh
+    assert after(window // 2, apart) == (window // 2 + 1, 1)
+    assert after(2 * window - 3, apart) == (2 * window - 2, 0)     # begun again after a long one
+    assert after(2 * window, apart) == (2 * window, 0)     # the age stops at 2 W
+    assert after(2 * window - 3, 0.0) == (2 * window - 4, 0)       # agreeing: the age falls one
+    assert after(0, 0.0) == (0, 0)
+
+
+def test_a_stuck_backup_the_joint_sweeps_through_does_not_get_the_healthy_primary_latched(robot, params):
+    """Run 1650 of `ftc campaign campaigns/ed7220c_model_error.toml --seed 2`: the wrist roll's
+    backup sticks during a waypoint move, the plant's wrist-roll friction 54 % of the model's.
+    The detection lasts 3 s while the moves reverse the friction both observers miss, so the
+    baseline held since it began goes stale (the primary's d moves from -15.9 to +16.4
+    rad/s^2).  Then the joint sweeps back through the stuck angle, |D| is below
+    thr_disagree / 2 for two ticks, and the detection begins again.  Its age used to restart at
+    0, so the stale baseline counted as fresh: the injection test blamed the healthy primary
+    (latched at 8.43 s) and the wrist roll spun 96 rad on the stuck backup; seed 4 run 271 did
+    the same (177 rad).  Now the age falls two ticks and stays beyond evidence_window: the
+    primary keeps feeding back, the disagreement is reported unisolated, and the joint stays
+    within 10 mrad of its reference (measured 8.1-8.7 mrad, noise seeds 0-3)."""
+    wrist_roll = 4
+    run = _campaign_run("ed7220c_model_error.toml", 2, 1650)
+    assert (run.fault_class, run.joint, run.encoder, run.motion) == ("sensor_stuck", wrist_roll, "backup", "waypoints")
+    scale = np.concatenate([run.mass_scale, run.inertia_scale, run.friction_scale])
+    for seed in range(4):
+        res = simulate_ftc(robot, run.references, 10.0, params, plant_scale=scale,
+                           sensor_faults=[SensorFault(wrist_roll, "backup", "stuck", run.onset)],
+                           **dict(SENSING, seed=seed))
+        assert res.isolation_time(wrist_roll, "primary") == np.inf
+        assert np.abs(res.error[:, wrist_roll]).max() <= 0.01
+        assert res.diag_block("unisolated")[:, wrist_roll].max() == 1
 
 
 def test_the_observers_dead_band_cuts_the_chatter_in_motion_and_is_closed_at_rest(robot, params):
