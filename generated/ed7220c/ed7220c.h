@@ -85,7 +85,7 @@
 #define ED7220C_PT_RANGE_JUMP 108  /* 5 x rad: ... unless within this of their observer's prediction (the joint is there) */
 #define ED7220C_PT_ADAPT_DEADZONE 113  /* 5 x rad: rho_hat adapts only while |q_fb - q_d| exceeds this */
 #define ED7220C_PT_PERSISTENCE 118  /* 1 x ticks: consecutive blamed ticks before an encoder is latched failed */
-#define ED7220C_PT_EVIDENCE_WINDOW 119  /* 1 x ticks: the injection test blames only this long after a detection begins */
+#define ED7220C_PT_EVIDENCE_WINDOW 119  /* 1 x ticks: the residual and injection tests blame only while the detection's age (up one per detected tick, down one per agreeing tick) is within this */
 #define ED7220C_PT_FROZEN_TICKS 120  /* 1 x ticks: f_hat holds, and the law's friction takes the joint at rest, once the feeding reading is unchanged this long */
 #define ED7220C_PT_BASELINE_TAU 121  /* 1 x s: time constant of the observers' common injection baseline */
 #define ED7220C_PT_SUPER_TWISTING 122  /* 1 x 0/1: observer: 1 the paper's super-twisting, 0 the linear extended-state */

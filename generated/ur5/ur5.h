@@ -85,7 +85,7 @@
 #define UR5_PT_RANGE_JUMP 129  /* 6 x rad: ... unless within this of their observer's prediction (the joint is there) */
 #define UR5_PT_ADAPT_DEADZONE 135  /* 6 x rad: rho_hat adapts only while |q_fb - q_d| exceeds this */
 #define UR5_PT_PERSISTENCE 141  /* 1 x ticks: consecutive blamed ticks before an encoder is latched failed */
-#define UR5_PT_EVIDENCE_WINDOW 142  /* 1 x ticks: the injection test blames only this long after a detection begins */
+#define UR5_PT_EVIDENCE_WINDOW 142  /* 1 x ticks: the residual and injection tests blame only while the detection's age (up one per detected tick, down one per agreeing tick) is within this */
 #define UR5_PT_FROZEN_TICKS 143  /* 1 x ticks: f_hat holds, and the law's friction takes the joint at rest, once the feeding reading is unchanged this long */
 #define UR5_PT_BASELINE_TAU 144  /* 1 x s: time constant of the observers' common injection baseline */
 #define UR5_PT_SUPER_TWISTING 145  /* 1 x 0/1: observer: 1 the paper's super-twisting, 0 the linear extended-state */
