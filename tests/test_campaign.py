@@ -300,6 +300,29 @@ def test_continuing_the_fault_free_twin_from_the_onset_is_the_whole_run(robot):
                      start=(twin, k), **kw)
 
 
+def test_a_run_that_turns_non_finite_after_the_onset_counts_as_diverged():
+    """metrics.diverged reduces the true error over two parts, the fault-free twin's ticks before
+    the onset and the run's own after it; a NaN in the second is a divergence.  With Python's
+    max over the parts' maxima a finite first part hid it: in `ftc campaign campaigns/ur5.toml
+    --seed 5`, the FTC-off twin of run 183 (a stuck elbow primary) blew up and counted as not
+    diverged, so the run with FTC, 0.73 rad off, counted as diverging only with FTC."""
+    from ftc_core.campaign import metrics
+
+    class Parts:                      # what diverged reads of a Trace: parts("e", twin)
+        def __init__(self, *parts):
+            self.pieces = [np.array(p, dtype=float) for p in parts]
+
+        def parts(self, name, twin):
+            return self.pieces
+
+    before = [[0.0, 1e-3], [0.0, -1e-3]]
+    assert metrics.diverged(Parts(before, [[0.01, np.nan], [0.0, 0.0]]), None, 0.5) is True
+    assert metrics.diverged(Parts(before, [[0.01, np.inf], [0.0, 0.0]]), None, 0.5) is True
+    assert metrics.diverged(Parts(before, [[0.01, 0.4], [0.0, -0.2]]), None, 0.5) is False
+    assert metrics.diverged(Parts(before, [[0.01, 0.4], [0.0, -0.6]]), None, 0.5) is True
+    assert metrics.diverged(Parts([[np.nan, 0.0]]), None, 0.5) is True
+
+
 def test_the_campaigns_variants_equal_whole_runs(robot, tmp_path):
     """execute._loop: each faulty variant from the onset in the thread's reused arrays equals
     simulate_ftc's whole run from tick 0 (a sensor fault and its FTC-off twin, an actuator fault)."""

@@ -197,7 +197,8 @@ def _first_stretch(flag: np.ndarray, length: int) -> int | None:
 def diverged(trace: Trace | None, ff: Trace, bound: float) -> bool | None:
     if trace is None:
         return None
-    worst = max(np.abs(e).max() for e in trace.parts("e", ff))     # NaN if a value is NaN
+    # np.max, not max(): Python's max keeps a finite first part over a NaN second one
+    worst = np.max([np.abs(e).max() for e in trace.parts("e", ff)])     # NaN if a value is NaN
     return bool(not np.isfinite(worst) or worst > bound)
 
 
