@@ -70,7 +70,7 @@
 #define ED7220C_DT_E2 (11 * ED7220C_NQ)  /* diagnostics offset of e2 */
 #define ED7220C_DT_TAU_DEMAND (12 * ED7220C_NQ)  /* diagnostics offset of tau_demand */
 #define ED7220C_DT_SATURATED (13 * ED7220C_NQ)  /* diagnostics offset of saturated */
-#define ED7220C_NPT 134  /* ftc_tick parameters: the controller's, then: */
+#define ED7220C_NPT 124  /* ftc_tick parameters: the controller's, then: */
 #define ED7220C_PT_OBS_L1 53  /* 5 x 1/s: observer position gain l1 (super-twisting: lambda, rad^0.5/s) */
 #define ED7220C_PT_OBS_L2 58  /* 5 x 1/s^2: observer velocity gain l2 (super-twisting: alpha, rad/s^2) */
 #define ED7220C_PT_OBS_L3 63  /* 5 x 1/s^3: observer disturbance gain l3 (0 for the super-twisting observer) */
@@ -81,17 +81,15 @@
 #define ED7220C_PT_THR_MODEL 88  /* 5 x rad/s^2: blame: |d| of an observer beyond the other's by this much (the model's bound) */
 #define ED7220C_PT_LINEAR_RANGE 93  /* 5 x rad: the model test blames the inactive encoder only while |D| is below this (first-order model shift) */
 #define ED7220C_PT_VELOCITY_RANGE 98  /* 5 x rad/s: ... and while the observers' velocities differ by less than this (the Coriolis terms at the feedback's velocity) */
-#define ED7220C_PT_INJECTION_RANGE 103  /* 5 x rad: the injection test blames the inactive encoder only while |D| is below this */
-#define ED7220C_PT_INJECTION_VELOCITY_RANGE 108  /* 5 x rad/s: ... and while the observers' velocities differ by less than this */
-#define ED7220C_PT_RANGE_MARGIN 113  /* 5 x rad: readings outside [q_min - margin, q_max + margin] are invalid ... */
-#define ED7220C_PT_RANGE_JUMP 118  /* 5 x rad: ... unless within this of their observer's prediction (the joint is there) */
-#define ED7220C_PT_ADAPT_DEADZONE 123  /* 5 x rad: rho_hat adapts only while |q_fb - q_d| exceeds this */
-#define ED7220C_PT_PERSISTENCE 128  /* 1 x ticks: consecutive blamed ticks before an encoder is latched failed */
-#define ED7220C_PT_EVIDENCE_WINDOW 129  /* 1 x ticks: the residual and injection tests blame only while the detection's age (up one per detected tick, 1/64 while no reference moves; down one per agreeing tick) is within this */
-#define ED7220C_PT_FROZEN_TICKS 130  /* 1 x ticks: f_hat holds, and the law's friction takes the joint at rest, once the feeding reading is unchanged this long */
-#define ED7220C_PT_BASELINE_TAU 131  /* 1 x s: time constant of the observers' common injection baseline */
-#define ED7220C_PT_SUPER_TWISTING 132  /* 1 x 0/1: observer: 1 the paper's super-twisting, 0 the linear extended-state */
-#define ED7220C_PT_SENSOR_FTC 133  /* 1 x 0/1: isolation and switching on (off: the primary always feeds back) */
+#define ED7220C_PT_RANGE_MARGIN 103  /* 5 x rad: readings outside [q_min - margin, q_max + margin] are invalid ... */
+#define ED7220C_PT_RANGE_JUMP 108  /* 5 x rad: ... unless within this of their observer's prediction (the joint is there) */
+#define ED7220C_PT_ADAPT_DEADZONE 113  /* 5 x rad: rho_hat adapts only while |q_fb - q_d| exceeds this */
+#define ED7220C_PT_PERSISTENCE 118  /* 1 x ticks: consecutive blamed ticks before an encoder is latched failed */
+#define ED7220C_PT_EVIDENCE_WINDOW 119  /* 1 x ticks: the residual and injection tests blame only while the detection's age (up one per detected tick, down one per agreeing tick) is within this */
+#define ED7220C_PT_FROZEN_TICKS 120  /* 1 x ticks: f_hat holds, and the law's friction takes the joint at rest, once the feeding reading is unchanged this long */
+#define ED7220C_PT_BASELINE_TAU 121  /* 1 x s: time constant of the observers' common injection baseline */
+#define ED7220C_PT_SUPER_TWISTING 122  /* 1 x 0/1: observer: 1 the paper's super-twisting, 0 the linear extended-state */
+#define ED7220C_PT_SENSOR_FTC 123  /* 1 x 0/1: isolation and switching on (off: the primary always feeds back) */
 /* work sizes large enough for every function of this file */
 #define ED7220C_SZ_ARG_MAX 6
 #define ED7220C_SZ_RES_MAX 3

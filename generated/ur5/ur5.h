@@ -70,7 +70,7 @@
 #define UR5_DT_E2 (11 * UR5_NQ)  /* diagnostics offset of e2 */
 #define UR5_DT_TAU_DEMAND (12 * UR5_NQ)  /* diagnostics offset of tau_demand */
 #define UR5_DT_SATURATED (13 * UR5_NQ)  /* diagnostics offset of saturated */
-#define UR5_NPT 159  /* ftc_tick parameters: the controller's, then: */
+#define UR5_NPT 147  /* ftc_tick parameters: the controller's, then: */
 #define UR5_PT_OBS_L1 63  /* 6 x 1/s: observer position gain l1 (super-twisting: lambda, rad^0.5/s) */
 #define UR5_PT_OBS_L2 69  /* 6 x 1/s^2: observer velocity gain l2 (super-twisting: alpha, rad/s^2) */
 #define UR5_PT_OBS_L3 75  /* 6 x 1/s^3: observer disturbance gain l3 (0 for the super-twisting observer) */
@@ -81,17 +81,15 @@
 #define UR5_PT_THR_MODEL 105  /* 6 x rad/s^2: blame: |d| of an observer beyond the other's by this much (the model's bound) */
 #define UR5_PT_LINEAR_RANGE 111  /* 6 x rad: the model test blames the inactive encoder only while |D| is below this (first-order model shift) */
 #define UR5_PT_VELOCITY_RANGE 117  /* 6 x rad/s: ... and while the observers' velocities differ by less than this (the Coriolis terms at the feedback's velocity) */
-#define UR5_PT_INJECTION_RANGE 123  /* 6 x rad: the injection test blames the inactive encoder only while |D| is below this */
-#define UR5_PT_INJECTION_VELOCITY_RANGE 129  /* 6 x rad/s: ... and while the observers' velocities differ by less than this */
-#define UR5_PT_RANGE_MARGIN 135  /* 6 x rad: readings outside [q_min - margin, q_max + margin] are invalid ... */
-#define UR5_PT_RANGE_JUMP 141  /* 6 x rad: ... unless within this of their observer's prediction (the joint is there) */
-#define UR5_PT_ADAPT_DEADZONE 147  /* 6 x rad: rho_hat adapts only while |q_fb - q_d| exceeds this */
-#define UR5_PT_PERSISTENCE 153  /* 1 x ticks: consecutive blamed ticks before an encoder is latched failed */
-#define UR5_PT_EVIDENCE_WINDOW 154  /* 1 x ticks: the residual and injection tests blame only while the detection's age (up one per detected tick, 1/64 while no reference moves; down one per agreeing tick) is within this */
-#define UR5_PT_FROZEN_TICKS 155  /* 1 x ticks: f_hat holds, and the law's friction takes the joint at rest, once the feeding reading is unchanged this long */
-#define UR5_PT_BASELINE_TAU 156  /* 1 x s: time constant of the observers' common injection baseline */
-#define UR5_PT_SUPER_TWISTING 157  /* 1 x 0/1: observer: 1 the paper's super-twisting, 0 the linear extended-state */
-#define UR5_PT_SENSOR_FTC 158  /* 1 x 0/1: isolation and switching on (off: the primary always feeds back) */
+#define UR5_PT_RANGE_MARGIN 123  /* 6 x rad: readings outside [q_min - margin, q_max + margin] are invalid ... */
+#define UR5_PT_RANGE_JUMP 129  /* 6 x rad: ... unless within this of their observer's prediction (the joint is there) */
+#define UR5_PT_ADAPT_DEADZONE 135  /* 6 x rad: rho_hat adapts only while |q_fb - q_d| exceeds this */
+#define UR5_PT_PERSISTENCE 141  /* 1 x ticks: consecutive blamed ticks before an encoder is latched failed */
+#define UR5_PT_EVIDENCE_WINDOW 142  /* 1 x ticks: the residual and injection tests blame only while the detection's age (up one per detected tick, down one per agreeing tick) is within this */
+#define UR5_PT_FROZEN_TICKS 143  /* 1 x ticks: f_hat holds, and the law's friction takes the joint at rest, once the feeding reading is unchanged this long */
+#define UR5_PT_BASELINE_TAU 144  /* 1 x s: time constant of the observers' common injection baseline */
+#define UR5_PT_SUPER_TWISTING 145  /* 1 x 0/1: observer: 1 the paper's super-twisting, 0 the linear extended-state */
+#define UR5_PT_SENSOR_FTC 146  /* 1 x 0/1: isolation and switching on (off: the primary always feeds back) */
 /* work sizes large enough for every function of this file */
 #define UR5_SZ_ARG_MAX 12
 #define UR5_SZ_RES_MAX 4
