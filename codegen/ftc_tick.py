@@ -16,11 +16,8 @@ draws the decision as a state diagram).  Per joint, in codegen/sensor_ftc.py:
      moved in a way no motion explains) or its |d - baseline| exceeds the other's by
      thr_injection (an acceleration the torque does not explain; model error is common to both
      observers and cancels), both while the detection is young (its age, which falls back only
-     while the encoders agree and grows only slowly while no reference moves, within
-     evidence_window), when the baseline is fresh, the injection test for the inactive encoder
-     only within injection_range and injection_velocity_range; or, at any time, its |d|
-     exceeds the other's by thr_model, the bound of what model error can make a healthy
-     observer inject: the active encoder (its observer
+     while the encoders agree, within evidence_window), when the baseline is fresh; or, at any time, its |d| exceeds the other's by thr_model, the bound
+     of what model error can make a healthy observer inject: the active encoder (its observer
      modelled at the feedback, exactly) at any disagreement, the other only while |D| <
      linear_range and the observers' velocities differ by less than velocity_range (its model
      is moved from the feedback's to first order in gravity, and takes the feedback's velocity
@@ -125,9 +122,7 @@ def ftc_tick(model: RigidBodyModel) -> Program:
     layout, states = param_layout(n), state_layout(n, nz)
     params = [_band_while_moving(joint_params(inputs.p, layout, i, n, inputs.dt), inputs.ref[n + i]) for i in range(n)]
     memories = [joint_memory(inputs.s, states, i, slots) for i, slots in enumerate(_friction_slots(joints))]
-    # 1 while some joint's reference velocity is not zero (the detection ages: form_residuals)
-    arm_moving = flag(sp.Add(*[sp.Abs(inputs.ref[k]) for k in range(n, 2 * n)]) > 0)
-    sensing = [sense(prog, joint, Pair(inputs.y[i], inputs.y[n + i]), memories[i], params[i], arm_moving)
+    sensing = [sense(prog, joint, Pair(inputs.y[i], inputs.y[n + i]), memories[i], params[i])
                for i, joint in enumerate(model.robot.joints)]
     gains = Gains.from_vector(inputs.p, n)
     fed = feeding_readings(prog, inputs.y, sensing, memories)

@@ -20,12 +20,6 @@ from .tick_state import JointMemory, JointParams, Pair, per_encoder
 from .trigpoly import exact
 
 
-# what a detected tick adds to the detection's age while no joint's reference moves: the
-# observers' common model mismatch does not move then, so the baseline stays fresh through a
-# hold (64 evidence windows), and a drift on a loaded joint can be blamed long after its onset
-STILL_STEP = sp.Rational(1, 64)
-
-
 @dataclass(frozen=True)
 class EncoderReading:
     """An encoder's reading after validation."""
@@ -89,11 +83,11 @@ class JointSensing:
     feedback: Feedback
 
 
-def sense(prog: Program, joint, readings: Pair, memory: JointMemory, params: JointParams, arm_moving) -> JointSensing:
+def sense(prog: Program, joint, readings: Pair, memory: JointMemory, params: JointParams) -> JointSensing:
     """The five stages for one joint (`joint`: its description, with q_min, q_max) from its two
     raw readings; gives every stage's record."""
     validated = validate(prog, joint, readings, memory, params)
-    residuals = form_residuals(prog, validated, memory, params, arm_moving)
+    residuals = form_residuals(prog, validated, memory, params)
     isolation = isolate(prog, validated, residuals, memory, params)
     estimates = observe(prog, validated, isolation, memory, params)
     return JointSensing(validated, residuals, isolation, estimates,
@@ -124,28 +118,24 @@ def validate(prog: Program, joint, readings: Pair, memory: JointMemory, params: 
     return per_encoder(one, readings, memory.encoders)
 
 
-def form_residuals(prog: Program, readings: Pair[EncoderReading], memory: JointMemory, params: JointParams,
-                   arm_moving) -> Residuals:
-    """Stage 2, the residuals: takes the validated readings and whether any joint's reference
-    moves (0/1); gives D, the detection, its age, and the gaps between the encoders'
-    residuals, injections against the baseline, and injections."""
+def form_residuals(prog: Program, readings: Pair[EncoderReading], memory: JointMemory, params: JointParams) -> Residuals:
+    """Stage 2, the residuals: takes the validated readings; gives D, the detection and the
+    gaps between the encoders' residuals, injections against the baseline, and injections."""
     primary, backup = memory.encoders
     both_valid = readings.primary.valid * readings.backup.valid
     healthy_pair = (1 - primary.failed) * (1 - backup.failed)
     disagreement = prog.let(readings.primary.y - readings.backup.y, "D")
     # a detection begins at thr_disagree and lasts while |D| > thr_disagree / 2 (no flicker); it
     # begins at thr_disagree / 2 too while an earlier one's age (below) has not run out
-    lasting = flag(memory.detection_age > STILL_STEP / 2)
+    lasting = flag(memory.detection_age > sp.Rational(1, 2))
     over = flag(sp.Abs(disagreement) > params.thr_disagree * (1 - lasting / 2))
     detected = prog.let(over * both_valid * healthy_pair, "det")
     # the age rises one per detected tick and falls one per tick of agreement, within
     # [0, 2 evidence_window], instead of restarting: the baseline is held while detected, so a
     # detection that ends for a few ticks (a stuck reading the joint sweeps through) and begins
     # again must not find it fresh.  After a long detection the tests against it are trusted
-    # again once the encoders have agreed for evidence_window ticks (5 baseline time constants).
-    # While no joint's reference moves (arm_moving 0), a detected tick adds only STILL_STEP
-    step = STILL_STEP + (1 - STILL_STEP) * arm_moving
-    detection_age = prog.let(sp.Min(sp.Max(memory.detection_age + detected * (1 + step) - 1, 0),
+    # again once the encoders have agreed for evidence_window ticks (5 baseline time constants)
+    detection_age = prog.let(sp.Min(sp.Max(memory.detection_age + 2 * detected - 1, 0),
                                     2 * params.evidence_window), "nd")
     deviation = per_encoder(lambda encoder: sp.Abs(encoder.observer.d - memory.baseline), memory.encoders)
     residual_gap = prog.let(sp.Abs(readings.primary.residual) - sp.Abs(readings.backup.residual), "rg")
@@ -161,11 +151,8 @@ def isolate(prog: Program, readings: Pair[EncoderReading], residuals: Residuals,
 
     An encoder is blamed only by evidence that a healthy encoder cannot produce (ftc_tick.py's
     docstring): a residual or injection gap beyond its threshold while the baseline is fresh,
-    or a model gap beyond thr_model.  The injection and model gaps compare the inactive
-    encoder's observer on a model moved from the feedback's state, so they blame it only while
-    |D| and the observers' velocity difference are within ranges where that shift's error stays
-    within half the threshold (injection_range, injection_velocity_range; linear_range,
-    velocity_range); the active encoder they blame anywhere.  Suspect
+    or a model gap beyond thr_model: for the active encoder at any time, for the other while |D|
+    and the observers' velocity difference are within the linear and velocity ranges.  Suspect
     (blamed or invalid) for `persistence` consecutive ticks -> latched failed."""
     ftc_on = params.sensor_ftc
     # the baseline is the observers' common model mismatch when the detection began; the
@@ -176,19 +163,12 @@ def isolate(prog: Program, readings: Pair[EncoderReading], residuals: Residuals,
     # shifted to first order from the feedback in gravity and takes the feedback's velocity in
     # the Coriolis terms, so it is trusted only near it
     primary, backup = memory.encoders
-    speed_gap = sp.Abs(primary.observer.q2 - backup.observer.q2)
     near_feedback = (flag(sp.Abs(residuals.disagreement) < params.linear_range)
-                     * flag(speed_gap < params.velocity_range))
-    # ... and for the injection test, whose threshold is lower, within design.injection_ranges:
-    # held fresh through a hold, it blamed a healthy backup behind a stuck primary the joint had
-    # crept 1.27 rad from (ed7220c.toml seed 1 run 1708, a scratch build without this range)
-    near_for_injection = (flag(sp.Abs(residuals.disagreement) < params.injection_range)
-                          * flag(speed_gap < params.injection_velocity_range))
+                     * flag(sp.Abs(primary.observer.q2 - backup.observer.q2) < params.velocity_range))
 
     def blame(sign: int, active: sp.Expr, hint: str) -> sp.Expr:
         fresh_evidence = fresh * either(flag(sign * residuals.residual_gap > params.thr_residual),
-                                        either(active, near_for_injection)
-                                        * flag(sign * residuals.injection_gap > params.thr_injection))
+                                        flag(sign * residuals.injection_gap > params.thr_injection))
         model_evidence = either(active, near_feedback) * flag(sign * residuals.model_gap > params.thr_model)
         return prog.let(residuals.detected * either(fresh_evidence, model_evidence), hint)
     blamed = Pair(blame(1, 1 - memory.active, "bp"), blame(-1, memory.active, "bb"))

@@ -57,8 +57,6 @@ TICK_JOINT_PARAMS = [
           "(first-order model shift)"),
     Param("velocity_range", "rad/s", "... and while the observers' velocities differ by less than this "
           "(the Coriolis terms at the feedback's velocity)"),
-    Param("injection_range", "rad", "the injection test blames the inactive encoder only while |D| is below this"),
-    Param("injection_velocity_range", "rad/s", "... and while the observers' velocities differ by less than this"),
     Param("range_margin", "rad", "readings outside [q_min - margin, q_max + margin] are invalid ..."),
     Param("range_jump", "rad", "... unless within this of their observer's prediction (the joint is there)"),
     Param("adapt_deadzone", "rad", "rho_hat adapts only while |q_fb - q_d| exceeds this"),
@@ -67,8 +65,7 @@ TICK_FLAG_PARAMS = [
     Param("persistence", "ticks", "consecutive blamed ticks before an encoder is latched failed", default=5,
           bounds={"ge": 1}),
     Param("evidence_window", "ticks", "the residual and injection tests blame only while the detection's age "
-          "(up one per detected tick, 1/64 while no reference moves; down one per agreeing tick) is within this",
-          default=100),
+          "(up one per detected tick, down one per agreeing tick) is within this", default=100),
     Param("frozen_ticks", "ticks", "f_hat holds, and the law's friction takes the joint at rest, once the feeding "
           "reading is unchanged this long", default=50,
           bounds={"ge": 1}),

@@ -265,31 +265,6 @@ def linear_ranges(robot, thr_model) -> np.ndarray:
     return known[key].copy()
 
 
-_INJECTION_RANGES = weakref.WeakKeyDictionary()   # robot -> {thr_injection: ranges}
-
-
-def injection_ranges(robot, thr_injection) -> np.ndarray:
-    """The tick's injection_range per joint, rad: the largest |D| at which shift_errors stays
-    within SHIFT_ERROR_FRACTION x thr_injection (the joint's whole span of readings where it
-    does over the travel), on a geometric grid of 121 offsets.  The injection test compares the
-    inactive encoder's observer, whose model is moved from the feedback, against the baseline;
-    beyond this range the move's error alone could pass thr_injection (docs/sensor_ftc.md)."""
-    key = tuple(np.asarray(thr_injection, dtype=float))
-    known = _INJECTION_RANGES.setdefault(robot, {})
-    if key not in known:
-        travel = robot.limits.q_max - robot.limits.q_min
-        ranges = []
-        for j in range(robot.n):
-            if worst_shift_error(robot, j) <= SHIFT_ERROR_FRACTION * thr_injection[j]:
-                ranges.append(travel[j] + 2 * RANGE_MARGIN)
-                continue
-            grid = np.geomspace(1e-4, travel[j], 121)
-            within = shift_errors(robot, j, grid) <= SHIFT_ERROR_FRACTION * thr_injection[j]
-            ranges.append(grid[np.argmin(within) - 1] if within[0] else 0.0)
-        known[key] = np.array(ranges)
-    return known[key].copy()
-
-
 def velocity_errors(robot, joint: int, deltas, samples: int = 64) -> np.ndarray:
     """rad/s^2, per velocity difference delta: a bound on the error of the non-feeding
     observer's model when its velocity of `joint` is delta from the feedback's
@@ -466,8 +441,6 @@ def tick_params(robot, controller: ControllerParams, threshold=None, observer: s
                         thr_residual=residual, thr_disagree=disagree,
                         thr_injection=injection, thr_model=model, linear_range=linear_ranges(robot, model),
                         velocity_range=velocity_ranges(robot, model),
-                        injection_range=injection_ranges(robot, injection),
-                        injection_velocity_range=velocity_ranges(robot, injection),
                         range_margin=full(RANGE_MARGIN), range_jump=full(RANGE_JUMP),
                         adapt_deadzone=full(adaptation_deadzone(q_quantum, noise_std)),
                         super_twisting=observer == "super_twisting")

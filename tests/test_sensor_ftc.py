@@ -263,11 +263,11 @@ def test_a_stuck_primary_the_elbow_runs_away_behind_is_latched_at_any_disagreeme
     assert np.abs(off.error[:, ELBOW]).max() > 100                                    # measured 125 rad
 
 
-def _one_tick(robot, p, joint: int, disagreement: float, crafted: dict, reference_velocity: float = 0.0) -> dict:
+def _one_tick(robot, p, joint: int, disagreement: float, crafted: dict) -> dict:
     """One tick from a crafted state: both encoders read CRAFTED_Q but the joint's backup, which
     reads `disagreement` less; the observers start at their readings, at rest
-    (ftc_tick_init), with the joint's `crafted` state entries set; the reference is CRAFTED_Q,
-    every joint's moving at `reference_velocity`.  Gives the joint's entries of s_next by name."""
+    (ftc_tick_init), with the joint's `crafted` state entries set.  Gives the joint's entries of
+    s_next by name."""
     tick, layout = robot.functions["ftc_tick"], robot.manifest["controller"]["tick"]
     index = {e["name"]: e["offset"] + joint for e in layout["state"] if e["size"] > joint}
     y = np.concatenate([CRAFTED_Q, CRAFTED_Q])
@@ -275,7 +275,7 @@ def _one_tick(robot, p, joint: int, disagreement: float, crafted: dict, referenc
     s = robot.ftc_tick_init(y)
     for name, value in crafted.items():
         s[index[name]] = value
-    ref = np.concatenate([CRAFTED_Q, np.full(robot.n, reference_velocity), np.zeros(robot.n)])
+    ref = np.concatenate([CRAFTED_Q, np.zeros(2 * robot.n)])
     _, s_next, _ = tick(y, ref, s, p.vector(layout["params"]), 1e-3)
     return {name: s_next[i] for name, i in index.items()}
 
@@ -310,21 +310,20 @@ def test_the_model_test_blames_the_active_encoder_anywhere_and_the_other_only_ne
 
 
 def test_the_detection_age_falls_back_only_while_the_encoders_agree(robot, params):
-    """One tick from a crafted elbow state, the active primary's observer injecting
-    1.5 thr_injection beyond the baseline (below thr_model, so only the injection test can
-    blame).  The detection's age rises one per detected tick while a reference moves (1/64
-    while none does) and falls one per agreeing tick, within [0, 2 W] (W = evidence_window),
-    and the injection test blames only while the age is within W: a new or young detection
-    blames the primary; one that begins again a few ticks after a long one ended (age 2 W - 3)
-    does not, since the baseline, held through the long detection, has not been low-passed
-    again."""
+    """One tick from a crafted elbow state, the primary's observer injecting 1.5 thr_injection
+    beyond the baseline (below thr_model, so only the injection test can blame).  The detection's
+    age rises one per detected tick and falls one per agreeing tick, within [0, 2 W]
+    (W = evidence_window), and the injection test blames only while the age is within W: a
+    new or young detection blames the primary; one that begins again a few ticks after a long
+    one ended (age 2 W - 3) does not, since the baseline, held through the long detection, has
+    not been low-passed again."""
     window = params.evidence_window
     injection = {"dp": 1.5 * params.thr_injection[ELBOW]}
     assert 1.5 * params.thr_injection[ELBOW] < params.thr_model[ELBOW]
     apart = 10 * params.thr_disagree[ELBOW]
 
-    def after(age, disagreement, reference_velocity=0.1):
-        s_next = _one_tick(robot, params, ELBOW, disagreement, dict(injection, ndet=age), reference_velocity)
+    def after(age, disagreement):
+        s_next = _one_tick(robot, params, ELBOW, disagreement, dict(injection, ndet=age))
         return s_next["ndet"], s_next["cntp"]
 
     assert after(0, apart) == (1, 1)                       # a new detection: the baseline is fresh
@@ -333,48 +332,6 @@ def test_the_detection_age_falls_back_only_while_the_encoders_agree(robot, param
     assert after(2 * window, apart) == (2 * window, 0)     # the age stops at 2 W
     assert after(2 * window - 3, 0.0) == (2 * window - 4, 0)       # agreeing: the age falls one
     assert after(0, 0.0) == (0, 0)
-    assert after(window - 1 / 32, apart, 0.0) == (window - 1 / 64, 1)     # no reference moves
-    assert after(window - 1 / 32, apart) == (window + 1 - 1 / 32, 0)
-
-
-def test_the_injection_test_blames_the_inactive_encoder_only_within_its_range(robot, params):
-    """One tick of a new elbow detection (age 0), the inactive backup's observer injecting
-    1.5 thr_injection beyond the baseline: it is blamed while |D| and the observers' velocity
-    difference are within injection_range and injection_velocity_range (design.injection_ranges:
-    where the error of its model, moved from the feedback's state, stays within half of
-    thr_injection), and not beyond; the active primary injecting as much is blamed beyond them."""
-    inside, speed = params.injection_range[ELBOW], params.injection_velocity_range[ELBOW]
-    assert 0.02 < inside < 0.03 and 2.0 < speed < 3.5               # 23 mrad, 2.8 rad/s
-    assert 10 * params.thr_disagree[ELBOW] < inside
-
-    def blamed(injecting, disagreement, velocity_gap=0.0):
-        crafted = {"db" if injecting == "backup" else "dp": 1.5 * params.thr_injection[ELBOW], "q2b": velocity_gap}
-        s_next = _one_tick(robot, params, ELBOW, disagreement, crafted, 0.1)
-        return {encoder: s_next["cnt" + encoder[0]] for encoder in ("primary", "backup")}
-
-    near = 10 * params.thr_disagree[ELBOW]
-    assert blamed("backup", near) == {"primary": 0, "backup": 1}
-    assert blamed("backup", 2 * inside) == {"primary": 0, "backup": 0}
-    assert blamed("backup", near, 1.5 * speed) == {"primary": 0, "backup": 0}
-    assert blamed("primary", 2 * inside, 1.5 * speed) == {"primary": 1, "backup": 0}
-
-
-def test_a_drift_while_the_arm_holds_is_isolated_by_the_injection_test(robot, params):
-    """Run 1894 of `make campaign`: the waist primary drifts at -0.137 rad/s while every joint
-    holds, and the loop follows it, so the waist creeps.  While no reference moves the common
-    model mismatch does not move, the detection ages 1/64 a tick and the baseline stays fresh;
-    the creep's friction, which only the active primary's observer misses, blames it 0.173-0.179
-    s after the onset (noise seeds 0-3), the reading 24 mrad off, and the waist stays within
-    21 mrad of its reference.  With the age growing a tick per tick the drift was reported
-    unisolated and the waist followed it 0.85 rad, as without sensor FTC."""
-    run = _campaign_run("ed7220c.toml", 1, 1894)
-    assert (run.fault_class, run.joint, run.encoder, run.motion) == ("sensor_drift", WAIST, "primary", "hold")
-    onset, fault = int(run.onset / 1e-3), run.fault(spec.load(ROOT / "campaigns" / "ed7220c.toml"))
-    for seed in range(4):
-        res = simulate_ftc(robot, run.references, 10.0, params, sensor_faults=[fault], **dict(SENSING, seed=seed))
-        assert res.isolation_time(WAIST, "primary") <= run.onset + 0.2
-        assert res.isolation_time(WAIST, "backup") == np.inf
-        assert np.abs(res.error[onset:, WAIST]).max() <= 0.025
 
 
 def test_a_stuck_backup_the_joint_sweeps_through_does_not_get_the_healthy_primary_latched(robot, params):
