@@ -16,16 +16,16 @@ draws the decision as a state diagram).  Per joint, in codegen/sensor_ftc.py:
      moved in a way no motion explains) or its |d - baseline| exceeds the other's by
      thr_injection (an acceleration the torque does not explain; model error is common to both
      observers and cancels), both while the detection is young (its age, which falls back only
-     while the encoders agree, within evidence_window), when the baseline is fresh; or, at any time, its |d| exceeds the other's by thr_model, the bound
-     of what model error can make a healthy observer inject: the active encoder (its observer
-     modelled at the feedback, exactly) at any disagreement, the other only while |D| <
-     linear_range and the observers' velocities differ by less than velocity_range (its model
-     is moved from the feedback's to first order in gravity, and takes the feedback's velocity
-     in the Coriolis terms).  Blamed for `persistence`
-     consecutive ticks (or invalid) -> latched failed, and the other encoder feeds back.  A
-     detection that blames neither is `unisolated`: the active encoder keeps feeding back (what
-     the loop does without sensor FTC), no encoder is latched on it and the adaptive estimates
-     hold; the application reacts (a controlled stop, then torque off: docs/sensor_ftc.md);
+     while the encoders agree, within evidence_window), when the baseline is fresh; or, at any
+     time, its |d| exceeds the other's by thr_model, the bound of what model error can make a
+     healthy observer inject: the active encoder (its observer modelled at the feedback,
+     exactly) at any disagreement, the other only while |D| < linear_range and the observers'
+     velocities differ by less than velocity_range (its model is moved from the feedback's to
+     first order in gravity, and takes the feedback's velocity in the Coriolis terms).  Blamed
+     for `persistence` consecutive ticks (or invalid) -> latched failed, and the other encoder
+     feeds back.  A detection that blames neither is `unisolated`: the active encoder keeps
+     feeding back (what the loop does without sensor FTC), no encoder is latched on it and the
+     adaptive estimates hold; the application reacts (a controlled stop, then torque off: docs/sensor_ftc.md);
   4. observe: each observer's correction (none from a suspect reading) and estimate now;
   5. select_feedback: the active encoder's observer, or the other's while the active one's
      reading is held back.

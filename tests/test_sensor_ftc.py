@@ -263,6 +263,9 @@ def test_a_stuck_primary_the_elbow_runs_away_behind_is_latched_at_any_disagreeme
     assert np.abs(off.error[:, ELBOW]).max() > 100                                    # measured 125 rad
 
 
+CRAFTED_Q = np.array([0.0, -0.5, 0.8, 0.3, 0.0])     # the crafted ticks' readings and reference
+
+
 def _one_tick(robot, p, joint: int, disagreement: float, crafted: dict) -> dict:
     """One tick from a crafted state: both encoders read CRAFTED_Q but the joint's backup, which
     reads `disagreement` less; the observers start at their readings, at rest
@@ -278,9 +281,6 @@ def _one_tick(robot, p, joint: int, disagreement: float, crafted: dict) -> dict:
     ref = np.concatenate([CRAFTED_Q, np.zeros(2 * robot.n)])
     _, s_next, _ = tick(y, ref, s, p.vector(layout["params"]), 1e-3)
     return {name: s_next[i] for name, i in index.items()}
-
-
-CRAFTED_Q = np.array([0.0, -0.5, 0.8, 0.3, 0.0])
 
 
 def test_the_model_test_blames_the_active_encoder_anywhere_and_the_other_only_near_the_feedback(robot, params):
