@@ -2,6 +2,7 @@
 and on a real Dask cluster, and a resume after a kill that loses nothing."""
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -321,6 +322,70 @@ def test_a_run_that_turns_non_finite_after_the_onset_counts_as_diverged():
     assert metrics.diverged(Parts(before, [[0.01, 0.4], [0.0, -0.2]]), None, 0.5) is False
     assert metrics.diverged(Parts(before, [[0.01, 0.4], [0.0, -0.6]]), None, 0.5) is True
     assert metrics.diverged(Parts([[np.nan, 0.0]]), None, 0.5) is True
+
+
+def test_isolable_counts_only_torques_that_stiction_cannot_hold(robot):
+    """metrics.isolable on crafted motions of the ED-7220C (module docstring): a reading at rest
+    explains any friction up to Fs, a moving one only its sliding friction.  0.2 s from home."""
+    from ftc_core.campaign import metrics
+
+    campaign = spec.load(SHIPPED)
+    t = campaign.dt * np.arange(200)
+    held = np.zeros((t.size, robot.n))
+
+    def isolable(kind, joint, e, q=held, qd=held, c=campaign):
+        return metrics.isolable(robot, c, kind, joint, e, q, qd, 0)
+
+    def moving(joint, position, velocity):
+        q, qd = held.copy(), held.copy()
+        q[:, joint], qd[:, joint] = position, velocity
+        return q, qd
+
+    # the issue's example: the waist's angle enters no gravity term
+    assert not isolable("offset", 0, np.full(t.size, 0.5))
+    # the held shoulder: stiction (2.2 N m) holds the gravity change of 0.3 rad, not of 0.5
+    assert not isolable("offset", 1, np.full(t.size, 0.3))
+    assert isolable("offset", 1, np.full(t.size, 0.5))
+    # a stuck waist reading at any speed up to qd_max: a waist at rest explains the friction
+    for speed in (0.2, 1.0):
+        q, qd = moving(0, speed * t, speed)
+        assert not isolable("stuck", 0, -q[:, 0], q, qd)
+    # ... but not the torque of 10 rad/s^2 (1.8 N m) on top
+    q, qd = moving(0, 5.0 * t ** 2, 10.0 * t)
+    assert isolable("stuck", 0, -q[:, 0], q, qd)
+    # a reading drifting on the held waist needs its sliding friction (1.06 N m at 0.1 rad/s);
+    # under one count per 20 ms (0.018 rad/s) the encoder cannot tell the drift from rest
+    assert isolable("drift", 0, 0.1 * t)
+    assert not isolable("drift", 0, 0.01 * t)
+    # with ideal encoders a reading at rest still explains stiction
+    ideal = dataclasses.replace(campaign, q_quantum=0.0)
+    q, qd = moving(0, 0.5 * t, 0.5)
+    assert not isolable("stuck", 0, -q[:, 0], q, qd, c=ideal)
+    assert isolable("drift", 0, 0.1 * t, c=ideal)
+
+
+def test_a_primary_fault_is_judged_on_the_motion_it_produces(robot):
+    """A stuck primary in the loop runs its joint away, so it is isolable on the FTC-off twin's
+    motion; on the fault-free motion it would not be (a wrist roll reading stuck while the joint
+    moves: stiction explains it).  `make campaign` run 228, which the tick isolates correctly."""
+    from ftc_core.campaign import metrics
+
+    campaign = spec.load(SHIPPED)
+    run = draw.draw(campaign, 1, 228)
+    assert (run.fault_class, campaign.joint_names[run.joint], run.encoder) == ("sensor_stuck", "wrist_roll", "primary")
+    row = execute.run_batch(campaign, 1, [228])[0]
+    assert row["wrist_roll.isolable"] is True and row["wrist_roll.isolation_correct"] is True
+    from ftc_core.sensor_faults import sensor_arrays
+
+    ws, shared = execute.workspace(robot, campaign.steps), execute._shared_inputs(robot, campaign, run)
+    ff = execute._loop(robot, campaign, run, ws, "fault_free", execute.params_for(robot, campaign, campaign.configs[0]),
+                       shared)
+    t = campaign.dt * np.arange(campaign.steps)
+    j, k0 = campaign.joint_names.index("wrist_roll"), int(np.searchsorted(t, run.onset - 1e-12))
+    q, qd = ff.q[:-1], ff.qd[:-1]
+    e = metrics.fault_error(sensor_arrays([run.fault(campaign)], t, robot.n), j, q[:, j])
+    assert np.abs(e[k0 + 20:]).max() > 0.1                        # the reading stays behind the moving joint
+    assert not metrics.isolable(robot, campaign, "stuck", j, e, q, qd, k0)
 
 
 def test_the_campaigns_variants_equal_whole_runs(robot, tmp_path):

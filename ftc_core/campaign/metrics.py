@@ -58,13 +58,25 @@ Per joint `<joint>.<metric>`:
 
 **Isolable** (sensor faults): a fault two encoders can blame on one of them through the model.
 Invalid readings (NaN, dropouts, out of range) always are, by the range check.  Otherwise the
-faulty reading q + e, fed to the model, must change the torque it predicts by at least
-`isolable_torque` × tau_max on some joint, for `visible_time` without a break: gravity,
-G(q with q_j + e) − G(q), and steady-state friction at the reading's velocity,
-F_ss(q̇_j + ė) − F_ss(q̇_j) with F_ss(v) = sgn(v) g(v) + σ₂ v.  e is the fault's own error
-(gain, offset, drift, stuck), without noise, on the run's true trajectory.  An offset on a
-joint at rest whose angle enters no gravity term is therefore not isolable; the same offset
-on a loaded shoulder is.
+faulty reading y = q + e must fail to explain the torque that moves the true joint by at least
+`isolable_torque` × tau_max on some joint, for `visible_time` without a break.  e is the fault's
+own error (gain, offset, drift, stuck), without noise.
+  - The torque is the model's along the true motion: the rigid body's M(q) q̈ + C(q, q̇) q̇ + G(q)
+    plus the steady friction F_ss(q̇) = sgn(q̇) g(q̇) + σ₂ q̇.
+  - The reading explains it by the rigid body's torque at (y, ẏ, ÿ) plus any friction a joint
+    read at ẏ can have (`_friction_band`): F_ss over ẏ ± one count per `visible_time`, the
+    velocity the encoder cannot resolve; and at rest (|ẏ| within that) anything stiction holds,
+    up to F_ss at that velocity, about Fs.  The tick cannot tell a joint held by stiction from
+    one that slides, so neither does this.
+  - The true motion is the FTC-off twin's, the motion the fault itself produces: a stuck primary
+    in the loop runs its joint away, a drifting one drags it.  A backup fault leaves it the
+    fault-free motion.
+An offset on a joint at rest whose angle enters no gravity term is therefore not isolable, nor
+one on a held ED-7220C shoulder whose gravity change stiction holds (the shoulder's 2.2 N m at
+home: offsets under about 0.4 rad).  A backup stuck while its joint moves slowly is not either: a
+joint at rest at the stuck angle explains the same torques by stiction, so the other encoder could
+as well be drifting.  A reading that drifts on a held joint is isolable: a joint sliding at the
+drift's speed needs its sliding friction, which the held joint's torque does not show.
 """
 from __future__ import annotations
 
@@ -73,6 +85,10 @@ import math
 import numpy as np
 
 from ..sensor_faults import SENSOR
+
+STICTION_SPEED = 1e-6    # rad/s, far below any Stribeck speed (the ED-7220C's vs: 0.05 rad/s): F_ss there is Fs
+
+ISOLABLE_CHUNK = 1000    # ticks per C call of isolable(), which stops at the first visible stretch
 
 RUN_FIELDS = [  # (name, type): the run-level columns, in order
     ("run", "int"), ("config", "str"), ("fault_free", "bool"), ("fault_class", "str"), ("joint", "str"),
@@ -240,23 +256,55 @@ def fault_error(sensors, col: int, q: np.ndarray) -> np.ndarray:
 
 def isolable(robot, campaign, kind: str, joint: int, e: np.ndarray, q: np.ndarray, qd: np.ndarray,
              k0: int) -> bool:
-    """See the module docstring: the model-visible torque of the fault error e (N,) from tick k0."""
+    """See the module docstring: the model-visible torque of the fault error e (N,) on the
+    trajectory q, qd (N, n) from tick k0."""
     if SENSOR[kind].invalid_reading:         # caught by the range check
         return True
-    dt = campaign.dt
-    window = slice(k0, e.size)
-    e_w, q_w, qd_w = e[window], q[window], qd[window]
-    q_read = q_w.copy()
-    q_read[:, joint] += e_w
+    dt, window = campaign.dt, slice(k0, e.size)
+    if e.size - k0 < 3:
+        return False
+    q_true, qd_true = q[window], qd[window]
+    qdd_true = np.gradient(qd_true, dt, axis=0)
+    q_read, qd_read, qdd_read = q_true.copy(), qd_true.copy(), qdd_true.copy()
+    q_read[:, joint] += e[window]
+    qd_read[:, joint] = np.gradient(q_read[:, joint], dt)       # a stuck reading's is exactly 0
+    qdd_read[:, joint] = np.gradient(qd_read[:, joint], dt)
     tau_max = np.array(campaign.limits["tau_max"])
-    dg = np.abs(robot.gravity(q_read) - robot.gravity(q_w)) / tau_max
-    de = np.gradient(e_w, dt) if e_w.size > 1 else np.zeros_like(e_w)
-    qd_read = qd_w.copy()
-    qd_read[:, joint] += de
-    df = np.abs(robot.steady_friction(qd_read)[:, joint] - robot.steady_friction(qd_w)[:, joint]) / tau_max[joint]
-    visible = (dg.max(axis=1) >= campaign.detection["isolable_torque"]) | \
-              (df >= campaign.detection["isolable_torque"])
-    return _first_stretch(visible, int(round(campaign.detection["visible_time"] / dt))) is not None
+    resolution = campaign.q_quantum / campaign.detection["visible_time"]
+    length = int(round(campaign.detection["visible_time"] / dt))
+    tail = np.zeros(0, dtype=bool)            # the last length - 1 flags before this chunk
+    for start in range(0, q_true.shape[0], ISOLABLE_CHUNK):         # most isolable faults show early
+        part = slice(start, start + ISOLABLE_CHUNK)
+        # the friction the reading needs to explain the true torque, against the band it can have
+        needed = (_rigid_torque(robot, q_true[part], qd_true[part], qdd_true[part])
+                  + robot.steady_friction(qd_true[part])
+                  - _rigid_torque(robot, q_read[part], qd_read[part], qdd_read[part]))
+        low, high = _friction_band(robot, qd_read[part], resolution)
+        gap = np.maximum(0.0, np.maximum(low - needed, needed - high)) / tau_max
+        flags = np.concatenate([tail, gap.max(axis=1) >= campaign.detection["isolable_torque"]])
+        if _first_stretch(flags, length) is not None:
+            return True
+        tail = flags[max(0, flags.size - length + 1):]
+    return False
+
+
+def _rigid_torque(robot, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+    """M(q) qdd + C(q, qd) qd + G(q), (k, n): the inverse dynamics without friction."""
+    return (np.einsum("kij,kj->ki", robot.mass_matrix(q), qdd)
+            + np.einsum("kij,kj->ki", robot.coriolis_matrix(q, qd), qd) + robot.gravity(q))
+
+
+def _friction_band(robot, qd: np.ndarray, resolution: float) -> tuple[np.ndarray, np.ndarray]:
+    """The friction torques (low, high), (k, n), that a joint read at velocity qd can have: the
+    steady friction over qd +- resolution, and at rest (|qd| <= resolution) anything stiction
+    holds, [-F(resolution), F(resolution)].  The resolution is at least STICTION_SPEED, where
+    F is Fs, so that a reading at rest explains stiction with ideal encoders too."""
+    resolution = max(resolution, STICTION_SPEED)
+    samples = np.stack([robot.steady_friction(qd + s * resolution) for s in (-1.0, 0.0, 1.0)])
+    low, high = samples.min(axis=0), samples.max(axis=0)
+    hold = np.abs(samples).max(axis=0)
+    at_rest = np.abs(qd) <= resolution
+    return np.where(at_rest, -hold, low), np.where(at_rest, hold, high)
 
 
 def joint_metrics(campaign, config, run, main: Trace, ff: Trace, off: Trace | None, k0: int | None,
@@ -291,7 +339,7 @@ def joint_metrics(campaign, config, run, main: Trace, ff: Trace, off: Trace | No
              for name in ("failp", "failb", "unisolated")}
     out = [{k: v[j] for k, v in cols.items()} for j in range(n)]
     for j in range(n):
-        out[j].update(_alarms(campaign, config, run, j, main, ff, k0, sensors, robot, edges))
+        out[j].update(_alarms(campaign, config, run, j, main, ff, off, k0, sensors, robot, edges))
     return [{k: _value(v) for k, v in d.items()} for d in out]
 
 
@@ -310,7 +358,7 @@ def _peaks(trace: Trace, k_from: int, k_to: int) -> dict:
             for name, (x, where) in series.items()}
 
 
-def _alarms(campaign, config, run, j: int, main: Trace, ff: Trace, k0, sensors, robot, edges: dict) -> dict:
+def _alarms(campaign, config, run, j: int, main: Trace, ff: Trace, off, k0, sensors, robot, edges: dict) -> dict:
     """Detection, isolation, isolability and alarms of joint j (edges: where the whole run's
     failp, failb and unisolated turn on, _rising)."""
     dt = campaign.dt
@@ -346,7 +394,8 @@ def _alarms(campaign, config, run, j: int, main: Trace, ff: Trace, k0, sensors, 
         if run.encoder in latched:
             out["isolation_delay"] = (latched[run.encoder] - k0) * dt
             out["reading_error_at_isolation"] = reading_error[latched[run.encoder] - k0]
-        q, qd = ff.res.q[:-1], ff.res.qd[:-1]
+        motion = off if off is not None else ff        # the motion the fault produces (module docstring)
+        q, qd = motion.whole("q", ff).T[:-1], motion.whole("qd", ff).T[:-1]
         out["isolable"] = isolable(robot, campaign, run.fault_class.split("_", 1)[1], j,
                                    fault_error(sensors, col, q[:, j]), q, qd, k0)
     healthy = false_alarms = 0
