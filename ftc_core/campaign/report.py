@@ -109,6 +109,11 @@ def _config_html(label: str, s: dict, rows: list[dict], summary: dict) -> str:
           f"{_mrad(c['rms_after_p90'])} / {_mrad(c['rms_after_no_ftc_p90'])} / {_mrad(c['rms_after_fault_free_p90'])}"]
          for c in s["table"]]))
     parts.append("<h3>Isolable and non-isolable sensor faults</h3>")
+    detection = summary["campaign"]["detection"]
+    parts.append(f"<p>Isolable: an invalid reading, or one that fails to explain the torque moving the joint (rigid "
+                 f"body plus friction, on the motion the fault produces) by {detection['isolable_torque']:.0%} of "
+                 f"tau_max for {detection['visible_time'] * 1e3:g} ms without a break. A reading at rest explains any "
+                 f"friction up to the breakaway torque (ftc_core/campaign/metrics.py).</p>")
     parts.append(_table(["class", "joint", "isolable", "of which isolated correctly", "not isolable",
                          "of which reported unisolated", "of which the wrong encoder blamed"],
                         [[c["class"], c["joint"], c["isolable"], c["isolable_correct"], c["not_isolable"],
