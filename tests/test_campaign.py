@@ -369,14 +369,14 @@ def test_a_primary_fault_is_judged_on_the_motion_it_produces(robot):
     motion; on the fault-free motion it would not be (a wrist roll reading stuck while the joint
     moves: stiction explains it).  `make campaign` run 228, which the tick isolates correctly."""
     from ftc_core.campaign import metrics
+    from ftc_core.sensor_faults import sensor_arrays
 
     campaign = spec.load(SHIPPED)
     run = draw.draw(campaign, 1, 228)
     assert (run.fault_class, campaign.joint_names[run.joint], run.encoder) == ("sensor_stuck", "wrist_roll", "primary")
     row = execute.run_batch(campaign, 1, [228])[0]
     assert row["wrist_roll.isolable"] is True and row["wrist_roll.isolation_correct"] is True
-    from ftc_core.sensor_faults import sensor_arrays
-
+    # the same criterion on the fault-free twin's motion
     ws, shared = execute.workspace(robot, campaign.steps), execute._shared_inputs(robot, campaign, run)
     ff = execute._loop(robot, campaign, run, ws, "fault_free", execute.params_for(robot, campaign, campaign.configs[0]),
                        shared)
