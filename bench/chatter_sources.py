@@ -75,8 +75,7 @@ def reference_torque(robot, run, campaign) -> np.ndarray:
     n = robot.n
     ref = reference(run.references, campaign.dt * np.arange(campaign.steps))
     q, qd, qdd = ref[:, :n], ref[:, n:2 * n], ref[:, 2 * n:]
-    return (np.einsum("kij,kj->ki", robot.mass_matrix(q), qdd) + np.einsum("kij,kj->ki", robot.coriolis_matrix(q, qd), qd)
-            + robot.gravity(q) + robot.steady_friction(qd))
+    return robot.rigid_body_torque(q, qd, qdd) + robot.steady_friction(qd)
 
 
 if __name__ == "__main__":

@@ -235,6 +235,29 @@ class Robot:
         """
         return self.functions["gravity"](q)
 
+    def rigid_body_torque(self, q, qd, qdd):
+        """The inverse dynamics without friction, M(q) qdd + C(q, qd) qd + G(q).
+
+        Parameters
+        ----------
+        q : array_like, (n,) or (k, n)
+            Joint angles, rad; k points give k results in three C calls.
+        qd : array_like, (n,) or (k, n)
+            Joint velocities, rad/s.
+        qdd : array_like, (n,) or (k, n)
+            Joint accelerations, rad/s^2.
+
+        Returns
+        -------
+        ndarray, (n,) or (k, n)
+            The joint torque in N m that moves the rigid body so (add the friction for the
+            arm's).
+        """
+        qdd = np.asarray(qdd, dtype=float)
+        return (np.einsum("...ij,...j->...i", self.mass_matrix(q), qdd)
+                + np.einsum("...ij,...j->...i", self.coriolis_matrix(q, qd), np.asarray(qd, dtype=float))
+                + self.gravity(q))
+
     def energy(self, q, qd, z=None):
         """The arm's energies.
 

@@ -60,6 +60,16 @@ def test_mdot_minus_2c_is_skew_symmetric(robot, states):
         assert np.max(np.abs(n_mat)) > 1e-4 * np.max(np.abs(mdot))
 
 
+def test_rigid_body_torque_inverts_the_frictionless_forward_dynamics(robot, states):
+    """Robot.rigid_body_torque(q, qd, qdd) gives back the torque that forward_dynamics without
+    friction turned into qdd, for k points in one call and for one point."""
+    q, qd, z = states
+    tau = np.random.default_rng(3).uniform(-10.0, 10.0, q.shape)
+    qdd = robot.forward_dynamics(q, qd, tau, z, friction=False)
+    np.testing.assert_allclose(robot.rigid_body_torque(q, qd, qdd), tau, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(robot.rigid_body_torque(q[0], qd[0], qdd[0]), tau[0], rtol=1e-9, atol=1e-9)
+
+
 def test_gravity_is_gradient_of_potential(robot, states):
     eps = 1e-6
     for q in states[0][:50]:

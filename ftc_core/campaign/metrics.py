@@ -276,9 +276,9 @@ def isolable(robot, campaign, kind: str, joint: int, e: np.ndarray, q: np.ndarra
     for start in range(0, q_true.shape[0], ISOLABLE_CHUNK):         # most isolable faults show early
         part = slice(start, start + ISOLABLE_CHUNK)
         # the friction the reading needs to explain the true torque, against the band it can have
-        needed = (_rigid_torque(robot, q_true[part], qd_true[part], qdd_true[part])
+        needed = (robot.rigid_body_torque(q_true[part], qd_true[part], qdd_true[part])
                   + robot.steady_friction(qd_true[part])
-                  - _rigid_torque(robot, q_read[part], qd_read[part], qdd_read[part]))
+                  - robot.rigid_body_torque(q_read[part], qd_read[part], qdd_read[part]))
         low, high = _friction_band(robot, qd_read[part], resolution)
         gap = np.maximum(0.0, np.maximum(low - needed, needed - high)) / tau_max
         flags = np.concatenate([tail, gap.max(axis=1) >= campaign.detection["isolable_torque"]])
@@ -286,12 +286,6 @@ def isolable(robot, campaign, kind: str, joint: int, e: np.ndarray, q: np.ndarra
             return True
         tail = flags[max(0, flags.size - length + 1):]
     return False
-
-
-def _rigid_torque(robot, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
-    """M(q) qdd + C(q, qd) qd + G(q), (k, n): the inverse dynamics without friction."""
-    return (np.einsum("kij,kj->ki", robot.mass_matrix(q), qdd)
-            + np.einsum("kij,kj->ki", robot.coriolis_matrix(q, qd), qd) + robot.gravity(q))
 
 
 def _friction_band(robot, qd: np.ndarray, resolution: float) -> tuple[np.ndarray, np.ndarray]:
