@@ -27,8 +27,8 @@ draws the decision as a state diagram).  Per joint, in codegen/sensor_ftc.py:
      feeding back (what the loop does without sensor FTC), no encoder is latched on it and the
      adaptive estimates hold; the application reacts (a controlled stop, then torque off: docs/sensor_ftc.md);
   4. observe: each observer's correction (none from a suspect reading) and estimate now;
-  5. select_feedback: the active encoder's observer, or the other's while the active one's
-     reading is held back.
+  5. select_feedback: the active encoder's observer, coasting on the model while its reading
+     is held back; the other encoder feeds back only once the active one is latched.
 Then for all joints, here:
   6. feeding_readings, run_law: the law of control_laws.py at the feedback, its adaptation held
      where the feedback cannot be trusted;

@@ -91,7 +91,7 @@ def sense(prog: Program, joint, readings: Pair, memory: JointMemory, params: Joi
     isolation = isolate(prog, validated, residuals, memory, params)
     estimates = observe(prog, validated, isolation, memory, params)
     return JointSensing(validated, residuals, isolation, estimates,
-                        select_feedback(prog, isolation, estimates, params))
+                        select_feedback(prog, isolation, estimates))
 
 
 def validate(prog: Program, joint, readings: Pair, memory: JointMemory, params: JointParams) -> Pair[EncoderReading]:
@@ -199,13 +199,15 @@ def observe(prog: Program, readings: Pair[EncoderReading], isolation: Isolation,
     return per_encoder(one, readings, isolation.verdicts, memory.encoders)
 
 
-def select_feedback(prog: Program, isolation: Isolation, estimates: Pair[Estimate], params: JointParams) -> Feedback:
-    """Stage 5: takes the verdicts and the estimates; gives the feedback.  The active
-    encoder's observer feeds back, but while its reading is held back and the other's is not,
-    the other's does."""
-    active, verdicts = isolation.active, isolation.verdicts
-    held = select(active, verdicts.backup.held_back, verdicts.primary.held_back)
-    spare = select(active, verdicts.primary.held_back, verdicts.backup.held_back)
-    use_b = prog.let(select(params.sensor_ftc * held * (1 - spare), 1 - active, active), "ub")
+def select_feedback(prog: Program, isolation: Isolation, estimates: Pair[Estimate]) -> Feedback:
+    """Stage 5: takes the active encoder and the estimates; gives the feedback, the active
+    encoder's observer.  While its reading is held back (blamed or invalid, not yet latched),
+    that observer coasts on the model, uncorrected, so the suspect reading stays out of the
+    loop.  The feedback does not hop to the other encoder before a latch: a hop changes the
+    model both observers run on (the feeding observer's is the law's, the other's is moved
+    from it) while the tests still judge them, and the other observer's residual jumps with
+    it.  A stuck primary blamed a tick on, a tick off, got its healthy backup latched that way
+    (`ftc campaign campaigns/ed7220c_model_error.toml --seed 5`, run 681)."""
+    use_b = prog.let(isolation.active, "ub")
     q = prog.let(select(use_b, estimates.backup.q, estimates.primary.q), "qfb")
     return Feedback(q, prog.let(select(use_b, estimates.backup.v, estimates.primary.v), "vfb"), use_b)

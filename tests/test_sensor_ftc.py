@@ -359,6 +359,33 @@ def test_a_stuck_backup_the_joint_sweeps_through_does_not_get_the_healthy_primar
         assert res.diag_block("unisolated")[:, wrist_roll].max() == 1
 
 
+def test_a_suspect_active_encoder_coasts_and_keeps_the_loop_until_it_is_latched(robot, params):
+    """Run 681 of `ftc campaign campaigns/ed7220c_model_error.toml --seed 5`: the wrist-pitch
+    primary sticks in a dwell, and the next waypoint move runs the joint away from it (the
+    plant's wrist-pitch friction 57 % of the model's).  The injection test blames the stuck
+    primary right at its threshold, a tick on, a tick off.  The feedback used to hop to the
+    backup's observer on every blamed tick and back: each hop changed the model both observers
+    run on, the backup's residual passed the primary's by thr_residual, and the young
+    detection's jump test latched the healthy backup 0.25-0.26 s after the onset on noise seeds
+    0, 2 and 4 of 0-5; the wrist pitch then spun 85 rad on the stuck reading, as without sensor
+    FTC.  Now the suspect primary's observer coasts on the model and keeps feeding back: on every
+    seed the primary is latched 0.24-0.27 s after the onset, the joint is at most 57-169 mrad off
+    and within 0.9 mrad of its reference at the end (measured, seeds 0-5)."""
+    wrist_pitch = 3
+    run = _campaign_run("ed7220c_model_error.toml", 5, 681)
+    assert (run.fault_class, run.joint, run.encoder, run.motion) == ("sensor_stuck", wrist_pitch, "primary", "waypoints")
+    scale = np.concatenate([run.mass_scale, run.inertia_scale, run.friction_scale])
+    sense = dict(SENSING, plant_scale=scale, sensor_faults=[SensorFault(wrist_pitch, "primary", "stuck", run.onset)])
+    for seed in range(4):
+        res = simulate_ftc(robot, run.references, 10.0, params, **dict(sense, seed=seed))
+        assert res.isolation_time(wrist_pitch, "backup") == np.inf, seed
+        assert res.isolation_time(wrist_pitch, "primary") <= run.onset + 0.3, seed     # measured +0.24-0.27 s
+        assert np.abs(res.error[:, wrist_pitch]).max() <= 0.25, seed                   # measured 57-169 mrad
+        assert np.abs(res.error[-500:, wrist_pitch]).max() <= 0.002, seed              # measured 0.6-0.9 mrad
+    off = simulate_ftc(robot, run.references, 10.0, params.with_(sensor_ftc=False), **sense)
+    assert np.abs(off.error[:, wrist_pitch]).max() > 50                                # measured 84 rad
+
+
 def test_the_observers_dead_band_cuts_the_chatter_in_motion_and_is_closed_at_rest(robot, params):
     """The dead band (design.OBSERVER_DEADBAND_COUNTS, a third of a count) on MOTION: the
     fault-free torque chatter (the campaign's metric: RMS of tau minus its 20 ms moving average)
