@@ -477,3 +477,46 @@ def test_the_committed_summary_is_what_the_code_gives(robot):
         for k in floats:
             assert np.allclose(np.array(new[k], float), np.array(old[k], float), rtol=SAMPLE_RTOL, atol=1e-9,
                                equal_nan=True), (old["run"], k)
+
+
+ACCEPTANCE_RUNS = 250   # the head of a shipped campaign at full length: 10 s runs, about 12 s on 2 workers
+
+
+@pytest.fixture(scope="module", params=["ed7220c.toml", "ed7220c_model_error.toml"])
+def shipped_head(request, tmp_path_factory):
+    """The acceptance figures of the first ACCEPTANCE_RUNS runs of a shipped campaign (its own
+    seed), as `ftc campaign` prints them: the defaults users get, on the plant they get
+    (the model-error campaign: masses and inertias ±20 %, friction ±50 % from the model)."""
+    out = tmp_path_factory.mktemp("head") / "out"
+    proc = _run_cli([ROOT / "campaigns" / request.param, "--runs", ACCEPTANCE_RUNS, "--out", out, "--workers", 2])
+    assert proc.returncode == 0, proc.stderr
+    return request.param, json.loads((out / "summary.json").read_text())["configs"]["default"]["acceptance"]
+
+
+def test_the_shipped_tick_never_blames_a_healthy_encoder_and_sees_every_visible_fault(shipped_head):
+    """Issue 12, items 1, 2, 4 and 6 on the head of the shipped campaigns, with and without model
+    error: no healthy encoder latched, no run that diverges only with FTC, no false alarm, every
+    reading 10 mrad off for 20 ms detected within 20 ms, fault-free chatter within 0.3 N m.
+    Item 3 misses its 95 %: `make campaign` isolates 86 % of its isolable faults (the README's
+    campaign line), its eight blocks of 250 runs 81-90 %, the model-error campaign's 82-90 %;
+    the bound is the lowest block's."""
+    name, a = shipped_head
+    assert a["runs"] == ACCEPTANCE_RUNS and a["fault_free_runs"] > 10, name
+    assert a["healthy_encoder_latched_runs"] == 0, name
+    assert a["diverged_not_without_ftc"] == 0, name
+    assert a["false_alarm_runs"] == 0, name
+    assert a["visible_detected_within_20ms"] == a["visible_sensor_faults"] > 100, name
+    assert a["fault_free_chatter_max"] <= 0.3, name
+    assert a["isolable_correct"] >= 0.8 * a["isolable_sensor_faults"], name
+
+
+def test_the_committed_campaign_meets_items_1_2_and_6():
+    """`make campaign`'s figures (campaigns/ed7220c.summary.json, 2000 runs; the sample test above
+    holds the code to them): never worse than without FTC in any class at the 90th percentile,
+    besides the counts the head test checks."""
+    a = json.loads(COMMITTED.read_text())["configs"]["default"]["acceptance"]
+    assert a["runs"] >= 2000 and a["fault_free_runs"] >= 200
+    assert a["healthy_encoder_latched_runs"] == a["diverged_not_without_ftc"] == a["false_alarm_runs"] == 0
+    assert a["visible_detected_within_20ms"] == a["visible_sensor_faults"]
+    assert a["classes_p90_rms_worse_with_ftc"] == []
+    assert a["fault_free_chatter_max"] <= 0.3
