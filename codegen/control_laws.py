@@ -4,7 +4,8 @@ Vector form (the paper's Eqs 11-43 written properly, after Slotine & Li 9.2 and
 Krstic et al. 1995).  Plant: M q'' + C q' + G + F = (1 - rho) tau + f_a.
 
     e1 = q - q_d,  alpha1 = q_d' - K1 e1,  e2 = q' - alpha1
-    tau_c = M alpha1' + C(q, q') alpha1 + G + F_hat - Lambda e1 - Kd e2 - f_hat,   Kd = J K2
+    tau_c = M alpha1' + C(q, q') alpha1 + G + F_hat - Lambda e1 - Kd e2 - f_hat
+    Kd = J K2 + kd_mass M(q),   Gamma_f = gamma_f + gamma_mass M(q)
     tau   = sat(tau_c / (1 - rho_hat))
     f_hat'   = Gamma_f e2                  (additive fault, from V + 1/2 f~' Gamma_f^-1 f~)
     rho_hat' = -gamma_rho tau e2           (loss of effectiveness, from V + 1/2 rho~' gamma_rho^-1 rho~)
@@ -12,8 +13,15 @@ Krstic et al. 1995).  Plant: M q'' + C q' + G + F = (1 - rho) tau + f_a.
 
 K2 is a bandwidth (1/s); J (kg m^2 per joint) turns it into torque units, so the wrist,
 with ~1/50 of the shoulder's inertia, gets a proportionally smaller torque gain and the
-same pole.  No element of M^-1 is needed (the paper's Eqs 31-32 need one and get it
-wrong).  lyapunov.py proves V' for this exact law at generation time.
+same pole.  That holds where M(q) = diag(J).  kd_mass and gamma_mass (one each per robot,
+1/s and 1/s^3) carry the part of the gains that follows M(q) itself, coupling included: an
+arm with a configuration much lighter than J, or a light coupled mode (the Panda's joints 1
+and 3 near collinear: 0.03 kg m^2 against J of 1.6 and 0.8), is unstable at 1 kHz under
+constant gains, and ftc_core.design.gains_for_bandwidth moves the common part of K2 and
+gamma_f / J there.  Both are 0 (the constant law) where the constant gains are stable.  Kd
+is symmetric positive definite when every k2 > 0 or kd_mass > 0.
+No element of M^-1 is needed (the paper's Eqs 31-32 need one and get it wrong).
+lyapunov.py proves V' for this exact law at generation time.
 """
 from __future__ import annotations
 
@@ -44,7 +52,7 @@ POSITIVE, NONNEGATIVE = {"gt": 0}, {"ge": 0}
 # One value per joint, in this order, then the flags.
 JOINT_PARAMS = [
     Param("k1", "1/s", "position-error bandwidth K1", bounds=POSITIVE),
-    Param("k2", "1/s", "velocity-error bandwidth K2", bounds=POSITIVE),
+    Param("k2", "1/s", "velocity-error bandwidth K2 (its part at the constant inertia J)", bounds=NONNEGATIVE),
     Param("inertia", "kg m^2", "J: scales K2 into torque units, Kd = J K2", bounds=POSITIVE),
     Param("lam", "N m/rad", "Lambda: weight of e1 in V and the -Lambda e1 term", bounds=NONNEGATIVE),
     Param("gamma_f", "N m/rad", "additive-fault adaptation gain: f_hat' = gamma_f e2", bounds=NONNEGATIVE),
@@ -58,6 +66,10 @@ FLAG_PARAMS = [
     Param("friction_comp", "0/1", "friction compensation on (each joint's friction model)", default=True),
     Param("adapt_f", "0/1", "additive-fault adaptation on", default=True),
     Param("adapt_rho", "0/1", "loss-of-effectiveness adaptation on", default=False),
+    Param("kd_mass", "1/s", "velocity-error bandwidth on M(q): Kd = J K2 + kd_mass M(q)", default=0.0,
+          bounds=NONNEGATIVE),
+    Param("gamma_mass", "1/s^3", "adaptation gain on M(q): Gamma_f = gamma_f + gamma_mass M(q)", default=0.0,
+          bounds=NONNEGATIVE),
 ]
 
 # The law's state, (name, unit, initial: codegen/c_init.py): one value per joint, in this order
@@ -125,6 +137,8 @@ class Gains:
     friction_comp: sp.Expr
     adapt_f: sp.Expr
     adapt_rho: sp.Expr
+    kd_mass: sp.Expr
+    gamma_mass: sp.Expr
 
     @classmethod
     def from_vector(cls, p: sp.Matrix, n: int) -> "Gains":
@@ -153,17 +167,26 @@ def tracking_errors(q, v, q_d, qd_d, qdd_d, g: Gains):
 
 
 def backstepping_torque(m, coriolis, grav, friction_hat, f_hat, e1, e2, alpha1, alpha1_dot, g: Gains):
-    """tau_c = M alpha1' + C alpha1 + G + F_hat - Lambda e1 - J K2 e2 - f_hat (the form the
+    """tau_c = M alpha1' + C alpha1 + G + F_hat - Lambda e1 - Kd e2 - f_hat (the form the
     Lyapunov proof checks, with M, C, G matrices)."""
-    return feedback_torque(m * alpha1_dot + coriolis * alpha1 + grav, friction_hat, f_hat, e1, e2, g)
+    return (feedback_torque(m * alpha1_dot + coriolis * alpha1 + grav, friction_hat, f_hat, e1, e2, g)
+            - g.kd_mass * (m * e2))
 
 
 def feedback_torque(model_torque, friction_hat, f_hat, e1, e2, g: Gains):
     """backstepping_torque given model_torque = M alpha1' + C(q, v) alpha1 + G, which the
-    rigid-body model computes its own way (law_torque)."""
+    rigid-body model computes its own way (law_torque), without Kd's part on M(q), which
+    the caller subtracts (mass_parts) from this value as it is, so that with kd_mass = 0 the
+    torque is bit for bit the constant law's."""
     kd = g.inertia.multiply_elementwise(g.k2)
     return (model_torque + friction_hat
             - g.lam.multiply_elementwise(e1) - kd.multiply_elementwise(e2) - f_hat)
+
+
+def mass_parts(prog: Program, m, e2, g: Gains) -> tuple[sp.Matrix, sp.Matrix]:
+    """(kd_mass M e2, gamma_mass M e2): the gains' parts on M(q), one product M e2."""
+    m_e2 = prog.let_matrix(m * e2, "me")
+    return g.kd_mass * m_e2, g.gamma_mass * m_e2
 
 
 def _clamp(x, lo, hi):
@@ -205,9 +228,11 @@ def control_law(prog: Program, model: RigidBodyModel, q, v, ref, xc, g: Gains, d
         f_model.append(terms.force)
         z_next.extend(terms.update(dt))
     friction_model = sp.Matrix(f_model)
-    tau_c = prog.let_matrix(feedback_torque(
+    tau_constant = prog.let_matrix(feedback_torque(
         model.law_torque(prog, m, v, alpha1, alpha1_dot), g.friction_comp * friction_model, f_hat,
-        e1, e2, g), "tc")
+        e1, e2, g), "tk")
+    damping_mass, adaptation_mass = mass_parts(prog, m, e2, g)
+    tau_c = prog.let_matrix(tau_constant - damping_mass, "tc")
     tau_demand = prog.let_matrix(sp.Matrix([tau_c[i] / (1 - rho_hat[i]) for i in range(n)]), "td")
     tau = prog.let_matrix(sp.Matrix([_clamp(tau_demand[i], -g.tau_max[i], g.tau_max[i])
                                      for i in range(n)]), "tau")
@@ -216,7 +241,8 @@ def control_law(prog: Program, model: RigidBodyModel, q, v, ref, xc, g: Gains, d
     gate = [1] * n if adapt_gate is None else list(adapt_gate)
     gate_rho = [1] * n if rho_gate is None else list(rho_gate)
     free = [(1 - saturated[i]) * gate[i] for i in range(n)]   # anti-windup: adapt only when unsaturated
-    f_next = [_clamp(f_hat[i] + dt * g.adapt_f * free[i] * (g.gamma_f[i] * e2[i] - g.leak_f[i] * f_hat[i]),
+    rate = prog.let_matrix(sp.Matrix([g.gamma_f[i] * e2[i] - g.leak_f[i] * f_hat[i] for i in range(n)]), "fr")
+    f_next = [_clamp(f_hat[i] + dt * g.adapt_f * free[i] * (rate[i] + adaptation_mass[i]),
                      -g.f_max[i], g.f_max[i]) for i in range(n)]
     # the saturated tau equals the demand wherever adaptation runs (free = 1), and stays finite
     # where the demand overflows (0 * inf would be NaN)
@@ -266,10 +292,12 @@ def error_dynamics(model: RigidBodyModel, fd: Program) -> Program:
     _, _, _, alpha1_dot = tracking_errors(q, v, q_d, qd_d, qdd_d, g)
     trig_assignments(prog, model, q)
     m = mass_symbols(prog, model)
+    damping_mass, adaptation_mass = mass_parts(prog, m, e2, g)
     tau = prog.let_matrix(feedback_torque(model.law_torque(prog, m, v, alpha1, alpha1_dot),
-                                          sp.zeros(n, 1), f_hat, e1, e2, g), "tc")
+                                          sp.zeros(n, 1), f_hat, e1, e2, g) - damping_mass, "tc")
     (qdd,) = prog.inline(fd, [q, v, tau + fault, sp.zeros(n, 1), sp.Matrix([0])], "fd")
-    f_hat_dot = g.adapt_f * (g.gamma_f.multiply_elementwise(e2) - g.leak_f.multiply_elementwise(f_hat))
+    f_hat_dot = g.adapt_f * (g.gamma_f.multiply_elementwise(e2) + adaptation_mass
+                             - g.leak_f.multiply_elementwise(f_hat))
     prog.output("xi_dot", sp.Matrix.vstack(v - qd_d, qdd - alpha1_dot, f_hat_dot),
                 "rad/s, rad/s^2, N m/s", "error-state derivative")
     return prog

@@ -9,8 +9,14 @@ projection, SymPy expands
 
 along the closed loop built from the same law that is exported (control_laws.py), with
 every gain a free positive symbol and M, C the robot's own trig polynomials, and
-requires V' + e1' Lambda K1 e1 + e2' J K2 e2 to be identically zero.  It also checks
-M' - 2C skew-symmetric exactly.  Generation stops if either fails.
+requires V' + e1' Lambda K1 e1 + e2' Kd e2 to be identically zero, Kd = J K2 + kd_mass M(q)
+(positive definite).  It also checks M' - 2C skew-symmetric exactly.  Generation stops if
+either fails.
+
+The adaptation is proven with gamma_mass = 0 (Gamma_f constant).  With gamma_mass > 0,
+Gamma_f(q) = gamma_f + gamma_mass M(q) moves with the configuration: f_hat' = Gamma_f(q) e2
+still cancels the cross term e2' f~, and V' gains 1/2 f~' (d/dt Gamma_f(q)^-1) f~, zero at rest
+but not sign-definite in motion.  The manifest's proof record says so.
 """
 from __future__ import annotations
 
@@ -82,14 +88,16 @@ def prove(model: RigidBodyModel) -> dict:
             raise ProofError(f"torque enters V' as {c}, not e2[{i}]")
     rest = vdot.subs({t: 0 for t in tau_c})
     vdot_closed = rest + sum(e2[i] * law[i] for i in range(n))
-    claimed = -sum(g.lam[i] * g.k1[i] * e1[i] ** 2 + g.inertia[i] * g.k2[i] * e2[i] ** 2 for i in range(n))
+    claimed = (-sum(g.lam[i] * g.k1[i] * e1[i] ** 2 + g.inertia[i] * g.k2[i] * e2[i] ** 2 for i in range(n))
+               - g.kd_mass * (e2.T * m * e2)[0])
     residual = sp.expand(vdot_closed - claimed)
     if residual != 0:
         raise ProofError(f"V' differs from the claimed form by {residual}")
     return {"V": "1/2 e1' Lambda e1 + 1/2 e2' M e2 + 1/2 f~' Gamma_f^-1 f~ + 1/2 rho~' gamma_rho^-1 rho~",
-            "Vdot": "-e1' Lambda K1 e1 - e2' J K2 e2",
+            "Vdot": "-e1' Lambda K1 e1 - e2' (J K2 + kd_mass M) e2",
             "assumptions": "exact model (F_hat = F), constant f and rho, adaptation on, no leakage, "
-                           "saturation and projection inactive",
+                           "saturation and projection inactive, gamma_mass = 0 (with gamma_mass > 0, "
+                           "V' gains 1/2 f~' d(Gamma_f(q)^-1)/dt f~, zero at rest)",
             "skew_symmetric_Mdot_minus_2C": True,
             **({} if isinstance(model, LagrangeModel) else
                {"model": "M, C, G as symbols with dM/dt = C + C^T (Christoffel C)"})}

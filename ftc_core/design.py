@@ -9,6 +9,15 @@ gains_for_bandwidth places the adaptive loop's three poles at -omega: k2 = 3 ome
 gamma_f = J omega^3 / k1, and (k1 - omega)^3 = lam k1 / J.  The linearisation itself is the full
 coupled model at a reference point, built from the generated mass and Coriolis matrices
 (linearize), so python-control sees the coupling, not this idealisation.
+
+The decoupled design holds only where M(q) = diag(J).  Elsewhere constant gains (Kd = J K2,
+gamma_f) act on the true M(q), and on a configuration much lighter than J, or a light coupled
+mode, they are too fast for the servo period.  coupled_spectral_radius samples the
+sampled-data loop with the full M(q) over the workspace.  gains_for_bandwidth keeps the gains
+constant where that loop is stable at every sample (the ED-7220C, the UR5), and otherwise
+moves the part of K2 and gamma_f / J common to all joints onto M(q) (kd_mass, gamma_mass:
+codegen/control_laws.py), which is the same design where M(q) = diag(J) and holds the
+coupled modes (the Panda).
 """
 from __future__ import annotations
 
@@ -71,7 +80,8 @@ def _k1_for_triple_pole(omega: float, ratio: float) -> float:
 
 
 def gains_for_bandwidth(robot, omega, dt: float | None = None, lam=1.0, inertia=None,
-                        f_max_fraction: float = 0.8, **flags) -> ControllerParams:
+                        f_max_fraction: float = 0.8, mass_scheduling: bool | None = None,
+                        **flags) -> ControllerParams:
     """Gains placing each joint's adaptive error poles at -omega.
 
     Parameters
@@ -89,6 +99,11 @@ def gains_for_bandwidth(robot, omega, dt: float | None = None, lam=1.0, inertia=
         J per joint, kg m^2 (default: the mean diagonal of M over the joint ranges).
     f_max_fraction : float
         The projection bound of f_hat as a fraction of tau_max.
+    mass_scheduling : bool, optional
+        Move the common part of K2 and gamma_f / J onto M(q) (kd_mass, gamma_mass: schedule).
+        None (default): only where, with dt given, the constant gains leave the sampled-data
+        loop with the full M(q) unstable at a configuration (coupled_spectral_radius).  With
+        dt, the gains returned are stable at every sampled configuration, else ValueError.
     **flags
         friction_comp, adapt_f, adapt_rho.
 
@@ -112,15 +127,46 @@ def gains_for_bandwidth(robot, omega, dt: float | None = None, lam=1.0, inertia=
         if np.any(radius >= 1.0):
             raise ValueError(f"bandwidth {omega} rad/s is not stable at dt = {dt} s "
                              f"(discrete pole radius {radius})")
+    coupled = None if dt is None else coupled_spectral_radius(robot, params, dt)
+    if mass_scheduling or (mass_scheduling is None and coupled is not None and coupled.max() >= 1.0):
+        params = schedule(params)
+        coupled = None if dt is None else coupled_spectral_radius(robot, params, dt)
+    if coupled is not None:
+        if coupled.max() >= 1.0:
+            raise ValueError(f"bandwidth {omega} rad/s is not stable at dt = {dt} s on {robot.name} at "
+                             f"{int((coupled >= 1.0).sum())} of {coupled.size} configurations (coupled "
+                             f"pole radius up to {coupled.max():.3g}; "
+                             f"mass_scheduling={'on' if params.kd_mass > 0 else 'off'})")
     return params
+
+
+def schedule(params: ControllerParams) -> ControllerParams:
+    """The same gains with the part of K2 and of gamma_f / J that every joint shares on M(q):
+    kd_mass = min K2, gamma_mass = min gamma_f / J, the rest per joint at J.  Where M(q) =
+    diag(J) the law is unchanged; elsewhere every coupled mode gets at least that part of the
+    designed poles."""
+    kd_mass = float(np.min(params.k2))
+    gamma_mass = float(np.min(params.gamma_f / params.inertia))
+    return params.with_(k2=params.k2 - kd_mass, kd_mass=kd_mass,
+                        gamma_f=params.gamma_f - gamma_mass * params.inertia, gamma_mass=gamma_mass)
+
+
+def design_k2(params: ControllerParams) -> np.ndarray:
+    """Per joint, K2 where M(q) = diag(J): k2 + kd_mass."""
+    return params.k2 + params.kd_mass
+
+
+def design_gamma(params: ControllerParams) -> np.ndarray:
+    """Per joint, gamma_f where M(q) = diag(J): gamma_f + gamma_mass J."""
+    return params.gamma_f + params.gamma_mass * params.inertia
 
 
 def decoupled_ss(params: ControllerParams, joint: int):
     """The decoupled adaptive error system of one joint as control.ss: input f, output e1."""
     import control
 
-    k1, k2, j = params.k1[joint], params.k2[joint], params.inertia[joint]
-    lam, g = params.lam[joint], params.gamma_f[joint] * params.adapt_f
+    k1, k2, j = params.k1[joint], design_k2(params)[joint], params.inertia[joint]
+    lam, g = params.lam[joint], design_gamma(params)[joint] * params.adapt_f
     a = np.array([[-k1, 1.0, 0.0], [-lam / j, -k2, -1.0 / j], [0.0, g, 0.0]])
     b = np.array([[0.0], [1.0 / j], [0.0]])
     return control.ss(a, b, np.array([[1.0, 0.0, 0.0]]), np.zeros((1, 1)))
@@ -132,8 +178,8 @@ def sampled_data_loop(params: ControllerParams, joint: int, dt: float):
     the sampled state, and f_hat integrated by forward Euler.  State [e1, e1', f_hat]."""
     import control
 
-    k1, k2, j = params.k1[joint], params.k2[joint], params.inertia[joint]
-    lam, g = params.lam[joint], params.gamma_f[joint] * params.adapt_f
+    k1, k2, j = params.k1[joint], design_k2(params)[joint], params.inertia[joint]
+    lam, g = params.lam[joint], design_gamma(params)[joint] * params.adapt_f
     plant = control.c2d(control.ss([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0 / j]], np.eye(2),
                                    np.zeros((2, 1))), dt)
     phi, gam = np.asarray(plant.A), np.asarray(plant.B)
@@ -155,6 +201,37 @@ def discrete_spectral_radius(params: ControllerParams, dt: float) -> np.ndarray:
                      for i in range(params.k1.size)])
 
 
+def damping_gain(params: ControllerParams, mass: np.ndarray) -> np.ndarray:
+    """Kd at a configuration whose mass matrix is `mass`: J K2 + kd_mass M."""
+    return np.diag(params.inertia * params.k2) + params.kd_mass * mass
+
+
+def adaptation_gain(params: ControllerParams, mass: np.ndarray) -> np.ndarray:
+    """Gamma_f at a configuration whose mass matrix is `mass`: gamma_f + gamma_mass M."""
+    return np.diag(params.gamma_f) + params.gamma_mass * mass
+
+
+def coupled_sampled_loop(params: ControllerParams, mass: np.ndarray, dt: float) -> np.ndarray:
+    """sampled_data_loop for all joints at once, with the full mass matrix of one
+    configuration: M e1'' = u + f under a ZOH torque u = -lam e1 - Kd e2 - M K1 e1' - f_hat
+    from the sampled state, f_hat by forward Euler.  The discrete state matrix over
+    [e1, e1', f_hat] (3n x 3n)."""
+    n = mass.shape[0]
+    inv, eye, zero = np.linalg.inv(mass), np.eye(n), np.zeros((n, n))
+    k1, kd = np.diag(params.k1), damping_gain(params, mass)
+    gain = np.hstack([-np.diag(params.lam) - kd @ k1, -kd - mass @ k1])
+    phi, gam = np.block([[eye, dt * eye], [zero, eye]]), np.vstack([dt**2 / 2 * inv, dt * inv])
+    adapt = float(params.adapt_f) * adaptation_gain(params, mass)
+    return np.block([[phi + gam @ gain, -gam], [dt * adapt @ np.hstack([k1, eye]), eye]])
+
+
+def coupled_spectral_radius(robot, params: ControllerParams, dt: float, samples: int = 256) -> np.ndarray:
+    """Per configuration of `configurations(robot, samples)`, max |z| of coupled_sampled_loop
+    (< 1: stable there)."""
+    loops = np.array([coupled_sampled_loop(params, m, dt) for m in robot.mass_matrix(configurations(robot, samples))])
+    return np.abs(np.linalg.eigvals(loops)).max(axis=1)
+
+
 def linearize(robot, params: ControllerParams, ref_point, dt: float | None = None):
     """The coupled closed-loop error system at a reference point [q_d, qd_d, qdd_d] as
     control.ss: state [e1, e2, f_hat], input the additive fault torque, output e1.
@@ -163,9 +240,9 @@ def linearize(robot, params: ControllerParams, ref_point, dt: float | None = Non
     period is what sampled_data_loop / discrete_spectral_radius capture, per joint.
 
     The exact, frictionless model under the law gives M e2' = -C(q, v) e2 - lam e1 - Kd e2
-    - f_hat + f (Kd = inertia k2), whose right-hand side vanishes at xi = 0, f = 0, so the
+    - f_hat + f (Kd: damping_gain), whose right-hand side vanishes at xi = 0, f = 0, so the
     derivatives of M^-1 and C drop out there: with M, C at (q_d, qd_d),
-        A = [[-K1, 1, 0], [-M^-1 lam, -M^-1 (C + Kd), -M^-1], [0, a_f gamma_f, -a_f leak_f]],
+        A = [[-K1, 1, 0], [-M^-1 lam, -M^-1 (C + Kd), -M^-1], [0, a_f Gamma_f, -a_f leak_f]],
         B = [0; M^-1; 0]
     (tests hold A and B to finite differences of the generated <robot>_error_dynamics)."""
     import control
@@ -173,13 +250,14 @@ def linearize(robot, params: ControllerParams, ref_point, dt: float | None = Non
     n = robot.n
     ref = np.asarray(ref_point, dtype=float)
     q_d, qd_d = ref[:n], ref[n:2 * n]
-    inv = np.linalg.inv(robot.mass_matrix(q_d))
-    damping = robot.coriolis_matrix(q_d, qd_d) + np.diag(params.inertia * params.k2)
+    mass = robot.mass_matrix(q_d)
+    inv = np.linalg.inv(mass)
+    damping = robot.coriolis_matrix(q_d, qd_d) + damping_gain(params, mass)
     adapt = float(params.adapt_f)
     z, eye = np.zeros((n, n)), np.eye(n)
     a = np.block([[-np.diag(params.k1), eye, z],
                   [-inv * params.lam, -inv @ damping, -inv],
-                  [z, adapt * np.diag(params.gamma_f), -adapt * np.diag(params.leak_f)]])
+                  [z, adapt * adaptation_gain(params, mass), -adapt * np.diag(params.leak_f)]])
     b = np.vstack([z, inv, z])
     c = np.hstack([eye, np.zeros((n, 2 * n))])
     sys = control.ss(a, b, c, np.zeros((n, n)))

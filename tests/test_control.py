@@ -11,7 +11,7 @@ import pytest
 from codegen.lagrange import derive_lagrange
 from codegen.robot_description import load_robot
 from conftest import PLANAR2_TOML
-from ftc_core.design import gains_for_bandwidth
+from ftc_core.design import adaptation_gain, damping_gain, gains_for_bandwidth, schedule
 from ftc_core.faults import ActuatorFault
 from ftc_core.simulate import simulate
 from ftc_core.trajectory import Sinusoid
@@ -166,24 +166,30 @@ def test_fault_beyond_the_torque_margin_is_flagged_and_stays_finite(robot, gains
 
 
 def _lyapunov(robot, res, params, fault_torque):
+    """V and the claimed V' along a run: Kd and Gamma_f at each sample's M(q)."""
     n = robot.n
     e1 = res.error
     e2 = res.qd - (res.ref[:, n:2 * n] - params.k1 * e1)
     m = robot.mass_matrix(res.q)
     f_err = fault_torque - res.f_hat
+    gamma = np.array([adaptation_gain(params, mk) for mk in m])
+    kd = np.array([damping_gain(params, mk) for mk in m])
     v = 0.5 * np.sum(params.lam * e1**2, 1) + 0.5 * np.einsum("ki,kij,kj->k", e2, m, e2) \
-        + 0.5 * np.sum(f_err**2 / params.gamma_f, 1)
-    claimed = -np.sum(params.lam * params.k1 * e1**2 + params.inertia * params.k2 * e2**2, 1)
+        + 0.5 * np.einsum("ki,ki->k", f_err, np.linalg.solve(gamma, f_err[..., None])[..., 0])
+    claimed = -np.sum(params.lam * params.k1 * e1**2, 1) - np.einsum("ki,kij,kj->k", e2, kd, e2)
     return v, claimed
 
 
+@pytest.mark.parametrize("scheduled", [False, True], ids=["constant_gains", "gains_on_m_q"])
 @pytest.mark.parametrize("fault", [None, ActuatorFault(ELBOW, "abrupt", 0.0, 3.0)], ids=["free", "constant"])
-def test_lyapunov_function_decreases_along_simulated_trajectories(robot, gains, fault):
+def test_lyapunov_function_decreases_along_simulated_trajectories(robot, gains, fault, scheduled):
     """Exact sensing, shipped 60 rad/s gains, initial error of 0.05 rad per joint.  The proof
     holds for the unsaturated law: there V falls at least half as fast as claimed (measured
     >= 0.69x; the rest is the zero-order hold, the same at dt = 0.25 ms).  The initial error
     saturates the torque for the first ~13 ticks, outside the proof: V still falls there, but
-    at 0.31x of the claimed rate (a 0.01 rad error, which does not saturate, gives 0.70x)."""
+    at 0.31x of the claimed rate (a 0.01 rad error, which does not saturate, gives 0.70x).  The same
+    holds with the gains moved onto M(q) (design.schedule), which the ED-7220C does not need."""
+    gains = schedule(gains) if scheduled else gains
     q0 = np.array([m.offset for m in MOTION]) + 0.05
     res = simulate(robot, MOTION, 2.0, gains, faults=[] if fault is None else [fault], q0=q0)
     f_true = np.zeros(robot.n) if fault is None else np.eye(robot.n)[fault.joint] * fault.magnitude
@@ -197,6 +203,37 @@ def test_lyapunov_function_decreases_along_simulated_trajectories(robot, gains, 
     assert np.all(rate[free] <= 0.5 * claimed[:-1][free])                  # >= half the claimed decrease
     assert np.all(rate[above_floor & saturated] <= 0.2 * claimed[:-1][above_floor & saturated])
     assert v[-1] < 1e-5 * v[0]
+
+
+def test_the_gains_on_m_q_add_kd_mass_m_e2_to_the_torque_and_gamma_mass_m_e2_to_f_hat(robot, gains):
+    """The law's parts on M(q) (kd_mass, gamma_mass), as the generated controller_step computes
+    them: against the constant law at the same point, the torque moves by -kd_mass M(q) e2 and
+    f_hat by dt gamma_mass M(q) e2 (unsaturated); with both 0 the torque is the constant law's
+    bit for bit, and schedule() is the same design where M(q) = diag(J)."""
+    law = robot.functions["controller_step"]
+    layout = robot.manifest["controller"]["params"]
+    rng = np.random.default_rng(4)
+    scheduled = gains.with_(kd_mass=30.0, gamma_mass=500.0)
+    for _ in range(10):
+        q = rng.uniform(robot.limits.q_min, robot.limits.q_max) * 0.8
+        qd, dt = rng.uniform(-0.5, 0.5, robot.n), 1e-3
+        ref = np.concatenate([q + rng.uniform(-2e-3, 2e-3, robot.n), rng.uniform(-0.5, 0.5, robot.n),
+                              rng.uniform(-1, 1, robot.n)])
+        xc = np.zeros(3 * robot.n)
+        tau0, xc0, diag0 = (np.ravel(x) for x in law(q, qd, ref, xc, gains.vector(layout), dt))
+        tau1, xc1, _ = (np.ravel(x) for x in law(q, qd, ref, xc, scheduled.vector(layout), dt))
+        e2, saturated = diag0[robot.n:2 * robot.n], diag0[3 * robot.n:]
+        m_e2 = robot.mass_matrix(q) @ e2
+        free = (saturated == 0) & (np.abs(tau1) < robot.limits.tau_max)
+        assert free.sum() >= 3
+        np.testing.assert_allclose(tau1[free], (tau0 - 30.0 * m_e2)[free], rtol=1e-12, atol=1e-12)
+        f0, f1 = xc0[robot.n:2 * robot.n], xc1[robot.n:2 * robot.n]
+        np.testing.assert_allclose(f1[free], (f0 + dt * 500.0 * m_e2)[free], rtol=1e-12, atol=1e-15)
+    same = schedule(gains)
+    assert same.kd_mass == pytest.approx(gains.k2.min()) and same.k2.min() == 0
+    diag_j = np.diag(gains.inertia)
+    np.testing.assert_allclose(damping_gain(same, diag_j), damping_gain(gains, diag_j), rtol=1e-12)
+    np.testing.assert_allclose(adaptation_gain(same, diag_j), adaptation_gain(gains, diag_j), rtol=1e-12)
 
 
 def test_generation_time_proof_rejects_a_wrong_law(monkeypatch):

@@ -144,19 +144,65 @@ def test_urdf_to_compiled_c(tmp_path):
                                rtol=1e-12)
 
 
-def test_the_panda_generates_within_400_kib_of_c(tmp_path):
-    """Issue 13's size target for a 7-DoF arm: `python -m codegen panda.urdf --tip panda_link8`
-    (example-robot-data's Franka Panda) writes at most 400 KiB of C and headers (measured
-    397.0 KiB; the generated text is the same on every machine for one CasADi and SymPy).
-    bench/panda.py measures its time, compile and instruction counts."""
+@pytest.fixture(scope="module")
+def panda(tmp_path_factory) -> Path:
+    """`python -m codegen panda.urdf --tip panda_link8` (example-robot-data's Franka Panda),
+    generated once for this module: its folder."""
     from importlib.metadata import distribution
 
     urdf = Path(distribution("example-robot-data").locate_file(
         "cmeel.prefix/share/example-robot-data/robots/panda_description/urdf/panda.urdf"))
-    assert main([str(urdf), "--tip", "panda_link8", "--out", str(tmp_path)]) == 0
-    files = sorted((tmp_path / "panda").glob("*.[ch]"))
+    out = tmp_path_factory.mktemp("panda")
+    assert main([str(urdf), "--tip", "panda_link8", "--out", str(out)]) == 0
+    return out / "panda"
+
+
+def test_the_panda_generates_within_400_kib_of_c(panda):
+    """Issue 13's size target for a 7-DoF arm: at most 400 KiB of C and headers (measured
+    399.4 KiB; the generated text is the same on every machine for one CasADi and SymPy).
+    bench/panda.py measures its time, compile and instruction counts."""
+    files = sorted(panda.glob("*.[ch]"))
     assert len(files) > 10
     assert sum(f.stat().st_size for f in files) / 1024 <= 400
+
+
+def test_the_pandas_light_coupled_mode_gets_the_gains_on_m_q_and_the_tick_holds_it(panda):
+    """Joints 1 and 3 of the Panda are near collinear while joint 2 is near 0: a coupled mode
+    of about 0.03 kg m^2, against J of 1.6 and 0.8 kg m^2.  Constant gains (Kd = J K2) leave
+    the sampled-data loop with the full M(q) unstable at 107 of 256 configurations
+    (design.coupled_spectral_radius), and the fault-free tick, held at such a pose with the
+    campaign's encoders, chatters joints 1 and 3 at the torque limit: 87 and 75 N m RMS from
+    the 20 ms moving average (measured, noise seeds 0-3).  gains_for_bandwidth moves the part of
+    K2 and gamma_f / J that every joint shares onto M(q): stable at every sample (largest
+    radius 0.959), chatter 1.9-2.1 N m at most (joint 2) and 0.06 mrad RMS tracking."""
+    from ftc_core.design import coupled_spectral_radius, gains_for_bandwidth, tick_params
+    from ftc_core.simulate import simulate_ftc
+    from ftc_core.trajectory import Sinusoid
+
+    robot = ftc_core.load(panda)
+    constant = gains_for_bandwidth(robot, 60.0)                 # no dt: no check, constant gains
+    assert constant.kd_mass == 0 and constant.gamma_mass == 0
+    assert (coupled_spectral_radius(robot, constant, 1e-3) >= 1).sum() >= 80
+    with pytest.raises(ValueError, match="of 256 configurations"):
+        gains_for_bandwidth(robot, 60.0, dt=1e-3, mass_scheduling=False)
+    gains = gains_for_bandwidth(robot, 60.0, dt=1e-3)
+    assert gains.kd_mass > 0 and gains.gamma_mass > 0
+    assert coupled_spectral_radius(robot, gains, 1e-3).max() < 0.97
+
+    hold = [Sinusoid(q, 0.0, 0.2) for q in (0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8)]
+    count, window = np.radians(1 / 48), 20
+
+    def chatter(params, seed):
+        res = simulate_ftc(robot, hold, 2.0, tick_params(robot, params, q_quantum=count, noise_std=1e-4),
+                           q_quantum=count, noise_std=1e-4, seed=seed)
+        tau = np.asarray(res.tau)[1000:]
+        mean = np.array([np.convolve(t, np.ones(window) / window, "same") for t in tau.T]).T
+        return np.sqrt(((tau - mean)[window:-window] ** 2).mean(0)), res.rms_error(1.0, 2.0)
+
+    for seed in (0, 1):
+        held, error = chatter(gains, seed)
+        assert held.max() <= 2.5 and error.max() <= 1e-4
+        assert chatter(constant, seed)[0][[0, 2]].min() >= 50
 
 
 UR5_SCENARIOS = sorted((ROOT / "scenarios" / "ur5").glob("*.toml"))

@@ -18,9 +18,9 @@
 #define ED7220C_C_F_HAT 5  /* 5 x N m */
 #define ED7220C_C_RHO_HAT 10  /* 5 x 1 */
 #define ED7220C_ND 20  /* controller diagnostics [e1, e2, tau_demand, saturated] */
-#define ED7220C_NP 53  /* controller parameters; offsets: */
+#define ED7220C_NP 55  /* controller parameters; offsets: */
 #define ED7220C_P_K1 0  /* 5 x 1/s: position-error bandwidth K1 */
-#define ED7220C_P_K2 5  /* 5 x 1/s: velocity-error bandwidth K2 */
+#define ED7220C_P_K2 5  /* 5 x 1/s: velocity-error bandwidth K2 (its part at the constant inertia J) */
 #define ED7220C_P_INERTIA 10  /* 5 x kg m^2: J: scales K2 into torque units, Kd = J K2 */
 #define ED7220C_P_LAM 15  /* 5 x N m/rad: Lambda: weight of e1 in V and the -Lambda e1 term */
 #define ED7220C_P_GAMMA_F 20  /* 5 x N m/rad: additive-fault adaptation gain: f_hat' = gamma_f e2 */
@@ -32,6 +32,8 @@
 #define ED7220C_P_FRICTION_COMP 50  /* 1 x 0/1: friction compensation on (each joint's friction model) */
 #define ED7220C_P_ADAPT_F 51  /* 1 x 0/1: additive-fault adaptation on */
 #define ED7220C_P_ADAPT_RHO 52  /* 1 x 0/1: loss-of-effectiveness adaptation on */
+#define ED7220C_P_KD_MASS 53  /* 1 x 1/s: velocity-error bandwidth on M(q): Kd = J K2 + kd_mass M(q) */
+#define ED7220C_P_GAMMA_MASS 54  /* 1 x 1/s^3: adaptation gain on M(q): Gamma_f = gamma_f + gamma_mass M(q) */
 #define ED7220C_NS 106  /* ftc_tick state; offsets: */
 #define ED7220C_S_Q1P 0  /* 5 x rad */
 #define ED7220C_S_Q2P 5  /* 5 x rad/s */
@@ -70,31 +72,31 @@
 #define ED7220C_DT_E2 (11 * ED7220C_NQ)  /* diagnostics offset of e2 */
 #define ED7220C_DT_TAU_DEMAND (12 * ED7220C_NQ)  /* diagnostics offset of tau_demand */
 #define ED7220C_DT_SATURATED (13 * ED7220C_NQ)  /* diagnostics offset of saturated */
-#define ED7220C_NPT 124  /* ftc_tick parameters: the controller's, then: */
-#define ED7220C_PT_OBS_L1 53  /* 5 x 1/s: observer position gain l1 (super-twisting: lambda, rad^0.5/s) */
-#define ED7220C_PT_OBS_L2 58  /* 5 x 1/s^2: observer velocity gain l2 (super-twisting: alpha, rad/s^2) */
-#define ED7220C_PT_OBS_L3 63  /* 5 x 1/s^3: observer disturbance gain l3 (0 for the super-twisting observer) */
-#define ED7220C_PT_OBS_DEADBAND 68  /* 5 x rad: observer: an output error inside +-this corrects nothing, while the reference moves (design: a third of a count) */
-#define ED7220C_PT_THR_RESIDUAL 73  /* 5 x rad: blame: |R| of an encoder beyond the other's by this much */
-#define ED7220C_PT_THR_DISAGREE 78  /* 5 x rad: detection: |y_primary - y_backup| beyond this */
-#define ED7220C_PT_THR_INJECTION 83  /* 5 x rad/s^2: blame: |d - baseline| of an observer beyond the other's by this much */
-#define ED7220C_PT_THR_MODEL 88  /* 5 x rad/s^2: blame: |d| of an observer beyond the other's by this much (the model's bound) */
-#define ED7220C_PT_LINEAR_RANGE 93  /* 5 x rad: the model test blames the inactive encoder only while |D| is below this (first-order model shift) */
-#define ED7220C_PT_VELOCITY_RANGE 98  /* 5 x rad/s: ... and while the observers' velocities differ by less than this (the Coriolis terms at the feedback's velocity) */
-#define ED7220C_PT_RANGE_MARGIN 103  /* 5 x rad: readings outside [q_min - margin, q_max + margin] are invalid ... */
-#define ED7220C_PT_RANGE_JUMP 108  /* 5 x rad: ... unless within this of their observer's prediction (the joint is there) */
-#define ED7220C_PT_ADAPT_DEADZONE 113  /* 5 x rad: rho_hat adapts only while |q_fb - q_d| exceeds this */
-#define ED7220C_PT_PERSISTENCE 118  /* 1 x ticks: consecutive blamed ticks before an encoder is latched failed */
-#define ED7220C_PT_EVIDENCE_WINDOW 119  /* 1 x ticks: the residual and injection tests blame only while the detection's age (up one per detected tick, down one per agreeing tick) is within this */
-#define ED7220C_PT_FROZEN_TICKS 120  /* 1 x ticks: f_hat holds, and the law's friction takes the joint at rest, once the feeding reading is unchanged this long */
-#define ED7220C_PT_BASELINE_TAU 121  /* 1 x s: time constant of the observers' common injection baseline */
-#define ED7220C_PT_SUPER_TWISTING 122  /* 1 x 0/1: observer: 1 the paper's super-twisting, 0 the linear extended-state */
-#define ED7220C_PT_SENSOR_FTC 123  /* 1 x 0/1: isolation and switching on (off: the primary always feeds back) */
+#define ED7220C_NPT 126  /* ftc_tick parameters: the controller's, then: */
+#define ED7220C_PT_OBS_L1 55  /* 5 x 1/s: observer position gain l1 (super-twisting: lambda, rad^0.5/s) */
+#define ED7220C_PT_OBS_L2 60  /* 5 x 1/s^2: observer velocity gain l2 (super-twisting: alpha, rad/s^2) */
+#define ED7220C_PT_OBS_L3 65  /* 5 x 1/s^3: observer disturbance gain l3 (0 for the super-twisting observer) */
+#define ED7220C_PT_OBS_DEADBAND 70  /* 5 x rad: observer: an output error inside +-this corrects nothing, while the reference moves (design: a third of a count) */
+#define ED7220C_PT_THR_RESIDUAL 75  /* 5 x rad: blame: |R| of an encoder beyond the other's by this much */
+#define ED7220C_PT_THR_DISAGREE 80  /* 5 x rad: detection: |y_primary - y_backup| beyond this */
+#define ED7220C_PT_THR_INJECTION 85  /* 5 x rad/s^2: blame: |d - baseline| of an observer beyond the other's by this much */
+#define ED7220C_PT_THR_MODEL 90  /* 5 x rad/s^2: blame: |d| of an observer beyond the other's by this much (the model's bound) */
+#define ED7220C_PT_LINEAR_RANGE 95  /* 5 x rad: the model test blames the inactive encoder only while |D| is below this (first-order model shift) */
+#define ED7220C_PT_VELOCITY_RANGE 100  /* 5 x rad/s: ... and while the observers' velocities differ by less than this (the Coriolis terms at the feedback's velocity) */
+#define ED7220C_PT_RANGE_MARGIN 105  /* 5 x rad: readings outside [q_min - margin, q_max + margin] are invalid ... */
+#define ED7220C_PT_RANGE_JUMP 110  /* 5 x rad: ... unless within this of their observer's prediction (the joint is there) */
+#define ED7220C_PT_ADAPT_DEADZONE 115  /* 5 x rad: rho_hat adapts only while |q_fb - q_d| exceeds this */
+#define ED7220C_PT_PERSISTENCE 120  /* 1 x ticks: consecutive blamed ticks before an encoder is latched failed */
+#define ED7220C_PT_EVIDENCE_WINDOW 121  /* 1 x ticks: the residual and injection tests blame only while the detection's age (up one per detected tick, down one per agreeing tick) is within this */
+#define ED7220C_PT_FROZEN_TICKS 122  /* 1 x ticks: f_hat holds, and the law's friction takes the joint at rest, once the feeding reading is unchanged this long */
+#define ED7220C_PT_BASELINE_TAU 123  /* 1 x s: time constant of the observers' common injection baseline */
+#define ED7220C_PT_SUPER_TWISTING 124  /* 1 x 0/1: observer: 1 the paper's super-twisting, 0 the linear extended-state */
+#define ED7220C_PT_SENSOR_FTC 125  /* 1 x 0/1: isolation and switching on (off: the primary always feeds back) */
 /* work sizes large enough for every function of this file */
 #define ED7220C_SZ_ARG_MAX 6
 #define ED7220C_SZ_RES_MAX 3
 #define ED7220C_SZ_IW_MAX 0
-#define ED7220C_SZ_W_MAX 330
+#define ED7220C_SZ_W_MAX 333
 
 /* This file was automatically generated by CasADi 3.8.2.
  *  It consists of: 

@@ -374,7 +374,7 @@ int ed7220c_controller_step_batch(casadi_int count, const casadi_real** arg, cas
     a[1] = arg[1] + k * 5;
     a[2] = arg[2] + k * 15;
     a[3] = arg[3] + k * 15;
-    a[4] = arg[4] + k * 53;
+    a[4] = arg[4] + k * 55;
     a[5] = arg[5] + k * 1;
     r[0] = res[0] + k * 5;
     r[1] = res[1] + k * 15;
@@ -396,7 +396,7 @@ int ed7220c_error_dynamics_batch(casadi_int count, const casadi_real** arg, casa
     a[0] = arg[0] + k * 15;
     a[1] = arg[1] + k * 5;
     a[2] = arg[2] + k * 15;
-    a[3] = arg[3] + k * 53;
+    a[3] = arg[3] + k * 55;
     r[0] = res[0] + k * 15;
     if (ed7220c_error_dynamics(a, r, iw, w, 0)) return 1;
   }
@@ -415,7 +415,7 @@ int ed7220c_ftc_tick_batch(casadi_int count, const casadi_real** arg, casadi_rea
     a[0] = arg[0] + k * 10;
     a[1] = arg[1] + k * 15;
     a[2] = arg[2] + k * 106;
-    a[3] = arg[3] + k * 124;
+    a[3] = arg[3] + k * 126;
     a[4] = arg[4] + k * 1;
     r[0] = res[0] + k * 5;
     r[1] = res[1] + k * 106;

@@ -18,9 +18,9 @@
 #define UR5_C_F_HAT 6  /* 6 x N m */
 #define UR5_C_RHO_HAT 12  /* 6 x 1 */
 #define UR5_ND 24  /* controller diagnostics [e1, e2, tau_demand, saturated] */
-#define UR5_NP 63  /* controller parameters; offsets: */
+#define UR5_NP 65  /* controller parameters; offsets: */
 #define UR5_P_K1 0  /* 6 x 1/s: position-error bandwidth K1 */
-#define UR5_P_K2 6  /* 6 x 1/s: velocity-error bandwidth K2 */
+#define UR5_P_K2 6  /* 6 x 1/s: velocity-error bandwidth K2 (its part at the constant inertia J) */
 #define UR5_P_INERTIA 12  /* 6 x kg m^2: J: scales K2 into torque units, Kd = J K2 */
 #define UR5_P_LAM 18  /* 6 x N m/rad: Lambda: weight of e1 in V and the -Lambda e1 term */
 #define UR5_P_GAMMA_F 24  /* 6 x N m/rad: additive-fault adaptation gain: f_hat' = gamma_f e2 */
@@ -32,6 +32,8 @@
 #define UR5_P_FRICTION_COMP 60  /* 1 x 0/1: friction compensation on (each joint's friction model) */
 #define UR5_P_ADAPT_F 61  /* 1 x 0/1: additive-fault adaptation on */
 #define UR5_P_ADAPT_RHO 62  /* 1 x 0/1: loss-of-effectiveness adaptation on */
+#define UR5_P_KD_MASS 63  /* 1 x 1/s: velocity-error bandwidth on M(q): Kd = J K2 + kd_mass M(q) */
+#define UR5_P_GAMMA_MASS 64  /* 1 x 1/s^3: adaptation gain on M(q): Gamma_f = gamma_f + gamma_mass M(q) */
 #define UR5_NS 127  /* ftc_tick state; offsets: */
 #define UR5_S_Q1P 0  /* 6 x rad */
 #define UR5_S_Q2P 6  /* 6 x rad/s */
@@ -70,31 +72,31 @@
 #define UR5_DT_E2 (11 * UR5_NQ)  /* diagnostics offset of e2 */
 #define UR5_DT_TAU_DEMAND (12 * UR5_NQ)  /* diagnostics offset of tau_demand */
 #define UR5_DT_SATURATED (13 * UR5_NQ)  /* diagnostics offset of saturated */
-#define UR5_NPT 147  /* ftc_tick parameters: the controller's, then: */
-#define UR5_PT_OBS_L1 63  /* 6 x 1/s: observer position gain l1 (super-twisting: lambda, rad^0.5/s) */
-#define UR5_PT_OBS_L2 69  /* 6 x 1/s^2: observer velocity gain l2 (super-twisting: alpha, rad/s^2) */
-#define UR5_PT_OBS_L3 75  /* 6 x 1/s^3: observer disturbance gain l3 (0 for the super-twisting observer) */
-#define UR5_PT_OBS_DEADBAND 81  /* 6 x rad: observer: an output error inside +-this corrects nothing, while the reference moves (design: a third of a count) */
-#define UR5_PT_THR_RESIDUAL 87  /* 6 x rad: blame: |R| of an encoder beyond the other's by this much */
-#define UR5_PT_THR_DISAGREE 93  /* 6 x rad: detection: |y_primary - y_backup| beyond this */
-#define UR5_PT_THR_INJECTION 99  /* 6 x rad/s^2: blame: |d - baseline| of an observer beyond the other's by this much */
-#define UR5_PT_THR_MODEL 105  /* 6 x rad/s^2: blame: |d| of an observer beyond the other's by this much (the model's bound) */
-#define UR5_PT_LINEAR_RANGE 111  /* 6 x rad: the model test blames the inactive encoder only while |D| is below this (first-order model shift) */
-#define UR5_PT_VELOCITY_RANGE 117  /* 6 x rad/s: ... and while the observers' velocities differ by less than this (the Coriolis terms at the feedback's velocity) */
-#define UR5_PT_RANGE_MARGIN 123  /* 6 x rad: readings outside [q_min - margin, q_max + margin] are invalid ... */
-#define UR5_PT_RANGE_JUMP 129  /* 6 x rad: ... unless within this of their observer's prediction (the joint is there) */
-#define UR5_PT_ADAPT_DEADZONE 135  /* 6 x rad: rho_hat adapts only while |q_fb - q_d| exceeds this */
-#define UR5_PT_PERSISTENCE 141  /* 1 x ticks: consecutive blamed ticks before an encoder is latched failed */
-#define UR5_PT_EVIDENCE_WINDOW 142  /* 1 x ticks: the residual and injection tests blame only while the detection's age (up one per detected tick, down one per agreeing tick) is within this */
-#define UR5_PT_FROZEN_TICKS 143  /* 1 x ticks: f_hat holds, and the law's friction takes the joint at rest, once the feeding reading is unchanged this long */
-#define UR5_PT_BASELINE_TAU 144  /* 1 x s: time constant of the observers' common injection baseline */
-#define UR5_PT_SUPER_TWISTING 145  /* 1 x 0/1: observer: 1 the paper's super-twisting, 0 the linear extended-state */
-#define UR5_PT_SENSOR_FTC 146  /* 1 x 0/1: isolation and switching on (off: the primary always feeds back) */
+#define UR5_NPT 149  /* ftc_tick parameters: the controller's, then: */
+#define UR5_PT_OBS_L1 65  /* 6 x 1/s: observer position gain l1 (super-twisting: lambda, rad^0.5/s) */
+#define UR5_PT_OBS_L2 71  /* 6 x 1/s^2: observer velocity gain l2 (super-twisting: alpha, rad/s^2) */
+#define UR5_PT_OBS_L3 77  /* 6 x 1/s^3: observer disturbance gain l3 (0 for the super-twisting observer) */
+#define UR5_PT_OBS_DEADBAND 83  /* 6 x rad: observer: an output error inside +-this corrects nothing, while the reference moves (design: a third of a count) */
+#define UR5_PT_THR_RESIDUAL 89  /* 6 x rad: blame: |R| of an encoder beyond the other's by this much */
+#define UR5_PT_THR_DISAGREE 95  /* 6 x rad: detection: |y_primary - y_backup| beyond this */
+#define UR5_PT_THR_INJECTION 101  /* 6 x rad/s^2: blame: |d - baseline| of an observer beyond the other's by this much */
+#define UR5_PT_THR_MODEL 107  /* 6 x rad/s^2: blame: |d| of an observer beyond the other's by this much (the model's bound) */
+#define UR5_PT_LINEAR_RANGE 113  /* 6 x rad: the model test blames the inactive encoder only while |D| is below this (first-order model shift) */
+#define UR5_PT_VELOCITY_RANGE 119  /* 6 x rad/s: ... and while the observers' velocities differ by less than this (the Coriolis terms at the feedback's velocity) */
+#define UR5_PT_RANGE_MARGIN 125  /* 6 x rad: readings outside [q_min - margin, q_max + margin] are invalid ... */
+#define UR5_PT_RANGE_JUMP 131  /* 6 x rad: ... unless within this of their observer's prediction (the joint is there) */
+#define UR5_PT_ADAPT_DEADZONE 137  /* 6 x rad: rho_hat adapts only while |q_fb - q_d| exceeds this */
+#define UR5_PT_PERSISTENCE 143  /* 1 x ticks: consecutive blamed ticks before an encoder is latched failed */
+#define UR5_PT_EVIDENCE_WINDOW 144  /* 1 x ticks: the residual and injection tests blame only while the detection's age (up one per detected tick, down one per agreeing tick) is within this */
+#define UR5_PT_FROZEN_TICKS 145  /* 1 x ticks: f_hat holds, and the law's friction takes the joint at rest, once the feeding reading is unchanged this long */
+#define UR5_PT_BASELINE_TAU 146  /* 1 x s: time constant of the observers' common injection baseline */
+#define UR5_PT_SUPER_TWISTING 147  /* 1 x 0/1: observer: 1 the paper's super-twisting, 0 the linear extended-state */
+#define UR5_PT_SENSOR_FTC 148  /* 1 x 0/1: isolation and switching on (off: the primary always feeds back) */
 /* work sizes large enough for every function of this file */
 #define UR5_SZ_ARG_MAX 12
 #define UR5_SZ_RES_MAX 4
 #define UR5_SZ_IW_MAX 0
-#define UR5_SZ_W_MAX 385
+#define UR5_SZ_W_MAX 407
 
 /* This file was automatically generated by CasADi 3.8.2.
  *  It consists of: 
@@ -279,7 +281,7 @@ int ur5_controller_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casad
 #define ur5_controller_step_SZ_ARG 12
 #define ur5_controller_step_SZ_RES 4
 #define ur5_controller_step_SZ_IW 0
-#define ur5_controller_step_SZ_W 122
+#define ur5_controller_step_SZ_W 152
 void ur5_controller_step_casadi_version(int* major, int* minor, int* patch);
 int ur5_controller_step_casadi_int_size(void);
 int ur5_controller_step_casadi_real_size(void);

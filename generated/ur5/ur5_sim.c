@@ -356,7 +356,7 @@ int ur5_controller_step_batch(casadi_int count, const casadi_real** arg, casadi_
     a[1] = arg[1] + k * 6;
     a[2] = arg[2] + k * 18;
     a[3] = arg[3] + k * 18;
-    a[4] = arg[4] + k * 63;
+    a[4] = arg[4] + k * 65;
     a[5] = arg[5] + k * 1;
     r[0] = res[0] + k * 6;
     r[1] = res[1] + k * 18;
@@ -378,7 +378,7 @@ int ur5_error_dynamics_batch(casadi_int count, const casadi_real** arg, casadi_r
     a[0] = arg[0] + k * 18;
     a[1] = arg[1] + k * 6;
     a[2] = arg[2] + k * 18;
-    a[3] = arg[3] + k * 63;
+    a[3] = arg[3] + k * 65;
     r[0] = res[0] + k * 18;
     if (ur5_error_dynamics(a, r, iw, w, 0)) return 1;
   }
@@ -397,7 +397,7 @@ int ur5_ftc_tick_batch(casadi_int count, const casadi_real** arg, casadi_real** 
     a[0] = arg[0] + k * 12;
     a[1] = arg[1] + k * 18;
     a[2] = arg[2] + k * 127;
-    a[3] = arg[3] + k * 147;
+    a[3] = arg[3] + k * 149;
     a[4] = arg[4] + k * 1;
     r[0] = res[0] + k * 6;
     r[1] = res[1] + k * 127;
