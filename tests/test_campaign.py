@@ -324,6 +324,23 @@ def test_a_run_that_turns_non_finite_after_the_onset_counts_as_diverged():
     assert metrics.diverged(Parts([[np.nan, 0.0]]), None, 0.5) is True
 
 
+def test_a_loss_run_whose_state_blew_up_counts_as_not_estimated():
+    """A run whose state turned non-finite stores None for rho_error_end (metrics: a value that
+    is not finite).  The summary counted |rho_hat - rho| <= 0.05 with `None <= 0.05` and
+    `ftc campaign` ended in an internal error after all its runs: 1000 runs of the UR5's spec
+    on the Panda, run 398, a 0.53 loss on joint 2 that diverges with FTC and without."""
+    from ftc_core.campaign import summary
+
+    def row(error):
+        return {"joint": "elbow", "fault_class": "actuator_loe", "motion": "sinusoid", "encoder": None,
+                "healthy_latched": 0, "diverged": error is None, "diverged_no_ftc": error is None,
+                "elbow.rho_error_end": error, "elbow.rms_after": 1e-3, "elbow.rms_after_fault_free": 1e-4}
+
+    out = summary._group([row(0.01), row(None), row(0.2)])
+    assert out["rho_error_end_le_0.05"] == 1 and out["moving_rho_error_end_le_0.05"] == 1
+    assert out["rho_error_end_p50"] == pytest.approx(0.105)
+
+
 def test_isolable_counts_only_torques_that_stiction_cannot_hold(robot):
     """metrics.isolable on crafted motions of the ED-7220C (module docstring): a reading at rest
     explains any friction up to Fs, a moving one only its sliding friction.  0.2 s from home."""

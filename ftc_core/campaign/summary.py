@@ -53,6 +53,13 @@ def _count(rows, test) -> int:
     return sum(1 for r in rows if test(r))
 
 
+def _within(row: dict, metric: str, bound: float) -> bool:
+    """The faulted joint's metric is known and at most bound (None, a value that was not
+    finite, is not: a run whose state blew up has no end estimate to count)."""
+    value = _at(row, metric)
+    return value is not None and value <= bound
+
+
 def _group(rows: list[dict]) -> dict:
     """Figures of a group of faulty rows, over each row's faulted joint."""
     sensor = [r for r in rows if r["encoder"] is not None]
@@ -93,11 +100,11 @@ def _group(rows: list[dict]) -> dict:
     scaling = {c for c, k in fault_classes().items() if getattr(k, "scales_torque", False)}  # loss of effectiveness
     loe = [r for r in rows if r["fault_class"] in scaling]
     if loe:
-        out["rho_error_end_le_0.05"] = _count(loe, lambda r: _at(r, "rho_error_end") <= 0.05)
+        out["rho_error_end_le_0.05"] = _count(loe, lambda r: _within(r, "rho_error_end", 0.05))
         out["rho_error_end_p50"] = _pct([_at(r, "rho_error_end") for r in loe], 50)
         moving = [r for r in loe if r["motion"] != "hold"]
         out["moving_runs"] = len(moving)
-        out["moving_rho_error_end_le_0.05"] = _count(moving, lambda r: _at(r, "rho_error_end") <= 0.05)
+        out["moving_rho_error_end_le_0.05"] = _count(moving, lambda r: _within(r, "rho_error_end", 0.05))
     return out
 
 
