@@ -75,7 +75,8 @@ def _k1_for_triple_pole(omega: float, ratio: float) -> float:
     real = roots[np.abs(roots.imag) < 1e-9].real
     ok = real[(real > omega - 1e-12) & (real < 3 * omega)]
     if ok.size == 0:
-        raise ValueError(f"no gains place the poles at -{omega}: lam/J = {ratio} is too large")
+        raise ValueError(f"no gains place the poles at -{omega}: lam/J = {ratio:.6g} is too large "
+                         f"(at most 8 omega^2 / 3 = {8 * omega**2 / 3:.6g}; pass a smaller lam)")
     return float(ok.min())
 
 
@@ -100,10 +101,12 @@ def gains_for_bandwidth(robot, omega, dt: float | None = None, lam=1.0, inertia=
     f_max_fraction : float
         The projection bound of f_hat as a fraction of tau_max.
     mass_scheduling : bool, optional
-        Move the common part of K2 and gamma_f / J onto M(q) (kd_mass, gamma_mass: schedule).
-        None (default): only where, with dt given, the constant gains leave the sampled-data
-        loop with the full M(q) unstable at a configuration (coupled_spectral_radius).  With
-        dt, the gains returned are stable at every sampled configuration, else ValueError.
+        False: constant gains.  True: K2 and gamma_f / J wholly on M(q) (kd_mass, gamma_mass),
+        with Lambda per unit inertia (lam_i = J_i min(lam / J)) so that every joint has the same
+        K2 and gamma_f / J.  None (default): with dt given, the first of the constant gains,
+        their shared part on M(q) (schedule) and the whole on M(q) whose sampled-data loop with
+        the full M(q) is stable at every configuration sampled (coupled_spectral_radius); without
+        dt, constant.  With dt, the gains returned are stable there, else ValueError.
     **flags
         friction_comp, adapt_f, adapt_rho.
 
@@ -116,27 +119,42 @@ def gains_for_bandwidth(robot, omega, dt: float | None = None, lam=1.0, inertia=
     omega = np.broadcast_to(np.asarray(omega, dtype=float), (n,))
     lam = np.broadcast_to(np.asarray(lam, dtype=float), (n,))
     inertia = joint_inertias(robot) if inertia is None else np.broadcast_to(np.asarray(inertia, float), (n,))
+    candidates = []                      # constant, then partly, then wholly on M(q)
+    if mass_scheduling is not True:
+        try:
+            constant = _placed(robot, omega, lam, inertia, f_max_fraction, dt, flags)
+            candidates += [constant] if mass_scheduling is False else [constant, schedule(constant)]
+        except ValueError:
+            if mass_scheduling is False:
+                raise                    # else lam / J is too large for a light joint: on M(q)
+    if mass_scheduling is not False:
+        # Lambda per unit inertia, so that every joint gets the same K1, K2 and gamma_f / J
+        # (omega alike), all of which then go on M(q)
+        candidates.append(schedule(_placed(robot, omega, inertia * np.min(lam / inertia), inertia,
+                                           f_max_fraction, dt, flags)))
+    if dt is None:
+        return candidates[0]
+    for params in candidates:
+        coupled = coupled_spectral_radius(robot, params, dt)
+        if coupled.max() < 1.0:
+            return params
+    raise ValueError(f"bandwidth {omega} rad/s is not stable at dt = {dt} s on {robot.name} at "
+                     f"{int((coupled >= 1.0).sum())} of {coupled.size} configurations (coupled pole radius "
+                     f"up to {coupled.max():.3g}; mass_scheduling={mass_scheduling})")
+
+
+def _placed(robot, omega, lam, inertia, f_max_fraction, dt, flags) -> ControllerParams:
+    """The constant gains of gains_for_bandwidth, checked on the decoupled sampled-data loop."""
     k1 = np.array([_k1_for_triple_pole(w, l / j) for w, l, j in zip(omega, lam, inertia)])
-    k2 = 3 * omega - k1
     params = ControllerParams(
-        k1=k1, k2=k2, inertia=inertia.copy(), lam=lam.copy(), gamma_f=inertia * omega**3 / k1,
-        leak_f=np.zeros(n), f_max=f_max_fraction * robot.limits.tau_max,
-        gamma_rho=np.zeros(n), rho_max=np.full(n, 0.9), tau_max=robot.limits.tau_max.copy(), **flags)
+        k1=k1, k2=3 * omega - k1, inertia=inertia.copy(), lam=np.array(lam, dtype=float),
+        gamma_f=inertia * omega**3 / k1, leak_f=np.zeros(robot.n), f_max=f_max_fraction * robot.limits.tau_max,
+        gamma_rho=np.zeros(robot.n), rho_max=np.full(robot.n, 0.9), tau_max=robot.limits.tau_max.copy(), **flags)
     if dt is not None:
         radius = discrete_spectral_radius(params, dt)
         if np.any(radius >= 1.0):
             raise ValueError(f"bandwidth {omega} rad/s is not stable at dt = {dt} s "
                              f"(discrete pole radius {radius})")
-    coupled = None if dt is None else coupled_spectral_radius(robot, params, dt)
-    if mass_scheduling or (mass_scheduling is None and coupled is not None and coupled.max() >= 1.0):
-        params = schedule(params)
-        coupled = None if dt is None else coupled_spectral_radius(robot, params, dt)
-    if coupled is not None:
-        if coupled.max() >= 1.0:
-            raise ValueError(f"bandwidth {omega} rad/s is not stable at dt = {dt} s on {robot.name} at "
-                             f"{int((coupled >= 1.0).sum())} of {coupled.size} configurations (coupled "
-                             f"pole radius up to {coupled.max():.3g}; "
-                             f"mass_scheduling={'on' if params.kd_mass > 0 else 'off'})")
     return params
 
 
@@ -147,8 +165,9 @@ def schedule(params: ControllerParams) -> ControllerParams:
     designed poles."""
     kd_mass = float(np.min(params.k2))
     gamma_mass = float(np.min(params.gamma_f / params.inertia))
-    return params.with_(k2=params.k2 - kd_mass, kd_mass=kd_mass,
-                        gamma_f=params.gamma_f - gamma_mass * params.inertia, gamma_mass=gamma_mass)
+    # the shared parts leave 0 at the joint that set them; clipped, since a - min(a) can round below 0
+    return params.with_(k2=np.maximum(params.k2 - kd_mass, 0.0), kd_mass=kd_mass,
+                        gamma_f=np.maximum(params.gamma_f - gamma_mass * params.inertia, 0.0), gamma_mass=gamma_mass)
 
 
 def design_k2(params: ControllerParams) -> np.ndarray:

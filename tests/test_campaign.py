@@ -341,6 +341,23 @@ def test_a_loss_run_whose_state_blew_up_counts_as_not_estimated():
     assert out["rho_error_end_p50"] == pytest.approx(0.105)
 
 
+def test_isolability_is_judged_on_the_motion_while_it_is_finite(robot):
+    """The count of isolable faults evaluates the model on the FTC-off twin's motion.  A twin
+    that blew up handed the generated M(q) a NaN and `ftc campaign` ended in an internal error:
+    200 runs of the UR5's spec on the Kinova arm of example-robot-data, run 80.  Now the motion
+    is judged up to its first non-finite tick."""
+    from ftc_core.campaign import metrics
+
+    campaign = spec.load(SHIPPED)
+    q = np.zeros((200, robot.n))
+    offset = np.full(200, 0.5)                  # the held shoulder: isolable (the test below)
+    blown = q.copy()
+    blown[60:] = np.nan
+    assert metrics.isolable(robot, campaign, "offset", 1, offset, blown, q, 0)
+    blown[5:] = np.nan                          # too short a finite stretch to show it
+    assert not metrics.isolable(robot, campaign, "offset", 1, offset, blown, q, 0)
+
+
 def test_isolable_counts_only_torques_that_stiction_cannot_hold(robot):
     """metrics.isolable on crafted motions of the ED-7220C (module docstring): a reading at rest
     explains any friction up to Fs, a moving one only its sliding friction.  0.2 s from home."""

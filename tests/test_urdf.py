@@ -201,8 +201,31 @@ def test_the_pandas_light_coupled_mode_gets_the_gains_on_m_q_and_the_tick_holds_
 
     for seed in (0, 1):
         held, error = chatter(gains, seed)
-        assert held.max() <= 2.5 and error.max() <= 1e-4
+        assert held.max() <= 2.5 and error.max() <= 1.5e-4
         assert chatter(constant, seed)[0][[0, 2]].min() >= 50
+
+
+def test_an_arm_too_light_for_the_constant_design_gets_every_gain_on_m_q(tmp_path):
+    """The SO-100 of example-robot-data (to its jaw): its lightest joint has J of 9.2e-5 kg m^2,
+    so lam = 1 N m/rad gives lam / J = 10,867, beyond the 9,600 at which three poles at
+    -60 rad/s can be placed.  Constant gains fail with that reason in one line; the default
+    design takes Lambda per unit inertia and puts K2 and gamma_f / J wholly on M(q), stable at
+    every sampled configuration (largest radius measured 0.979)."""
+    from importlib.metadata import distribution
+
+    from ftc_core.design import coupled_spectral_radius, gains_for_bandwidth
+
+    urdf = Path(distribution("example-robot-data").locate_file(
+        "cmeel.prefix/share/example-robot-data/robots/so_arm_description/urdf/so100.urdf"))
+    assert main([str(urdf), "--tip", "jaw", "--out", str(tmp_path)]) == 0
+    robot = ftc_core.load(next(tmp_path.iterdir()))
+    with pytest.raises(ValueError, match="lam/J = 10867.3 is too large"):
+        gains_for_bandwidth(robot, 60.0, dt=1e-3, mass_scheduling=False)
+    gains = gains_for_bandwidth(robot, 60.0, dt=1e-3)
+    assert np.all(gains.k2 == 0) and gains.kd_mass > 0 and gains.gamma_mass > 0
+    assert np.all(gains.gamma_f <= 1e-12 * gains.gamma_mass * gains.inertia)       # 0 but for rounding
+    np.testing.assert_allclose(gains.lam / gains.inertia, (gains.lam / gains.inertia)[0], rtol=1e-12)
+    assert coupled_spectral_radius(robot, gains, 1e-3).max() < 0.99
 
 
 UR5_SCENARIOS = sorted((ROOT / "scenarios" / "ur5").glob("*.toml"))

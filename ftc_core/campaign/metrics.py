@@ -264,6 +264,14 @@ def isolable(robot, campaign, kind: str, joint: int, e: np.ndarray, q: np.ndarra
     if e.size - k0 < 3:
         return False
     q_true, qd_true = q[window], qd[window]
+    # a motion that blew up (a diverging twin) is judged while it is finite
+    blown = np.flatnonzero(~(np.isfinite(q_true).all(axis=1) & np.isfinite(qd_true).all(axis=1)
+                             & np.isfinite(e[window])))
+    if blown.size:
+        q_true, qd_true = q_true[:blown[0]], qd_true[:blown[0]]
+        if q_true.shape[0] < 3:
+            return False
+    window = slice(k0, k0 + q_true.shape[0])
     qdd_true = np.gradient(qd_true, dt, axis=0)
     q_read, qd_read, qdd_read = q_true.copy(), qd_true.copy(), qdd_true.copy()
     q_read[:, joint] += e[window]
