@@ -10,6 +10,9 @@ registered in MODELS.  It declares
                  file's checks, the manifest, the docs)
     check()      the cross-field checks the bounds cannot say
     breakaway    the largest torque it holds at rest, N m (the design's friction-error bounds)
+    damping      the slope of its force in the joint velocity that acts on the rigid body
+                 directly, N m s/rad (the longest period at which the plant's explicit
+                 rigid-body step stays stable: ftc_core.design.plant_period_limit)
     at(v, z)     its symbolic terms at joint velocity v and states z: `rate` (z'), `force`
                  (the joint-side torque opposing motion), `update(h)` (z after h with v
                  frozen, exact: the plant's and the law's step), `implicit_update(h)` (a
@@ -87,6 +90,10 @@ class FrictionModel:
 
     @property
     def breakaway(self) -> float:
+        raise NotImplementedError
+
+    @property
+    def damping(self) -> float:
         raise NotImplementedError
 
     def urdf_dynamics(self) -> tuple[float, float]:
@@ -196,6 +203,12 @@ class LuGre(FrictionModel):
     @property
     def breakaway(self) -> float:
         return self.fs
+
+    @property
+    def damping(self) -> float:
+        """sigma2, the viscous part.  sigma1 damps through z, which the plant step advances
+        exactly around the rigid-body step (the ED-7220C's 19-27 N m s/rad do not limit it)."""
+        return self.sigma2
 
     def urdf_dynamics(self) -> tuple[float, float]:
         return self.sigma2, self.fc

@@ -95,7 +95,8 @@ def metadata(robot: RobotDescription) -> dict:
         "joints": [{"name": j.name, "q_min": j.q_min, "q_max": j.q_max, "qd_max": j.qd_max,
                     "tau_max": j.tau_max,
                     "friction": {"model": j.friction.kind, "states": j.friction.states,
-                                 "breakaway": j.friction.breakaway, **j.friction.values()}}
+                                 "breakaway": j.friction.breakaway,
+                                 "damping": j.friction.damping, **j.friction.values()}}
                    for j in robot.joints],
         "controller": controller_metadata(robot.n, nz),
         "sim": {"loops": loop_layouts(), "noise": NOISE_DOC, "noise_streams": NOISE_STREAMS,

@@ -21,6 +21,7 @@ coupled modes (the Panda).
 """
 from __future__ import annotations
 
+import math
 import weakref
 
 import numpy as np
@@ -281,6 +282,37 @@ def linearize(robot, params: ControllerParams, ref_point, dt: float | None = Non
     c = np.hstack([eye, np.zeros((n, 2 * n))])
     sys = control.ss(a, b, c, np.zeros((n, n)))
     return sys if dt is None else (sys, control.c2d(sys, dt))
+
+
+_PLANT_RATES = weakref.WeakKeyDictionary()      # robot -> the largest friction damping rate, 1/s
+
+
+def plant_period_limit(robot) -> float:
+    """The longest servo period, s, at which the plant step (docs/dynamics.md) stays stable with
+    the joints' friction: its explicit-midpoint rigid-body step holds a damping rate r only
+    while r dt <= 2, and r is the largest eigenvalue of M(q)^-1 diag(damping) over
+    `configurations` (each joint's friction model's `damping`, the manifest's).  inf without
+    damping.  A light joint with real viscous friction is the case: the Z1 of
+    example-robot-data's gripper, 1 N m s/rad on 3.2e-4 kg m^2, limits it to 0.56 ms."""
+    if robot not in _PLANT_RATES:
+        damping = np.array([j["friction"]["damping"] for j in robot.manifest["joints"]])
+        masses = robot.mass_matrix(configurations(robot))
+        rates = np.linalg.eigvals(np.linalg.solve(masses, np.broadcast_to(np.diag(damping), masses.shape)))
+        _PLANT_RATES[robot] = float(np.max(rates.real, initial=0.0))
+    rate = _PLANT_RATES[robot]
+    return 2.0 / rate if rate > 0 else math.inf
+
+
+def check_plant_period(robot, dt: float) -> None:
+    """ValueError, in one line, when the plant step is unstable at dt (plant_period_limit)."""
+    limit = plant_period_limit(robot)
+    if dt > limit:
+        damping = [j["friction"]["damping"] for j in robot.manifest["joints"]]
+        inertia = np.diagonal(robot.mass_matrix(configurations(robot)), axis1=1, axis2=2).min(axis=0)
+        worst = int(np.argmax(np.array(damping) / inertia))
+        raise ValueError(f"the plant step is unstable at dt = {dt:g} s on {robot.name}: joint "
+                         f"'{robot.joint_names[worst]}' has {damping[worst]:g} N m s/rad of friction damping "
+                         f"on as little as {inertia[worst]:.3g} kg m^2; simulate at dt <= {limit:.3g} s")
 
 
 def breakaway(robot) -> np.ndarray:

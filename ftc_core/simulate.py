@@ -20,6 +20,7 @@ import numpy as np
 
 from . import noise
 from .controller import ControllerParams
+from .design import check_plant_period
 from .faults import ActuatorFault, fault_arrays, first_fault_time
 from .trajectory import Hold, Sinusoid, SmoothMove, Waypoints
 from .trajectory import reference as reference_array
@@ -250,9 +251,14 @@ class SimulationResult:
         return out
 
 
-def _check_run(robot, references, duration: float, dt: float) -> None:
+def _check_run(robot, references, duration: float, dt: float, friction) -> None:
     if not (dt > 0 and np.isfinite(dt)):
         raise ValueError(f"argument 'dt': must be > 0, got {dt}")
+    if friction:
+        try:
+            check_plant_period(robot, dt)
+        except ValueError as error:
+            raise ValueError(f"argument 'dt': {error}") from None
     if not (duration >= dt and np.isfinite(duration)):
         raise ValueError(f"argument 'duration': must be >= dt, got {duration}")
     if len(references) != robot.n:
@@ -302,7 +308,7 @@ def simulate(robot, references: Sequence, duration: float, params: ControllerPar
     SimulationResult
         Traces on the tick grid: state, reference, controller state, torques, faults, diagnostics.
     """
-    _check_run(robot, references, duration, dt)
+    _check_run(robot, references, duration, dt, friction)
     n, steps = robot.n, int(round(duration / dt))
     t = dt * np.arange(steps + 1)
     ref, records = _reference_input(robot, references, t)
@@ -421,7 +427,7 @@ def simulate_ftc(robot, references: Sequence, duration: float, params, *, dt: fl
     """
     from .sensor_faults import sensor_arrays
 
-    _check_run(robot, references, duration, dt)
+    _check_run(robot, references, duration, dt, friction)
     n, steps = robot.n, int(round(duration / dt))
     tick = robot.manifest["controller"]["tick"]
     t = dt * np.arange(steps + 1)

@@ -116,6 +116,22 @@ def test_bad_options_exit_2_with_one_line(tmp_path, capsys, option, expected):
     assert capsys.readouterr().err.strip() == expected
 
 
+@pytest.mark.parametrize("replace, expected", [
+    ({"bandwidth": "900.0"}, "configs (default): field 'bandwidth': bandwidth [900. 900. 900. 900. 900.] rad/s is not "
+                             "stable at dt = 0.001 s"),
+    ({"dt": "0.2", "bandwidth": "2.0"}, "field 'dt': the plant step is unstable at dt = 0.2 s on ed7220c: joint"),
+], ids=["bandwidth", "dt"])
+def test_a_loop_the_servo_period_cannot_hold_fails_in_one_line_before_any_run(tmp_path, capsys, replace, expected):
+    """Gains unstable at the period, or a plant step unstable at it (design.plant_period_limit:
+    the ED-7220C's is 0.15 s), are found in the command's own process before the workers start:
+    raised in a worker, the error broke the process pool and the command ended in an internal
+    error."""
+    path = short_spec(tmp_path, **replace)
+    assert ftc_main(["campaign", str(path), "--runs", "2", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and err.startswith(f"{path}: ") and expected in err
+
+
 def test_a_builtin_campaign_by_name(capsys):
     assert spec.resolve("ed7220c").resolve() == SHIPPED.resolve()
     assert spec.builtin_names() == sorted(p.stem for p in (ROOT / "campaigns").glob("*.toml"))

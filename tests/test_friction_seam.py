@@ -57,6 +57,10 @@ class SmoothCoulomb(friction.FrictionModel):
     def breakaway(self) -> float:
         return self.fc
 
+    @property
+    def damping(self) -> float:
+        return self.viscous + self.fc / self.v_smooth     # the tanh's slope at rest
+
     def urdf_dynamics(self):
         return self.viscous, self.fc
 

@@ -69,3 +69,36 @@ def test_plant_step_equals_rollout(robot):
     for k in range(5):
         x = robot.plant_step(x, tau[k], 1e-3)
         np.testing.assert_array_equal(x, traj[k + 1])
+
+
+def test_the_plant_step_diverges_beyond_its_period_limit_and_the_simulation_says_so(tmp_path):
+    """design.plant_period_limit: the explicit-midpoint rigid-body step holds a viscous rate r
+    only while r dt <= 2 (the Z1 of example-robot-data: 1 N m s/rad on its 3.2e-4 kg m^2
+    gripper, 0.56 ms).  planar2 with 40 N m s/rad on its second joint: the plant, released at
+    0.5 rad/s with its gravity torque held, settles at 0.8x the limit and blows up at 1.25x;
+    simulate refuses 1.25x in one line, and runs it without friction.  The ED-7220C's limit is
+    0.15 s (its sigma1 of 19-27 N m s/rad damps through z, which the step advances exactly)."""
+    from codegen.pipeline import generate
+    from conftest import PLANAR2_TOML
+    import ftc_core
+    from ftc_core.design import gains_for_bandwidth, plant_period_limit
+    from ftc_core.simulate import simulate
+    from ftc_core.trajectory import Sinusoid
+
+    text = PLANAR2_TOML.read_text()
+    assert text.count("sigma2 = 0.1\n") == 1
+    (tmp_path / "viscous.toml").write_text(text.replace("sigma2 = 0.1\n", "sigma2 = 40.0\n")
+                                           .replace('name = "planar2"', 'name = "viscous2"'))
+    folder, _ = generate(tmp_path / "viscous.toml", tmp_path / "generated")
+    arm = ftc_core.load(folder)
+    limit = plant_period_limit(arm)
+    assert 1e-3 < limit < 1e-2
+    q0 = np.array([0.3, 0.5])
+    for dt, bounded in ((0.8 * limit, True), (2 * limit, False)):
+        traj = arm.rollout(arm.state(q0, np.full(2, 0.5)), np.tile(arm.gravity(q0), (int(round(1.0 / dt)), 1)), dt)
+        speed = np.abs(traj[:, 2:4]).max() if np.all(np.isfinite(traj)) else np.inf
+        assert bool(speed < 20.0) is bounded
+    gains = gains_for_bandwidth(arm, 5.0)
+    with pytest.raises(ValueError, match=r"argument 'dt': the plant step is unstable at dt = .* on viscous2: joint"):
+        simulate(arm, [Sinusoid(q, 0.0, 1.0) for q in q0], 1.0, gains, dt=1.25 * limit)
+    simulate(arm, [Sinusoid(q, 0.0, 1.0) for q in q0], 1.0, gains, dt=1.25 * limit, friction=False)

@@ -65,8 +65,10 @@ def main(args) -> int:
     store = Store(out, campaign.joint_names, Store.identity_of(path, seed, runs))
     store.check(args.resume)
     if not args.scheduler:          # compile and load once here: the worker processes fork with it
-        from .execute import robot_for
-        robot_for(campaign)
+        from .execute import params_for, robot_for
+        robot = robot_for(campaign)
+        for config in campaign.configs:     # a bandwidth or dt the loop cannot hold: one line, here
+            params_for(robot, campaign, config)
     timing = runner.execute(campaign, seed, runs, store, resume=args.resume, scheduler=args.scheduler,
                             workers=args.workers, batch=args.batch, progress=not args.quiet)
     start = time.perf_counter()

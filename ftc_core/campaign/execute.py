@@ -14,7 +14,7 @@ import time
 import numpy as np
 
 from .. import noise
-from ..design import gains_for_bandwidth, tick_params
+from ..design import check_plant_period, gains_for_bandwidth, tick_params
 from ..faults import fault_arrays
 from ..scenario.running import paper_or
 from ..robot import load as load_robot
@@ -63,6 +63,11 @@ def params_for(robot, campaign: Campaign, config: Config, **changes):
             gains = gains_for_bandwidth(robot, np.array(config.bandwidth), dt=campaign.dt)
         except ValueError as error:
             raise CampaignError(f"{campaign.path}: configs ({config.label})", "bandwidth", str(error)) from None
+        if campaign.friction:
+            try:
+                check_plant_period(robot, campaign.dt)
+            except ValueError as error:
+                raise CampaignError(str(campaign.path), "dt", str(error)) from None
         controller = gains.with_(adapt_f=flags["adapt_f"], adapt_rho=flags["adapt_rho"],
                                  friction_comp=flags["friction_comp"],
                                  gamma_rho=config.gamma_rho if flags["adapt_rho"] else 0.0)
