@@ -100,6 +100,27 @@ def test_coupled_ed7220c_loop_is_stable_continuous_and_discrete(robot):
     np.testing.assert_allclose(control.dcgain(cont)[:, 2], 0.0, atol=1e-9)
 
 
+@pytest.mark.parametrize("name, largest", [("ed7220c", 0.980), ("ur5", 0.978)])
+def test_the_shipped_arms_keep_constant_gains_stable_over_their_workspace(name, largest):
+    """design.coupled_spectral_radius: the sampled-data loop with the full M(q), at 256
+    configurations.  The ED-7220C's and the UR5's constant gains hold it everywhere (largest
+    radius measured 0.980 and 0.978: the slowest poles, on the heaviest configurations), so
+    gains_for_bandwidth keeps kd_mass = gamma_mass = 0, the law of every shipped figure.
+    The check can fail: 40 times the last joint's J and gamma_f (its torque gains, as if that
+    joint were 40 times heavier than it is) leave the loop unstable (radius 2.9 and 3.6; at 20
+    times the UR5's is 1.3, the ED-7220C's still 0.98)."""
+    from ftc_core.design import coupled_spectral_radius
+
+    robot = ftc_core.load(name)
+    params = gains_for_bandwidth(robot, 60.0, dt=1e-3)
+    assert params.kd_mass == 0 and params.gamma_mass == 0
+    radius = coupled_spectral_radius(robot, params, 1e-3)
+    assert radius.max() == pytest.approx(largest, abs=0.002)
+    heavy = params.with_(inertia=params.inertia * np.where(np.arange(robot.n) == robot.n - 1, 40.0, 1.0),
+                         gamma_f=params.gamma_f * np.where(np.arange(robot.n) == robot.n - 1, 40.0, 1.0))
+    assert coupled_spectral_radius(robot, heavy, 1e-3).max() > 1
+
+
 def test_pole_report_gives_frequency_damping_and_discrete_radius(robot):
     from ftc_core.design import pole_report
 
