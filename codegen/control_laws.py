@@ -17,9 +17,10 @@ same pole.  That holds where M(q) = diag(J).  kd_mass and gamma_mass (one each p
 1/s and 1/s^3) carry the part of the gains that follows M(q) itself, coupling included: an
 arm with a configuration much lighter than J, or a light coupled mode (the Panda's joints 1
 and 3 near collinear: 0.03 kg m^2 against J of 1.6 and 0.8), is unstable at 1 kHz under
-constant gains, and ftc_core.design.gains_for_bandwidth moves the common part of K2 and
-gamma_f / J there.  Both are 0 (the constant law) where the constant gains are stable.  Kd
-is symmetric positive definite when every k2 > 0 or kd_mass > 0.
+constant gains, and ftc_core.design.gains_for_bandwidth moves there the part of K2 and
+gamma_f / J that all joints share, or all of it (the first of its designs stable at every
+configuration it samples).  Both are 0 (the constant law) where the constant gains are
+stable.  Kd is symmetric positive definite when every k2 > 0 or kd_mass > 0.
 No element of M^-1 is needed (the paper's Eqs 31-32 need one and get it wrong).
 lyapunov.py proves V' for this exact law at generation time.
 """
