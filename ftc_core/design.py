@@ -287,6 +287,10 @@ def linearize(robot, params: ControllerParams, ref_point, dt: float | None = Non
 _PLANT_RATES = weakref.WeakKeyDictionary()      # robot -> the largest friction damping rate, 1/s
 
 
+class StaleModel(ValueError):
+    """A generated model whose manifest lacks what this runtime reads: the robot, not the period."""
+
+
 def plant_period_limit(robot) -> float:
     """The longest servo period, s, at which the plant step (docs/dynamics.md) stays stable with
     the joints' friction: its explicit-midpoint rigid-body step holds a damping rate r only
@@ -295,7 +299,11 @@ def plant_period_limit(robot) -> float:
     damping.  A light joint with real viscous friction is the case: the Z1 of
     example-robot-data's gripper, 1 N m s/rad on 3.2e-4 kg m^2, limits it to 0.56 ms."""
     if robot not in _PLANT_RATES:
-        damping = np.array([j["friction"]["damping"] for j in robot.manifest["joints"]])
+        joints = robot.manifest["joints"]
+        if any("damping" not in j["friction"] for j in joints):
+            raise StaleModel(f"{robot.folder}: its manifest gives no friction damping per joint (a model "
+                             "of another codegen: regenerate it)")
+        damping = np.array([j["friction"]["damping"] for j in joints])
         masses = robot.mass_matrix(configurations(robot))
         rates = np.linalg.eigvals(np.linalg.solve(masses, np.broadcast_to(np.diag(damping), masses.shape)))
         _PLANT_RATES[robot] = float(np.max(rates.real, initial=0.0))

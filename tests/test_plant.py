@@ -102,3 +102,22 @@ def test_the_plant_step_diverges_beyond_its_period_limit_and_the_simulation_says
     with pytest.raises(ValueError, match=r"argument 'dt': the plant step is unstable at dt = .* on viscous2: joint"):
         simulate(arm, [Sinusoid(q, 0.0, 1.0) for q in q0], 1.0, gains, dt=1.25 * limit)
     simulate(arm, [Sinusoid(q, 0.0, 1.0) for q in q0], 1.0, gains, dt=1.25 * limit, friction=False)
+
+
+def test_a_model_of_an_older_codegen_without_friction_damping_is_refused_in_one_line(robot):
+    """A manifest from before the friction models declared their damping: plant_period_limit
+    names the folder and says to regenerate it (StaleModel, which ftc campaign and ftc run
+    report on the field 'robot'), instead of a KeyError."""
+    import copy
+
+    from ftc_core.design import StaleModel, plant_period_limit
+
+    class Older:
+        folder = robot.folder
+        mass_matrix = staticmethod(robot.mass_matrix)
+        manifest = copy.deepcopy(robot.manifest)
+
+    for joint in Older.manifest["joints"]:
+        del joint["friction"]["damping"]
+    with pytest.raises(StaleModel, match=r"ed7220c: its manifest gives no friction damping per joint .* regenerate it"):
+        plant_period_limit(Older())

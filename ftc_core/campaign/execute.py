@@ -14,7 +14,7 @@ import time
 import numpy as np
 
 from .. import noise
-from ..design import check_plant_period, gains_for_bandwidth, tick_params
+from ..design import StaleModel, check_plant_period, gains_for_bandwidth, tick_params
 from ..faults import fault_arrays
 from ..scenario.running import paper_or
 from ..robot import load as load_robot
@@ -67,7 +67,8 @@ def params_for(robot, campaign: Campaign, config: Config, **changes):
             try:
                 check_plant_period(robot, campaign.dt)
             except ValueError as error:
-                raise CampaignError(str(campaign.path), "dt", str(error)) from None
+                field = "robot" if isinstance(error, StaleModel) else "dt"
+                raise CampaignError(str(campaign.path), field, str(error)) from None
         controller = gains.with_(adapt_f=flags["adapt_f"], adapt_rho=flags["adapt_rho"],
                                  friction_comp=flags["friction_comp"],
                                  gamma_rho=config.gamma_rho if flags["adapt_rho"] else 0.0)

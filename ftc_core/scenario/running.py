@@ -48,7 +48,7 @@ def robot_for(scenario: Scenario):
 
 def controller_gains(robot, scenario: Scenario):
     """gains_for_bandwidth(robot, bandwidth, dt), once per robot, bandwidth and period."""
-    from ..design import check_plant_period, gains_for_bandwidth
+    from ..design import StaleModel, check_plant_period, gains_for_bandwidth
 
     key = (robot.name, tuple(scenario.bandwidth), scenario.dt)
     if key not in _GAINS:
@@ -59,7 +59,8 @@ def controller_gains(robot, scenario: Scenario):
         try:
             check_plant_period(robot, scenario.dt)
         except ValueError as error:
-            raise ScenarioError(display(scenario.path), "dt", str(error)) from None
+            field = "robot" if isinstance(error, StaleModel) else "dt"
+            raise ScenarioError(display(scenario.path), field, str(error)) from None
     return _GAINS[key]
 
 
