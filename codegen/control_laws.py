@@ -54,7 +54,7 @@ POSITIVE, NONNEGATIVE = {"gt": 0}, {"ge": 0}
 JOINT_PARAMS = [
     Param("k1", "1/s", "position-error bandwidth K1", bounds=POSITIVE),
     Param("k2", "1/s", "velocity-error bandwidth K2 (its part at the constant inertia J)", bounds=NONNEGATIVE),
-    Param("inertia", "kg m^2", "J: scales K2 into torque units, Kd = J K2", bounds=POSITIVE),
+    Param("inertia", "kg m^2", "J: scales K2 into torque units, Kd = J K2 + kd_mass M(q)", bounds=POSITIVE),
     Param("lam", "N m/rad", "Lambda: weight of e1 in V and the -Lambda e1 term", bounds=NONNEGATIVE),
     Param("gamma_f", "N m/rad", "additive-fault adaptation gain: f_hat' = gamma_f e2", bounds=NONNEGATIVE),
     Param("leak_f", "1/s", "leakage of f_hat (0: none), keeps it bounded under noise", bounds=NONNEGATIVE),

@@ -14,10 +14,10 @@ The decoupled design holds only where M(q) = diag(J).  Elsewhere constant gains 
 gamma_f) act on the true M(q), and on a configuration much lighter than J, or a light coupled
 mode, they are too fast for the servo period.  coupled_spectral_radius samples the
 sampled-data loop with the full M(q) over the workspace.  gains_for_bandwidth keeps the gains
-constant where that loop is stable at every sample (the ED-7220C, the UR5), and otherwise
-moves the part of K2 and gamma_f / J common to all joints onto M(q) (kd_mass, gamma_mass:
-codegen/control_laws.py), which is the same design where M(q) = diag(J) and holds the
-coupled modes (the Panda).
+constant where that loop is stable at every sample (the ED-7220C, the UR5); otherwise it moves
+onto M(q) (kd_mass, gamma_mass: codegen/control_laws.py) the part of K2 and gamma_f / J common
+to all joints (the Panda), or all of it (the Kinova, the Z1, the SO-100).  Where M(q) = diag(J)
+each is the same design.
 """
 from __future__ import annotations
 
@@ -120,22 +120,25 @@ def gains_for_bandwidth(robot, omega, dt: float | None = None, lam=1.0, inertia=
     omega = np.broadcast_to(np.asarray(omega, dtype=float), (n,))
     lam = np.broadcast_to(np.asarray(lam, dtype=float), (n,))
     inertia = joint_inertias(robot) if inertia is None else np.broadcast_to(np.asarray(inertia, float), (n,))
-    candidates = []                      # constant, then partly, then wholly on M(q)
-    if mass_scheduling is not True:
-        try:
-            constant = _placed(robot, omega, lam, inertia, f_max_fraction, dt, flags)
-            candidates += [constant] if mass_scheduling is False else [constant, schedule(constant)]
-        except ValueError:
-            if mass_scheduling is False:
-                raise                    # else lam / J is too large for a light joint: on M(q)
-    if mass_scheduling is not False:
+    def candidates():                    # constant, then partly, then wholly on M(q), made when asked
+        if mass_scheduling is not True:
+            try:
+                constant = _placed(robot, omega, lam, inertia, f_max_fraction, dt, flags)
+            except ValueError:
+                if mass_scheduling is False:
+                    raise                # else lam / J is too large for a light joint: on M(q)
+            else:
+                yield constant
+                if mass_scheduling is False:
+                    return
+                yield schedule(constant)
         # Lambda per unit inertia, so that every joint gets the same K1, K2 and gamma_f / J
         # (omega alike), all of which then go on M(q)
-        candidates.append(schedule(_placed(robot, omega, inertia * np.min(lam / inertia), inertia,
-                                           f_max_fraction, dt, flags)))
+        yield schedule(_placed(robot, omega, inertia * np.min(lam / inertia), inertia, f_max_fraction, dt, flags))
+
     if dt is None:
-        return candidates[0]
-    for params in candidates:
+        return next(candidates())
+    for params in candidates():
         coupled = coupled_spectral_radius(robot, params, dt)
         if coupled.max() < 1.0:
             return params

@@ -21,7 +21,7 @@
 #define ED7220C_NP 55  /* controller parameters; offsets: */
 #define ED7220C_P_K1 0  /* 5 x 1/s: position-error bandwidth K1 */
 #define ED7220C_P_K2 5  /* 5 x 1/s: velocity-error bandwidth K2 (its part at the constant inertia J) */
-#define ED7220C_P_INERTIA 10  /* 5 x kg m^2: J: scales K2 into torque units, Kd = J K2 */
+#define ED7220C_P_INERTIA 10  /* 5 x kg m^2: J: scales K2 into torque units, Kd = J K2 + kd_mass M(q) */
 #define ED7220C_P_LAM 15  /* 5 x N m/rad: Lambda: weight of e1 in V and the -Lambda e1 term */
 #define ED7220C_P_GAMMA_F 20  /* 5 x N m/rad: additive-fault adaptation gain: f_hat' = gamma_f e2 */
 #define ED7220C_P_LEAK_F 25  /* 5 x 1/s: leakage of f_hat (0: none), keeps it bounded under noise */

@@ -21,7 +21,7 @@
 #define UR5_NP 65  /* controller parameters; offsets: */
 #define UR5_P_K1 0  /* 6 x 1/s: position-error bandwidth K1 */
 #define UR5_P_K2 6  /* 6 x 1/s: velocity-error bandwidth K2 (its part at the constant inertia J) */
-#define UR5_P_INERTIA 12  /* 6 x kg m^2: J: scales K2 into torque units, Kd = J K2 */
+#define UR5_P_INERTIA 12  /* 6 x kg m^2: J: scales K2 into torque units, Kd = J K2 + kd_mass M(q) */
 #define UR5_P_LAM 18  /* 6 x N m/rad: Lambda: weight of e1 in V and the -Lambda e1 term */
 #define UR5_P_GAMMA_F 24  /* 6 x N m/rad: additive-fault adaptation gain: f_hat' = gamma_f e2 */
 #define UR5_P_LEAK_F 30  /* 6 x 1/s: leakage of f_hat (0: none), keeps it bounded under noise */
