@@ -17,6 +17,7 @@ import math
 import os
 import sys
 import tomllib
+from importlib import import_module
 from typing import Any, Callable, Sequence
 
 REQUIRED = object()
@@ -186,6 +187,25 @@ class Table:
             return cls(**kwargs)
         except FieldError as exc:
             self.fail(exc.field, exc.message)
+
+
+class MissingExtra(InputError):
+    """A command whose optional dependencies are not installed (a plain `pip install .`)."""
+
+
+def require_extra(command: str, extra: str, modules: Sequence[str]) -> None:
+    """Raise MissingExtra, one line naming the extra to install, if any of `modules` cannot be
+    imported: `ftc campaign needs the campaign extra (missing: pyarrow): pip install
+    'ftc-toolchain[campaign]'`."""
+    missing = []
+    for name in modules:
+        try:
+            import_module(name)
+        except ImportError:
+            missing.append(name)
+    if missing:
+        raise MissingExtra(command, None, f"needs the {extra} extra (missing: {', '.join(missing)}): "
+                                          f"pip install 'ftc-toolchain[{extra}]'")
 
 
 def guarded(prog: str, body: Callable[[], int], prefix: str = "", environment: tuple = ()) -> int:

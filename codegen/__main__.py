@@ -7,10 +7,9 @@ import filecmp
 import sys
 import tempfile
 import time
-from importlib import import_module
 from pathlib import Path
 
-from ftc_input import guarded
+from ftc_input import MissingExtra, guarded, require_extra
 
 from .pipeline import REPO_DIR, generate
 from .robot_description import RobotDescription, RobotFileError, load_robot
@@ -20,15 +19,6 @@ DEFAULT_ROBOTS = sorted((Path(__file__).parent / "robots").glob("*.toml"))
 DEFAULT_OUT = REPO_DIR / "generated" if (REPO_DIR / "pyproject.toml").is_file() else Path("generated")
 NEEDS = ("sympy", "casadi")
 
-
-def _missing() -> list[str]:
-    missing = []
-    for name in NEEDS:
-        try:
-            import_module(name)
-        except ImportError:
-            missing.append(name)
-    return missing
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -47,10 +37,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--name", help="a URDF robot: its name (default: the URDF's, as a C identifier)")
     ap.add_argument("--urdf", type=Path, metavar="OUT", help="write the robot as URDF to OUT (no C)")
     args = ap.parse_args(argv)
-    missing = _missing()
-    if missing:
-        print(f"python -m codegen needs the codegen extra (missing: {', '.join(missing)}): "
-              "pip install 'ftc-toolchain[codegen]'", file=sys.stderr)
+    try:
+        require_extra("python -m codegen", "codegen", NEEDS)
+    except MissingExtra as missing:
+        print(missing, file=sys.stderr)
         return 2
     progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
 

@@ -18,7 +18,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ftc_input import InputError
+from ftc_input import InputError, require_extra
 
 from .scenario import COMPARE_KEYS, kinds_help
 
@@ -154,6 +154,7 @@ def _report(args) -> int:
 
 
 def _panel(args) -> int:
+    require_extra("ftc panel", "panel", ("dash",))
     from .panel.app import serve
     from .panel.runner import SetupError
 

@@ -2,6 +2,7 @@
 and one-line errors with exit code 2."""
 import json
 import math
+import os
 import re
 import subprocess
 import sys
@@ -168,6 +169,27 @@ def test_errors_are_one_line_with_exit_code_2(tmp_path, args, expected):
     argv = [a.replace("{bad}", str(bad)) for a in args]
     proc = subprocess.run([sys.executable, "-m", "ftc_core.cli", *argv, "--out", str(tmp_path / "o")],
                           capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
+    assert expected in proc.stderr, proc.stderr
+
+
+@pytest.mark.parametrize("command, absent, expected", [
+    ("ftc_core.cli campaign ed7220c --runs 1", "pyarrow",
+     "ftc campaign: needs the campaign extra (missing: pyarrow): pip install 'ftc-toolchain[campaign]'"),
+    ("ftc_core.cli campaign ed7220c --runs 1 --scheduler tcp://127.0.0.1:1", "distributed",
+     "ftc campaign: needs the campaign extra (missing: distributed)"),
+    ("ftc_core.cli panel", "dash", "ftc panel: needs the panel extra (missing: dash): pip install 'ftc-toolchain[panel]'"),
+    ("codegen", "casadi", "python -m codegen: needs the codegen extra (missing: casadi)"),
+])
+def test_a_missing_extra_is_one_line_naming_it(tmp_path, command, absent, expected):
+    """A plain `pip install .` has none of the extras; the commands that need one say which, exit 2
+    (the module is hidden the way a missing one fails: import raises ImportError)."""
+    module, *argv = command.split()
+    code = (f"import runpy, sys; sys.modules[{absent!r}] = None; sys.argv = ['x', *{argv!r}]; "
+            f"runpy.run_module({module!r}, run_name='__main__')")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, timeout=120,
+                          env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
     assert expected in proc.stderr, proc.stderr
