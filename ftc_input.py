@@ -220,6 +220,9 @@ def guarded(prog: str, body: Callable[[], int], prefix: str = "", environment: t
     except InputError as exc:
         print(prefix + first_line(exc), file=sys.stderr)
         return 2
+    except BrokenPipeError:             # `ftc list | head`: the reader left; end as a SIGPIPE would, quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except environment as exc:
         print(f"{prog}: {first_line(exc)}", file=sys.stderr)
         return 2

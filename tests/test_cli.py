@@ -174,6 +174,15 @@ def test_errors_are_one_line_with_exit_code_2(tmp_path, args, expected):
     assert expected in proc.stderr, proc.stderr
 
 
+def test_a_reader_that_leaves_early_gets_no_error():
+    """`ftc list | head -1`: the pipe closes under ftc; it ends as a SIGPIPE would, saying nothing.
+    The read end is closed before ftc writes, so every write fails with EPIPE."""
+    proc = subprocess.Popen([sys.executable, "-m", "ftc_core.cli", "list"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    proc.stdout.close()
+    assert proc.wait(timeout=120) == 141 and proc.stderr.read() == ""
+
+
 @pytest.mark.parametrize("command, absent, expected", [
     ("ftc_core.cli campaign ed7220c --runs 1", "pyarrow",
      "ftc campaign: needs the campaign extra (missing: pyarrow): pip install 'ftc-toolchain[campaign]'"),
