@@ -210,6 +210,26 @@ def test_local_campaign_writes_parquet_summary_and_report(local_run):
     assert np.median(ratio) > 2
 
 
+def test_a_campaign_of_several_configs_prints_each_and_compares_them(tmp_path, capsys):
+    """Every configuration's table goes to stdout (not the first alone), then one row per
+    configuration side by side, figure for figure the summary's; the report opens with it."""
+    path = short_spec(tmp_path, fault_free_fraction="0.5")
+    path.write_text(path.read_text() + '[[configs]]\nlabel = "fast"\nbandwidth = [60.0, 60.0, 120.0, 150.0, 150.0]\n')
+    assert ftc_main(["campaign", str(path), "--runs", "12", "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    text = capsys.readouterr().out
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert text.count("| fault class |") == 2 and "configuration `default`" in text and "configuration `fast`" in text
+    compared = [line for line in text.splitlines() if line.startswith(("| default |", "| fast |"))]
+    assert len(compared) == 2
+    for line, (label, cfg) in zip(compared, summary["configs"].items()):
+        a = cfg["acceptance"]
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        assert cells[0] == label and cells[3] == f"{a['isolable_correct']} of {a['isolable_sensor_faults']}"
+        assert cells[5] == f"{a['fault_free_chatter_max']:.3g}"
+        assert cells[6] == f"{1e3 * cfg['fault_free']['worst_joint_rms_p90']:.3g}"
+    assert "<h2>Configurations compared</h2>" in (tmp_path / "out" / "report.html").read_text()
+
+
 def _start(cmd, log):
     return subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT, start_new_session=True)
 

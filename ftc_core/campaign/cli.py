@@ -51,7 +51,7 @@ def main(args) -> int:
     from . import runner, spec
     from .report import report_html
     from .store import Store
-    from .summary import markdown, sample, summarize
+    from .summary import comparison, markdown, sample, summarize
 
     path = spec.resolve(args.spec)
     campaign = spec.load(path)
@@ -82,7 +82,9 @@ def main(args) -> int:
                "configs": summarize(rows, campaign), "sample": sample(rows, campaign), "timing": timing}
     (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
     (out / "report.html").write_text(report_html(summary, rows))
-    text = markdown(summary)
+    text = "\n".join(markdown(summary, label) for label in summary["configs"])   # every configuration's
+    if len(summary["configs"]) > 1:
+        text += "\n" + comparison(summary)
     if args.readme:
         splice_readme(args.readme, readme_text(summary), README_MARKERS, "campaign")
     print(text)

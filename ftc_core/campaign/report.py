@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from .summary import _at, _mrad, _ms, markdown
+from .summary import _at, _mrad, _ms, comparison, markdown
 
 W, H, PAD = 360, 200, 36
 
@@ -148,6 +148,8 @@ def report_html(summary: dict, rows: list[dict]) -> str:
              "td,th{border:1px solid #bbb;padding:2px 6px;font-size:12px;text-align:right}"
              "th{background:#eee}.figs{display:flex;flex-wrap:wrap;gap:1em}figure{margin:0}"
              "figcaption{font-size:12px;max-width:360px}")
+    if len(summary["configs"]) > 1:
+        head += "<h2>Configurations compared</h2>" + _markdown_table(comparison(summary))
     body = head + "".join(_config_html(label, s, rows, summary) for label, s in summary["configs"].items())
     return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(c['title'])}</title>"
             f"<style>{style}</style></head><body>{body}</body></html>\n")

@@ -262,3 +262,26 @@ def markdown(summary: dict, config: str | None = None) -> str:
               f"fault-free torque chatter up to {a['fault_free_chatter_max']:.3g} N m."
               if a["fault_free_chatter_max"] is not None else ""]
     return "\n".join(lines) + "\n"
+
+
+def comparison(summary: dict) -> str:
+    """One row per configuration: the acceptance figures side by side, and what the bandwidth
+    trades (torque chatter against tracking and the actuator faults' transients). For a
+    campaign of several configurations; each has its own per-class table (markdown)."""
+    lines = [f"Configurations of `{summary['campaign']['file']}` compared, {summary['runs']} runs (seed {summary['seed']}).",
+             "",
+             "| configuration | healthy latched / diverged only with FTC / false alarms | visible detected ≤ 20 ms "
+             "| isolable isolated correctly | classes worse with FTC at p90 | fault-free chatter, max [N m] "
+             "| fault-free p90 worst joint [mrad] | abrupt actuator: median RMS after [mrad], median ratio to fault-free |",
+             "|---|---:|---:|---:|---|---:|---:|---:|"]
+    for label, s in summary["configs"].items():
+        a, ff = s["acceptance"], s["fault_free"]
+        abrupt = s["classes"].get("actuator_abrupt", {})
+        chatter = "—" if a["fault_free_chatter_max"] is None else f"{a['fault_free_chatter_max']:.3g}"
+        ratio = "—" if abrupt.get("rms_ratio_p50") is None else f"{abrupt['rms_ratio_p50']:.3g}"
+        worse = ", ".join(c.replace("_", " ", 1) for c in a["classes_p90_rms_worse_with_ftc"]) or "none"
+        lines.append(f"| {label} | {a['healthy_encoder_latched_runs']} / {a['diverged_not_without_ftc']} / "
+                     f"{a['false_alarm_runs']} | {a['visible_detected_within_20ms']} of {a['visible_sensor_faults']} "
+                     f"| {a['isolable_correct']} of {a['isolable_sensor_faults']} | {worse} | {chatter} "
+                     f"| {_mrad(ff['worst_joint_rms_p90'])} | {_mrad(abrupt.get('rms_after_p50'))}, {ratio} |")
+    return "\n".join(lines) + "\n"
