@@ -25,6 +25,7 @@ from collections import defaultdict
 
 import numpy as np
 
+from ..faults import ACTUATOR, Abrupt
 from .spec import fault_classes
 
 ROC_THRESHOLDS = [float(x) for x in np.geomspace(1e-4, 1.0, 41)]
@@ -276,7 +277,7 @@ def comparison(summary: dict) -> str:
              "|---|---:|---:|---:|---|---:|---:|---:|"]
     for label, s in summary["configs"].items():
         a, ff = s["acceptance"], s["fault_free"]
-        abrupt = s["classes"].get("actuator_abrupt", {})
+        abrupt = s["classes"].get(f"{ACTUATOR.type}_{Abrupt.name}", {})
         chatter = "—" if a["fault_free_chatter_max"] is None else f"{a['fault_free_chatter_max']:.3g}"
         ratio = "—" if abrupt.get("rms_ratio_p50") is None else f"{abrupt['rms_ratio_p50']:.3g}"
         worse = ", ".join(c.replace("_", " ", 1) for c in a["classes_p90_rms_worse_with_ftc"]) or "none"
