@@ -89,6 +89,23 @@ BAD = [  # (text in the shipped file, its replacement), the error
     (('label = "default"', 'label = "a/b"'), "configs[0]: field 'label': letters, digits, spaces and _=+.()- only"),
     (('label = "default"', 'label = "default"\n[[configs]]\nlabel = "default"'),
      "field 'configs': duplicate label 'default'"),
+    # the scenarios' limits, and bounds that keep a run's cost and meaning (a fuzzing pass)
+    (("dt = 0.001 ", "dt = 1e-7 "), "field 'dt': the servo period must be in [1e-05, 0.1] s, got 1e-07"),
+    (("duration = 10.0", "duration = 1e5"), "field 'duration': 100000 s at dt = 0.001 s is 1e+08 ticks; at most 100000"),
+    (("runs = 2000", "runs = 1000000"), "field 'runs': must be in [1, 100000], got 1000000"),
+    (("visible_time = 0.02", "visible_time = 1e6"),
+     "detection: field 'visible_time': must be <= the run (10 s), got 1e+06"),
+    (("chatter_window = 0.02", "chatter_window = 1e-9"),
+     "detection: field 'chatter_window': must be in [0.002, 10] s (two ticks to the run), got 1e-09"),
+    (("magnitude = [0.002, 0.5]", "magnitude = [0.002, 1000]"),
+     "classes.sensor_offset: field 'magnitude': must be <= 6.28319, got [0.002, 1000]"),
+    (("magnitude = [0.01, 0.2]\n[classes.sensor_spikes]", "magnitude = [0.01, 2.0]\n[classes.sensor_spikes]"),
+     "classes.sensor_gain: field 'magnitude': must be <= 1 with a random sign (a gain fault is >= -1), got [0.01, 2]"),
+    (("magnitude = [7.0, 10.0]", "magnitude = [7.0, 1000.0]"),
+     "classes.sensor_out_of_range: field 'magnitude': must be <= 100, got [7, 1000]"),
+    (("period = [0.5, 1.5]\nduty = [0.02, 0.1]\n[classes.sensor_dropouts]",
+      "period = [1e-6, 1.5]\nduty = [0.02, 0.1]\n[classes.sensor_dropouts]"),
+     "classes.sensor_spikes: field 'period': must be >= the servo period 0.001 s, got [1e-06, 1.5]"),
 ]
 
 
@@ -108,24 +125,57 @@ def test_spec_errors_name_the_file_and_the_field(tmp_path, change, expected, cap
     assert capsys.readouterr().err.strip() == message
 
 
-@pytest.mark.parametrize("option, expected", [("--runs=0", "--runs: must be >= 1, got 0"),
-                                              ("--seed=-1", "--seed: must be >= 0, got -1"),
-                                              ("--workers=0", "--workers: must be >= 1, got 0")])
+@pytest.mark.parametrize("option, expected", [
+    ("--runs=0", "--runs: must be in [1, 100000], got 0"),
+    ("--runs=99999999999999999999", "--runs: must be in [1, 100000], got 99999999999999999999"),
+    ("--seed=-1", "--seed: must be >= 0, got -1"),
+    ("--workers=0", "--workers: must be >= 1, got 0"),
+    ("--workers=100000", f"--workers: at most {4 * (os.cpu_count() or 1)} local processes (4 per core), got 100000; "
+                         "a cluster: --scheduler"),
+    ("--scheduler=notanaddress", "--scheduler: must be a Dask scheduler address tcp://host:port, got 'notanaddress'"),
+    ("--scheduler=tcp://host", "--scheduler: must be a Dask scheduler address tcp://host:port, got 'tcp://host'"),
+    ("--out=", "--out: must name a folder, got ''"),
+    ("--out={file}", "--out {file}: cannot write there: Not a directory"),
+    ("--out=/proc/ftc-campaign", "--out /proc/ftc-campaign: cannot write there: No such file or directory"),
+])
 def test_bad_options_exit_2_with_one_line(tmp_path, capsys, option, expected):
-    assert ftc_main(["campaign", str(SHIPPED), option, "--out", str(tmp_path)]) == 2
+    """Each refused before a run starts: a huge --runs or --workers used to take all memory or
+    hang in the pool's start-up, an empty --out wrote into the current folder."""
+    afile = tmp_path / "afile"
+    afile.write_text("")
+    option, expected = (x.replace("{file}", str(afile)) for x in (option, expected))
+    argv = ["campaign", str(SHIPPED), "--runs", "2", option] + ([] if option.startswith("--out") else ["--out", str(tmp_path / "o")])
+    assert ftc_main(argv) == 2
     assert capsys.readouterr().err.strip() == expected
+
+
+def test_resume_over_a_part_that_is_not_parquet_names_it(tmp_path, capsys):
+    path = short_spec(tmp_path)
+    out = tmp_path / "out"
+    assert ftc_main(["campaign", str(path), "--runs", "2", "--out", str(out), "--quiet", "--workers", "1"]) == 0
+    bad = out / "runs.parquet" / "part-bad.parquet"
+    bad.write_bytes(b"not parquet")
+    capsys.readouterr()
+    assert ftc_main(["campaign", str(path), "--runs", "3", "--out", str(out), "--quiet", "--resume"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and err.startswith(f"--resume: {bad} is not a readable campaign part (") \
+        and err.endswith("remove it, or run without --resume")
 
 
 @pytest.mark.parametrize("replace, expected", [
     ({"bandwidth": "900.0"}, "configs (default): field 'bandwidth': bandwidth [900. 900. 900. 900. 900.] rad/s is not "
                              "stable at dt = 0.001 s"),
-    ({"dt": "0.2", "bandwidth": "2.0"}, "field 'dt': the plant step is unstable at dt = 0.2 s on ed7220c: joint"),
+    ({"dt": "0.1", "bandwidth": "2.0", "chatter_window": "0.2"}, "field 'dt': the plant step is unstable at dt = 0.1 s on ed7220c: joint"),
 ], ids=["bandwidth", "dt"])
-def test_a_loop_the_servo_period_cannot_hold_fails_in_one_line_before_any_run(tmp_path, capsys, replace, expected):
-    """Gains unstable at the period, or a plant step unstable at it (design.plant_period_limit:
-    the ED-7220C's is 0.15 s), are found in the command's own process before the workers start:
-    raised in a worker, the error broke the process pool and the command ended in an internal
-    error."""
+def test_a_loop_the_servo_period_cannot_hold_fails_in_one_line_before_any_run(tmp_path, capsys, monkeypatch,
+                                                                               replace, expected):
+    """Gains unstable at the period, or a plant step unstable at it (design.plant_period_limit),
+    are found in the command's own process before the workers start: raised in a worker, the
+    error broke the process pool and the command ended in an internal error.  The ED-7220C's
+    plant limit, 0.15 s, is beyond the longest period a campaign takes (0.1 s), so the test
+    lowers it to 0.05 s."""
+    from ftc_core import design
+    monkeypatch.setattr(design, "plant_period_limit", lambda robot: 0.05)
     path = short_spec(tmp_path, **replace)
     assert ftc_main(["campaign", str(path), "--runs", "2", "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()

@@ -27,7 +27,7 @@ def add_parser(sub) -> None:
                    "campaigns/ed7220c.toml")
     p.add_argument("--runs", type=int, help="number of runs (default: the file's `runs`)")
     p.add_argument("--seed", type=int, help="campaign seed (default: the file's `seed`)")
-    p.add_argument("--out", type=Path, help="output folder (default out/campaign-<file name>)")
+    p.add_argument("--out", help="output folder (default out/campaign-<file name>)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler, tcp://host:port (default: local cores)")
     p.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
     p.add_argument("--batch", type=int, help="runs per task (default: about 4 tasks per worker, at most 16)")
@@ -61,11 +61,18 @@ def main(args) -> int:
         raise spec.CampaignError("--seed", None, f"must be >= 0, got {seed}")
     if args.workers is not None and args.workers < 1:
         raise spec.CampaignError("--workers", None, f"must be >= 1, got {args.workers}")
+    if args.workers is not None and not args.scheduler and args.workers > runner.max_local_workers():
+        raise spec.CampaignError("--workers", None, f"at most {runner.max_local_workers()} local processes "
+                                 f"(4 per core), got {args.workers}; a cluster: --scheduler")
+    if args.scheduler:
+        runner.check_scheduler(args.scheduler)
+    if args.out is not None and not args.out.strip():      # Path("") is the current folder
+        raise spec.CampaignError("--out", None, f"must name a folder, got {args.out!r}")
     if args.batch is not None and args.batch < 1:
         raise spec.CampaignError("--batch", None, f"must be >= 1, got {args.batch}")
     if args.readme:                 # before the runs, not after them
         check_readme(args.readme, README_MARKERS, "campaign")
-    out = args.out or Path("out") / f"campaign-{path.stem}"
+    out = Path(args.out) if args.out is not None else Path("out") / f"campaign-{path.stem}"
     store = Store(out, campaign.joint_names, Store.identity_of(path, seed, runs))
     store.check(args.resume)
     if not args.scheduler:          # compile and load once here: the worker processes fork with it

@@ -19,6 +19,27 @@ from .execute import run_batch
 from .store import Store
 
 
+def max_local_workers() -> int:
+    """The most local worker processes --workers may ask for: 4 per core.  Beyond the cores
+    they only share them; far beyond, the pool's start-up alone takes minutes."""
+    return 4 * (os.cpu_count() or 1)
+
+
+def check_scheduler(address: str) -> None:
+    """A Dask scheduler address, tcp://host:port (or host:port), checked before connecting."""
+    from urllib.parse import urlsplit
+
+    from .spec import CampaignError
+
+    parts = urlsplit(address if "://" in address else f"tcp://{address}")
+    try:
+        port = parts.port
+    except ValueError:
+        port = None
+    if parts.scheme not in ("tcp", "tls", "ucx", "inproc", "ws", "wss") or not parts.hostname or port is None:
+        raise CampaignError("--scheduler", None, f"must be a Dask scheduler address tcp://host:port, got {address!r}")
+
+
 def keep_freed_memory() -> None:
     """glibc malloc in this process: no arrays below 32 MB mapped on their own, freed memory kept.
 
@@ -120,7 +141,13 @@ def execute(campaign, seed: int, runs: int, store: Store, *, resume: bool = Fals
     if scheduler:
         from distributed import Client, as_completed as dask_completed
 
-        with Client(scheduler, timeout="30s") as client:
+        try:
+            client = Client(scheduler, timeout="30s")
+        except (OSError, TimeoutError) as exc:
+            from .spec import CampaignError
+            reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise CampaignError("--scheduler", None, f"cannot reach {scheduler}: {reason}") from None
+        with client:
             workers = workers or sum(w["nthreads"] for w in client.scheduler_info()["workers"].values())
             tasks = batches(todo, max(workers, 1), batch)
             futures = [client.submit(run_batch, campaign, seed, b, pure=False) for b in tasks]
@@ -129,6 +156,7 @@ def execute(campaign, seed: int, runs: int, store: Store, *, resume: bool = Fals
     else:
         workers = workers or os.cpu_count() or 1
         tasks = batches(todo, workers, batch)
+        workers = max(1, min(workers, len(tasks)))      # no idle process for a task that does not exist
         if workers == 1:
             keep_freed_memory()
             for b in tasks:

@@ -21,7 +21,7 @@ from .. import locate
 from ..faults import ACTUATOR
 from ..sensor_faults import SENSOR
 from ..design import ENCODER_COUNTS_PER_DEGREE, ENCODER_NOISE
-from ..scenario.schema import CONTROLLER_KEYS, display
+from ..scenario.schema import CONTROLLER_KEYS, display, run_size
 from ..scenario.schema import robot as read_robot
 from ..scenario.variants import LABEL
 
@@ -216,10 +216,7 @@ def _campaign(data: dict, path: Path, where: str) -> Campaign:
     robot_name, robot, manifest = read_robot(top, path, ())
     names = tuple(j["name"] for j in manifest["joints"])
     limits = {k: tuple(float(j[k]) for j in manifest["joints"]) for k in ("q_min", "q_max", "qd_max", "tau_max")}
-    duration = top.number("duration", above=0)
-    dt = top.number("dt", 1e-3, above=0)
-    if dt > duration:
-        top.fail("dt", f"the servo period {dt:g} s is longer than the run ({duration:g} s)")
+    duration, dt = run_size(top)            # the scenarios' limits: dt, and ticks per run
     onset = _range(top, "onset", low=0)
     if onset[1] >= duration:
         top.fail("onset", f"must end before the run does ({duration:g} s), got [{onset[0]:g}, {onset[1]:g}]")
@@ -228,11 +225,12 @@ def _campaign(data: dict, path: Path, where: str) -> Campaign:
         top.fail("fault_free_fraction", f"must be <= 1, got {fraction:g}")
     return Campaign(
         path=where, title=top.text("title"), robot=robot, robot_name=robot_name, joint_names=names, limits=limits,
-        duration=duration, dt=dt, runs=_count(top, "runs", 1000, 1), seed=_count(top, "seed", 1, 0),
+        duration=duration, dt=dt, runs=check_runs(_count(top, "runs", 1000, 1), where, "runs"),
+        seed=_count(top, "seed", 1, 0),
         fault_free_fraction=fraction, friction=top.boolean("friction", True),
         joints=_joints(top, names), encoders=_encoders(top), onset=onset,
-        classes=_classes(top, fraction), motion_range=_motion_range(top), motions=_motions(top),
-        **_sensing(top), model_error=_model_error(top, manifest), detection=_detection(top),
+        classes=_classes(top, fraction, dt), motion_range=_motion_range(top), motions=_motions(top),
+        **_sensing(top), model_error=_model_error(top, manifest), detection=_detection(top, duration, dt),
         configs=_configs(top, data, len(names)))
 
 
@@ -258,7 +256,23 @@ def _encoders(top: _Table) -> tuple:
     return tuple(chosen)
 
 
-def _classes(top: _Table, fault_free_fraction: float) -> tuple:
+def _magnitude(table: _Table, kind, sign: bool) -> tuple:
+    """The magnitude range, within the campaign's bound (a fraction of tau_max, rho), else the
+    scenario loader's bounds of the kind's field, on both sides when the sign is drawn (a gain
+    of -m must stay >= -1)."""
+    if kind.campaign.high is not None:
+        return _range(table, "magnitude", low=0, high=kind.campaign.high)
+    lo, hi = _range(table, "magnitude", low=0)
+    field = kind.magnitude_field()
+    if field.high is not None and hi > field.high:
+        table.fail("magnitude", f"must be <= {field.high:g}, got [{lo:g}, {hi:g}]")
+    if sign and isinstance(field.low, float) and -hi < field.low:
+        table.fail("magnitude", f"must be <= {-field.low:g} with a random sign (a {kind.name} fault is >= "
+                                f"{field.low:g}), got [{lo:g}, {hi:g}]")
+    return lo, hi
+
+
+def _classes(top: _Table, fault_free_fraction: float, dt: float) -> tuple:
     classes = fault_classes()
     section = top.table("classes", tuple(classes), {})
     out = []
@@ -269,17 +283,20 @@ def _classes(top: _Table, fault_free_fraction: float) -> tuple:
         allowed = ("weight", "signed") + (("magnitude",) if unit else ()) + tuple(ranges_default)
         table = _Table(section.data[name], f"{section.where}.{name}", allowed)
         weight = table.number("weight", 1.0, low=0)
+        sign = table.boolean("signed", signed(kind))
+        if sign and not signed(kind):
+            table.fail("signed", f"{name} has no sign")
         magnitude = ()
         if unit:
-            magnitude = _range(table, "magnitude", low=0, high=kind.campaign.high)
+            magnitude = _magnitude(table, kind, sign)
+        fields = {f.name: f for f in kind.field_objects()}
         ranges = {}
         for key, default in ranges_default.items():
             ranges[key] = _range(table, key, default, low=0, high=1 if key == "duty" else None)
             if ranges[key][0] <= 0:
                 table.fail(key, f"must be > 0, got [{ranges[key][0]:g}, {ranges[key][1]:g}]")
-        sign = table.boolean("signed", signed(kind))
-        if sign and not signed(kind):
-            table.fail("signed", f"{name} has no sign")
+            if key in fields and fields[key].low == "dt" and ranges[key][0] < dt:
+                table.fail(key, f"must be >= the servo period {dt:g} s, got [{ranges[key][0]:g}, {ranges[key][1]:g}]")
         if weight > 0:
             out.append(FaultClass(name, weight, magnitude, sign, ranges))
     if not out and fault_free_fraction < 1:
@@ -339,13 +356,21 @@ def _model_error(top: _Table, manifest: dict) -> dict:
     return out
 
 
-def _detection(top: _Table) -> dict:
+def _detection(top: _Table, duration: float, dt: float) -> dict:
     table = top.table("detection", DETECTION_KEYS, {})
-    return {"visible_error": table.number("visible_error", 0.01, above=0),
-            "visible_time": table.number("visible_time", 0.02, above=0),
-            "diverged": table.number("diverged", 0.5, above=0),
-            "isolable_torque": table.number("isolable_torque", 0.02, above=0),
-            "chatter_window": table.number("chatter_window", 0.02, above=0)}
+    out = {"visible_error": table.number("visible_error", 0.01, above=0),
+           "visible_time": table.number("visible_time", 0.02, above=0),
+           "diverged": table.number("diverged", 0.5, above=0),
+           "isolable_torque": table.number("isolable_torque", 0.02, above=0),
+           "chatter_window": table.number("chatter_window", 0.02, above=0)}
+    # windows within the run (a longer one costs a run time for nothing and means nothing), and
+    # a moving average over at least two ticks: over one it is the torque itself, chatter 0
+    if out["visible_time"] > duration:
+        table.fail("visible_time", f"must be <= the run ({duration:g} s), got {out['visible_time']:g}")
+    if not 2 * dt <= out["chatter_window"] <= duration:
+        table.fail("chatter_window", f"must be in [{2 * dt:g}, {duration:g}] s (two ticks to the run), "
+                                     f"got {out['chatter_window']:g}")
+    return out
 
 
 def _configs(top: _Table, data: dict, n: int) -> tuple:
@@ -372,9 +397,14 @@ def _configs(top: _Table, data: dict, n: int) -> tuple:
     return tuple(out)
 
 
-def check_runs(value: int, where: str = "--runs") -> int:
-    if value < 1:
-        raise CampaignError(where, None, f"must be >= 1, got {value}")
+# The summary holds every row in memory at once (about 20 kB of Python objects a run, 2 GB at
+# the limit); 100,000 runs of 10 s are 48 min on 2 cores.
+MAX_RUNS = 100_000
+
+
+def check_runs(value: int, where: str = "--runs", field: str | None = None) -> int:
+    if not 1 <= value <= MAX_RUNS:
+        raise CampaignError(where, field, f"must be in [1, {MAX_RUNS}], got {value}")
     return value
 
 

@@ -55,18 +55,26 @@ class Store:
         """Prepare DIR; returns the run indices already done (resume), else clears old parts."""
         self.check(resume)
         marker = self.out / "campaign.json"
-        if not resume and self.parts.exists():
-            shutil.rmtree(self.parts)
-        self.parts.mkdir(parents=True, exist_ok=True)
-        marker.write_text(json.dumps(self.identity, indent=2) + "\n")
-        for junk in self.parts.glob(".tmp-*"):
-            junk.unlink()
+        try:
+            if not resume and self.parts.exists():
+                shutil.rmtree(self.parts)
+            self.parts.mkdir(parents=True, exist_ok=True)
+            marker.write_text(json.dumps(self.identity, indent=2) + "\n")
+            for junk in self.parts.glob(".tmp-*"):
+                junk.unlink()
+        except OSError as exc:          # a file, /proc, a read-only disk: the option, not a traceback
+            raise CampaignError(f"--out {self.out}", None, f"cannot write there: {exc.strerror or exc}") from None
         return self.done_runs() if resume else set()
 
     def done_runs(self) -> set[int]:
         done = set()
         for part in sorted(self.parts.glob("part-*.parquet")):
-            done.update(pq.read_table(part, columns=["run"]).column("run").to_pylist())
+            try:
+                done.update(pq.read_table(part, columns=["run"]).column("run").to_pylist())
+            except (pa.ArrowException, OSError) as exc:      # truncated by hand, or not ours
+                reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+                raise CampaignError("--resume", None, f"{part} is not a readable campaign part ({reason}); "
+                                    "remove it, or run without --resume") from None
         return done
 
     def write(self, rows: list[dict]) -> None:
