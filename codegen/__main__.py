@@ -45,17 +45,24 @@ def main(argv: list[str] | None = None) -> int:
     progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
 
     def body() -> int:
-        if args.check:
-            return _check(args.robots, args.out)
         robots = [_describe(path, args) for path in args.robots]
+        _check_distinct_names(robots)
+        if args.check:
+            return _check(robots, args.out)
         if args.urdf:
             if len(robots) != 1:
                 raise RobotFileError("--urdf", None, f"give exactly one robot, got {len(robots)}")
             from .urdf_export import to_urdf
 
-            args.urdf.write_text(to_urdf(robots[0]))
+            text = to_urdf(robots[0])
+            try:
+                args.urdf.write_text(text)
+            except OSError as exc:
+                raise RobotFileError(f"--urdf {args.urdf}", None,
+                                     f"cannot write there: {exc.strerror or exc}") from None
             print(f"{args.urdf}: written")
             return 0
+        _output_folder(args.out)
         for robot in robots:
             start = time.perf_counter()
             out_dir, done = generate(robot, args.out, force=args.force, progress=progress)
@@ -80,7 +87,28 @@ def _describe(path: Path, args) -> RobotDescription:
     return load_robot(path)
 
 
-def _check(robots: list[Path], out_root: Path) -> int:
+def _check_distinct_names(robots: list[RobotDescription]) -> None:
+    """Two robots of one name would write the same OUT/<name>/, the second over the first."""
+    first = {}
+    for robot in robots:
+        if robot.name in first:
+            raise RobotFileError(robot.source, None, f"robot name {robot.name!r} is also {first[robot.name]}'s: "
+                                 "both would write the same folder; give them different names")
+        first[robot.name] = robot.source
+
+
+def _output_folder(out: Path) -> None:
+    """OUT, created and writable, checked before any derivation (as `ftc run --out`)."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".codegen-write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise RobotFileError(f"--out {out}", None, f"cannot write there: {exc.strerror or exc}") from None
+
+
+def _check(robots: list[RobotDescription], out_root: Path) -> int:
     """The committed generated code must be what the generator writes now, byte for byte."""
     stale = []
     with tempfile.TemporaryDirectory() as tmp:

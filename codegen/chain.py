@@ -178,3 +178,33 @@ def dh_chain(joints) -> Chain:
                               body.moved(link_rot, link_t)))
         previous = (link_rot, link_t)
     return Chain(tuple(out))
+
+
+def axis_inertias(chain: Chain, angles) -> list[Rat]:
+    """Each joint's rigid-body M_ii at the joint angles `angles` (rad), exactly: the inertia
+    about its axis of the links it moves, sum over k >= i of a_i . I_k a_i + m_k |a_i x (c_k - o_i)|^2
+    in the base frame (a_i its axis, o_i its origin, c_k and I_k link k's centre of mass and
+    inertia).  Each term is >= 0, so M_ii is 0 exactly when the joint moves nothing."""
+    rot, org, axes, origins, bodies = identity(), (Rat(0), Rat(0), Rat(0)), [], [], []
+    for joint, angle in zip(chain.joints, angles):
+        org = vec_add(org, mat_vec(rot, joint.translation))
+        rot = mat_mul(rot, joint.rotation)
+        a = joint.axis
+        c, s = cos_sin(angle)
+        turn = tuple(tuple((c if r == k else 0) + s * skew + (1 - c) * a[r] * a[k]
+                           for k, skew in enumerate(row))
+                     for r, row in enumerate(((0, -a[2], a[1]), (a[2], 0, -a[0]), (-a[1], a[0], 0))))
+        axes.append(mat_vec(rot, a))
+        origins.append(org)
+        rot = mat_mul(rot, turn)
+        bodies.append(joint.link.moved(rot, org))
+    out = []
+    for i, (a, o) in enumerate(zip(axes, origins)):
+        total = Rat(0)
+        for body in bodies[i:]:
+            r = [x - y for x, y in zip(body.com, o)]
+            arm = (a[1] * r[2] - a[2] * r[1], a[2] * r[0] - a[0] * r[2], a[0] * r[1] - a[1] * r[0])
+            total += sum(a[p] * body.inertia[p][q] * a[q] for p in range(3) for q in range(3))
+            total += body.mass * sum(x * x for x in arm)
+        out.append(total)
+    return out

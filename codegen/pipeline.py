@@ -171,6 +171,26 @@ def check_size(robot: RobotDescription) -> None:
                              f"{MAX_JOINTS} (generation time and C size grow like n^2 to n^3)")
 
 
+# Two poses (joint i at 0.3 + 0.7 i, and at -1.1 + 0.45 i rad) that no real arm is special at:
+# an inertia about a joint's axis that is 0 at both is 0 at every pose.
+MOVED_INERTIA_POSES = ((0.3, 0.7), (-1.1, 0.45))
+
+
+def check_moved_inertia(robot: RobotDescription) -> None:
+    """Every joint must move some inertia: one whose links carry no mass off its axis and no
+    inertia about it, and that has no armature, has M_ii = 0 at every pose, a singular M
+    (the derivation would divide by zero).  Checked exactly, before the derivation."""
+    from .chain import axis_inertias
+
+    poses = [axis_inertias(robot.chain, [a + b * i for i in range(robot.n)]) for a, b in MOVED_INERTIA_POSES]
+    for i, joint in enumerate(robot.joints):
+        if joint.armature == 0 and all(pose[i] == 0 for pose in poses):
+            where = f"joints[{i}] ({joint.name})" if robot.loaded_chain is None else f"joint {joint.name}"
+            raise RobotFileError(f"{robot.source}: {where}", None, "moves no inertia (no mass off its axis and "
+                                 "no inertia about it, in its link and beyond) and has no armature, so the mass "
+                                 "matrix is singular: give the links their inertial data or the joint an armature")
+
+
 def generate(robot_path: str | os.PathLike | RobotDescription, out_root: Path, force: bool = False,
              progress: Progress = None) -> tuple[Path, bool]:
     """Write generated/<name>/ for one robot (a file, or a loaded description); returns
@@ -181,6 +201,7 @@ def generate(robot_path: str | os.PathLike | RobotDescription, out_root: Path, f
     out_dir = Path(out_root) / robot.name
     if not force and is_fresh(robot, out_dir):
         return out_dir, False
+    check_moved_inertia(robot)
     if progress:
         progress(f"{robot_path}: generating {out_dir} ({robot.n} joints)")
     from .export import write_c

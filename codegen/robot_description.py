@@ -147,17 +147,45 @@ JOINT_KEYS = ("name", "a", "alpha_deg", "d", "theta_offset_deg", "mass", "com", 
               "armature", "q_min", "q_max", "qd_max", "tau_max", "friction")
 
 
-def _is_identifier(value: Any) -> bool:
-    return isinstance(value, str) and bool(_IDENTIFIER.fullmatch(value)) \
-        and value not in _C_KEYWORDS and value not in _MATH_NAMES
+# A robot's name prefixes every generated symbol, the longest by 38 characters
+# (<robot>_uncertain_plant_step_casadi_real_size) and every file name: 32 keeps the symbols near
+# C99's 63 guaranteed significant characters and far from a file system's 255-byte file names
+# (a 300-character name failed to write its files).
+ROBOT_NAME_MAX = 32
 
 
-def _identifier(table: Table, key: str) -> str:
-    value = table.text(key)
+def identifier_problem(value: str) -> str | None:
+    """Why `value` cannot be a name in the generated C and maths (None: it can)."""
     if not _IDENTIFIER.fullmatch(value) or value in _C_KEYWORDS:
-        table.fail(key, f"must be a lowercase C identifier [a-z][a-z0-9_]* (not a C keyword), got {value!r}")
+        return f"must be a lowercase C identifier [a-z][a-z0-9_]* (not a C keyword), got {value!r}"
     if value in _MATH_NAMES or value.startswith("casadi"):
-        table.fail(key, f"{value!r} clashes with a C maths or generated-code name; choose another")
+        return f"{value!r} clashes with a C maths or generated-code name; choose another"
+    return None
+
+
+def robot_name_problem(value: str) -> str | None:
+    """Why `value` cannot be a robot's name, the prefix of every CasADi function and C symbol
+    (None: it can).  CasADi refuses a function name with '__', which <name>_mass_matrix has
+    when the name ends in '_'."""
+    problem = identifier_problem(value)
+    if problem:
+        return problem
+    if "__" in value or value.endswith("_"):
+        return f"must not contain '__' or end in '_' (CasADi's function names may not hold '__'), got {value!r}"
+    if len(value) > ROBOT_NAME_MAX:
+        return f"must be at most {ROBOT_NAME_MAX} characters (it prefixes every generated symbol), got {len(value)}"
+    return None
+
+
+def _is_identifier(value: Any) -> bool:
+    return isinstance(value, str) and identifier_problem(value) is None
+
+
+def _identifier(table: Table, key: str, problem=identifier_problem) -> str:
+    value = table.text(key)
+    message = problem(value)
+    if message:
+        table.fail(key, message)
     return value
 
 
@@ -247,7 +275,7 @@ def _read_robot(doc: dict, source: str, sha256: str) -> RobotDescription:
         return from_toml(doc, source, sha256)
     top = Table(doc, f"{source}: top level", TOP_KEYS, RobotFileError)
     robot = top.table("robot", ROBOT_KEYS, where=f"{source}: [robot]")
-    name = _identifier(robot, "name")
+    name = _identifier(robot, "name", robot_name_problem)
     gravity = robot.numbers("gravity", size=3, low=-GRAVITY_MAX, high=GRAVITY_MAX)
     raw_joints = top.tables("joints")
     if not raw_joints:

@@ -69,10 +69,23 @@ def _attr(element, key: str, where: str, default: float | None = None) -> float 
     return _floats(text, 1, (), f"{where} {key}")[0]
 
 
+def _nonnegative(element, key: str, where: str) -> float:
+    """An attribute that must be >= 0 (0 where absent)."""
+    value = _attr(element, key, where, 0.0)
+    if value < 0:
+        raise UrdfError(f"{where} {key}: must be >= 0, got {value!r}")
+    return value
+
+
 def _origin(element, where: str):
-    """(rotation, translation) of an <origin> child, exact."""
+    """(rotation, translation) of an <origin> child, exact; lengths bounded as a robot TOML's."""
+    from .robot_description import LENGTH_MAX
+
     origin = element.find("origin")
     xyz = _floats(origin.get("xyz") if origin is not None else None, 3, (0.0, 0.0, 0.0), f"{where} origin xyz")
+    if any(abs(x) > LENGTH_MAX for x in xyz):
+        raise UrdfError(f"{where} origin xyz: each coordinate must be within +-{LENGTH_MAX:g} m (the bound on "
+                        f"a robot TOML's lengths), got {origin.get('xyz')!r}")
     angles = _floats(origin.get("rpy") if origin is not None else None, 3, (0.0, 0.0, 0.0), f"{where} origin rpy")
     return rpy(*angles), tuple(exact(x) for x in xyz)
 
@@ -83,7 +96,10 @@ def _link_inertial(link, where: str) -> Inertial:
     inertial = link.find("inertial")
     if inertial is None:
         return Inertial.zero()
-    mass = _attr(inertial.find("mass"), "value", f"{where} inertial mass", 0.0)
+    mass_element = inertial.find("mass")
+    if mass_element is not None and mass_element.get("value") is None:
+        raise UrdfError(f"{where}: inertial mass: no value attribute")
+    mass = _attr(mass_element, "value", f"{where} inertial mass", 0.0)
     if mass < 0:
         raise UrdfError(f"{where}: inertial mass must be >= 0, got {mass!r}")
     element = inertial.find("inertia")
@@ -92,6 +108,8 @@ def _link_inertial(link, where: str) -> Inertial:
     problem = physical_inertia(values)
     if problem:
         raise UrdfError(f"{where}: inertia {problem}")
+    if mass == 0 and any(values):
+        raise UrdfError(f"{where}: inertia must be 0 for a massless link (inertial mass 0)")
     rotation, translation = _origin(inertial, f"{where} inertial")
     body = Inertial(exact(mass), (exact(0), exact(0), exact(0)), inertia_matrix(*values))
     return body.moved(rotation, translation)
@@ -111,6 +129,30 @@ def _compose(outer, inner):
     return mat_mul(r1, r2), vec_add(t1, mat_vec(r1, t2))
 
 
+def _unique(elements, kind: str, where: str) -> dict:
+    """The <link> or <joint> elements by name; a name given twice is an error."""
+    out = {}
+    for element in elements:
+        name = element.get("name")
+        if name in out:
+            raise UrdfError(f"{where}: {kind} {name!r}: given twice ({kind} names must be unique)")
+        out[name] = element
+    return out
+
+
+def _check_tree(by_child: dict, where: str) -> None:
+    """Every link's parents lead up to a root: the URDF is a tree, with no closed loop."""
+    for start in by_child:
+        seen, link = [], start
+        while link in by_child:
+            if link in seen:
+                loop = ", ".join(map(repr, seen[seen.index(link):]))
+                raise UrdfError(f"{where}: links {loop} form a closed loop: a URDF must be a tree "
+                                "(closed chains are not supported)")
+            seen.append(link)
+            link = by_child[link].find("parent").get("link")
+
+
 def parse_urdf(text: str, source: str, tip: str, base: str | None = None) -> UrdfArm:
     where = source
     try:
@@ -119,16 +161,22 @@ def parse_urdf(text: str, source: str, tip: str, base: str | None = None) -> Urd
         raise UrdfError(f"{where}: not valid XML: {exc}") from None
     if root.tag != "robot":
         raise UrdfError(f"{where}: root element must be <robot>, got <{root.tag}>")
-    links = {link.get("name"): link for link in root.findall("link")}
-    joints = root.findall("joint")
+    links = _unique(root.findall("link"), "link", where)
     by_child, children = {}, {}
-    for joint in joints:
-        name = joint.get("name")
+    for name, joint in _unique(root.findall("joint"), "joint", where).items():
         parent, child = joint.find("parent"), joint.find("child")
         if parent is None or child is None:
             raise UrdfError(f"{where}: joint {name!r}: needs <parent link> and <child link>")
+        for role, element in (("parent", parent), ("child", child)):
+            if element.get("link") not in links:
+                raise UrdfError(f"{where}: joint {name!r}: {role} link {element.get('link')!r} not found")
+        if child.get("link") in by_child:
+            raise UrdfError(f"{where}: link {child.get('link')!r}: child of two joints "
+                            f"({by_child[child.get('link')].get('name')!r}, {name!r}): a URDF must be a tree "
+                            "(closed chains are not supported)")
         by_child[child.get("link")] = joint
         children.setdefault(parent.get("link"), []).append(joint)
+    _check_tree(by_child, where)
     if tip not in links:
         raise UrdfError(f"{where}: tip link {tip!r} not found (links: {', '.join(sorted(links))})")
     roots = [name for name in links if name not in by_child]
@@ -175,6 +223,9 @@ def parse_urdf(text: str, source: str, tip: str, base: str | None = None) -> Urd
         if kind not in MOVING:
             raise UrdfError(f"{jwhere}: type {kind!r} is not supported (only revolute, continuous "
                             "and fixed joints on the chain)")
+        if joint.find("mimic") is not None:
+            raise UrdfError(f"{jwhere}: <mimic joint={joint.find('mimic').get('joint')!r}> is not supported on "
+                            "the chain (each chain joint moves on its own)")
         if body is not None:
             chain_joints[-1] = (*chain_joints[-1][:4], body)
         limit, dynamics = joint.find("limit"), joint.find("dynamics")
@@ -184,8 +235,8 @@ def parse_urdf(text: str, source: str, tip: str, base: str | None = None) -> Urd
             upper=_attr(limit, "upper", jwhere + " limit") if kind == "revolute" else None,
             velocity=_attr(limit, "velocity", jwhere + " limit"),
             effort=_attr(limit, "effort", jwhere + " limit"),
-            damping=_attr(dynamics, "damping", jwhere + " dynamics", 0.0),
-            friction=_attr(dynamics, "friction", jwhere + " dynamics", 0.0)))
+            damping=_nonnegative(dynamics, "damping", jwhere + " dynamics"),
+            friction=_nonnegative(dynamics, "friction", jwhere + " dynamics")))
         chain_joints.append((name, *placement, _unit_axis(joint, jwhere), None))
         placement = (identity(), (exact(0), exact(0), exact(0)))
         body = subtree(child)

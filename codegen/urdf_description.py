@@ -40,9 +40,11 @@ JOINT_OVERRIDES = ("armature", "q_min", "q_max", "qd_max", "tau_max", "friction"
 
 
 def identifier(name: str) -> str:
-    """A URDF name as a lowercase C identifier (the names downstream code sees)."""
+    """A URDF name as a lowercase C identifier (the names downstream code sees), with no '__'
+    and no trailing '_' (CasADi refuses '__' in the function names a robot name prefixes)."""
     out = re.sub(r"[^a-z0-9_]", "_", name.lower())
-    return out if re.match(r"[a-z]", out) else "j_" + out
+    out = out if re.match(r"[a-z]", out) else "j_" + out
+    return re.sub(r"__+", "_", out).rstrip("_") or "j"
 
 
 def _default_friction(damping: float, friction: float):
@@ -81,9 +83,12 @@ def describe(urdf_text: str, urdf_source: str, tip: str, base: str | None, name:
         where = f"{source}: joint {j.name}"
         table = given.get(j.name) or Table({}, where, JOINT_OVERRIDES, rd.RobotFileError)
         for key, urdf_attr, value in (("qd_max", "velocity", j.velocity), ("tau_max", "effort", j.effort)):
-            if not table.has(key) and (value is None or value <= 0):
+            if not table.has(key) and (value is None or value == 0):     # URDFs write 0 for unknown
                 raise rd.RobotFileError(where, key, f"the URDF gives no <limit {urdf_attr}>; "
                                         f"give {key} in a [[joints]] table of a robot TOML")
+            if not table.has(key) and value < 0:
+                raise rd.RobotFileError(where, key, f"the URDF's <limit {urdf_attr}> must be > 0, got "
+                                        f"{value!r}; fix it, or give {key} in a [[joints]] table of a robot TOML")
         defaults = {"armature": 0.0,
                     "q_min": -CONTINUOUS_RANGE if j.lower is None else j.lower,
                     "q_max": CONTINUOUS_RANGE if j.upper is None else j.upper,
@@ -95,8 +100,20 @@ def describe(urdf_text: str, urdf_source: str, tip: str, base: str | None, name:
         raise rd.RobotFileError(source, None, f"joint names clash once made C identifiers: {', '.join(names)}")
     chain = type(arm.chain)(tuple(type(c)(identifier(c.name), c.rotation, c.translation, c.axis, c.link)
                                   for c in arm.chain.joints))
-    return rd.RobotDescription(name=name or identifier(arm.name), gravity=tuple(gravity), joints=tuple(joints),
-                               source=source, sha256=sha256, loaded_chain=chain)
+    return rd.RobotDescription(name=name or _robot_name(arm.name, urdf_source), gravity=tuple(gravity),
+                               joints=tuple(joints), source=source, sha256=sha256, loaded_chain=chain)
+
+
+def _robot_name(urdf_name: str, urdf_source: str) -> str:
+    """The URDF's <robot name> as the robot's name, a C identifier."""
+    from .robot_description import RobotFileError, robot_name_problem
+
+    name = identifier(urdf_name)
+    problem = robot_name_problem(name)
+    if problem:
+        raise RobotFileError(f"{urdf_source}: <robot name>", None, f"{problem}; give --name NAME, "
+                             "or name in a robot TOML's [robot]")
+    return name
 
 
 def _read_bytes(path: str) -> tuple[str, bytes]:
@@ -113,12 +130,13 @@ def _read_bytes(path: str) -> tuple[str, bytes]:
 
 def load_urdf(path: str | os.PathLike, tip: str, base: str | None = None, name: str | None = None):
     """A RobotDescription straight from a URDF file, with the defaults above."""
-    from .robot_description import RobotFileError, _is_identifier
+    from .robot_description import RobotFileError, robot_name_problem
 
     source = os.fspath(path)
     text, data = _read_bytes(source)
-    if name is not None and not _is_identifier(name):
-        raise RobotFileError("--name", None, f"must be a lowercase C identifier, got {name!r}")
+    problem = None if name is None else robot_name_problem(name)
+    if problem:
+        raise RobotFileError("--name", None, problem)
     digest = hashlib.sha256(data + f"\0{tip}\0{base}\0{name}".encode()).hexdigest()
     return describe(text, source, tip, base, name, (0.0, 0.0, -9.81), [], source, digest)
 
@@ -131,7 +149,7 @@ def from_toml(doc: dict, source: str, toml_sha256: str):
 
     top = Table(doc, f"{source}: top level", ("robot", "joints"), rd.RobotFileError)
     robot = top.table("robot", ("name", "urdf", "tip", "base", "gravity"), where=f"{source}: [robot]")
-    name = rd._identifier(robot, "name") if robot.has("name") else None
+    name = rd._identifier(robot, "name", rd.robot_name_problem) if robot.has("name") else None
     gravity = robot.numbers("gravity", (0.0, 0.0, -9.81), size=3, low=-rd.GRAVITY_MAX, high=rd.GRAVITY_MAX)
     urdf_path = Path(source).parent / robot.text("urdf")
     tip, base = robot.text("tip"), robot.text("base", None)

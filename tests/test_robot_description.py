@@ -13,6 +13,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
+from codegen.__main__ import main  # noqa: E402
+from codegen.pipeline import check_moved_inertia  # noqa: E402
 from codegen.robot_description import (  # noqa: E402
     Friction,
     Joint,
@@ -234,6 +236,12 @@ BAD = [
     ("joint-name-digit", ("joints", 0, "name"), "1waist", ["joints[0]: field 'name'", "C identifier"]),
     ("joint-name-empty", ("joints", 0, "name"), "", ["joints[0]: field 'name'", "C identifier"]),
     ("joint-name-keyword", ("joints", 0, "name"), "int", ["joints[0]: field 'name'", "C keyword"]),
+    ("robot-name-double-underscore", ("robot", "name"), "ed__7220c",
+     ["[robot]: field 'name': must not contain '__' or end in '_'", "'ed__7220c'"]),
+    ("robot-name-trailing-underscore", ("robot", "name"), "ed7220c_",
+     ["[robot]: field 'name': must not contain '__' or end in '_'"]),
+    ("robot-name-too-long", ("robot", "name"), "e" * 33,
+     ["[robot]: field 'name': must be at most 32 characters", "got 33"]),
     ("duplicate-name", ("joints", 2, "name"), "shoulder",
      ["joints[2] (shoulder): field 'name': duplicate of joints[1]"]),
     ("no-joints", ("joints",), [], ["top level", "field 'joints'", "at least 1 joint"]),
@@ -295,3 +303,62 @@ def test_missing_file(tmp_path):
 
 def test_error_is_a_value_error():
     assert issubclass(RobotFileError, ValueError)
+
+
+# ---------------------------------------------------------------- a singular mass matrix
+PLANAR2_TEXT = PLANAR2.read_text()
+J2_INERTIA, NO_INERTIA = "inertia = [1e-4, 0.02, 0.02, 0.0, 0.0, 0.0]", "inertia = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]"
+
+
+@pytest.mark.parametrize("edit", [
+    ("mass = 1.5", "mass = 0.0"),                               # link 2 massless
+    ("com = [-0.2, 0.0, 0.0]", "com = [-0.4, 0.0, 0.0]"),       # a point mass on joint 2's axis
+], ids=["massless-tip", "point-mass-on-axis"])
+def test_a_joint_that_moves_no_inertia_is_refused_before_the_derivation(edit):
+    """M_22 = 0 at every pose: the derivation crashed dividing by zero (exit 3)."""
+    text = PLANAR2_TEXT.replace(J2_INERTIA, NO_INERTIA)
+    robot = parse_robot(text.replace(*edit), source="robots/bad.toml")
+    with pytest.raises(RobotFileError, match=r"^robots/bad\.toml: joints\[1\] \(j2\): moves no inertia .* "
+                                             r"no armature, so the mass matrix is singular"):
+        check_moved_inertia(robot)
+    with_rotor = dataclasses.replace(robot.joints[1], armature=0.01)       # a rotor inertia: M_22 > 0
+    check_moved_inertia(dataclasses.replace(robot, joints=(robot.joints[0], with_rotor)))
+
+
+def test_real_arms_move_inertia_at_every_joint():
+    for path in [ED7220C, PLANAR2, ROOT / "codegen" / "robots" / "ur5.toml"]:
+        check_moved_inertia(load_robot(path))
+
+
+def test_cli_refuses_a_singular_arm_with_one_line(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(PLANAR2_TEXT.replace("mass = 1.5", "mass = 0.0").replace(J2_INERTIA, NO_INERTIA))
+    assert main([str(bad), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    assert capsys.readouterr().err.startswith(f"error: {bad}: joints[1] (j2): moves no inertia")
+
+
+# ---------------------------------------------------------------- the command line
+def test_two_robots_of_one_name_are_refused_before_anything_is_generated(tmp_path, capsys):
+    first, second = tmp_path / "a.toml", tmp_path / "b.toml"
+    first.write_text(PLANAR2_TEXT)
+    second.write_text(PLANAR2_TEXT.replace("mass = 2.0", "mass = 2"))
+    out = tmp_path / "out"
+    assert main([str(first), str(second), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (f"error: {second}: robot name 'planar2' is also {first}'s: both would write the same "
+                   "folder; give them different names")
+    assert not (out / "planar2").exists()
+
+
+def test_an_unwritable_out_or_urdf_is_one_line_naming_the_option(tmp_path, capsys):
+    afile = tmp_path / "afile"
+    afile.write_text("")
+    assert main([str(PLANAR2), "--out", str(afile), "--quiet"]) == 2
+    assert main([str(PLANAR2), "--out", str(afile / "sub"), "--quiet"]) == 2
+    assert main([str(PLANAR2), "--urdf", str(tmp_path), "--quiet"]) == 2
+    assert main([str(PLANAR2), "--urdf", str(tmp_path / "no" / "a.urdf"), "--quiet"]) == 2
+    assert capsys.readouterr().err.strip().splitlines() == [
+        f"error: --out {afile}: cannot write there: File exists",
+        f"error: --out {afile / 'sub'}: cannot write there: Not a directory",
+        f"error: --urdf {tmp_path}: cannot write there: Is a directory",
+        f"error: --urdf {tmp_path / 'no' / 'a.urdf'}: cannot write there: No such file or directory"]

@@ -95,6 +95,21 @@ def test_bad_robot_toml_over_a_urdf(tmp_path, body, fragment):
     (('effort="60"', 'effort="0"'), "field 'tau_max': the URDF gives no <limit effort>"),
     (('xyz="0 0.03 0.3"', 'xyz="0 0.03"'), "joint 'j2' origin xyz: expected 3 finite numbers"),
     (("</robot>", "</robt>"), "not valid XML"),
+    (('<axis xyz="0 -1 0"/>', '<axis xyz="0 -1 0"/><mimic joint="j1"/>'),
+     "joint 'j2': <mimic joint='j1'> is not supported on the chain"),
+    (('name="camera_pan"', 'name="j1"'), "joint 'j1': given twice (joint names must be unique)"),
+    (('<link name="flange"/>', '<link name="flange"/><link name="flange"/>'),
+     "link 'flange': given twice (link names must be unique)"),
+    (('damping="0.3"', 'damping="-0.3"'), "joint 'j1' dynamics damping: must be >= 0, got -0.3"),
+    (('friction="1.2"', 'friction="-1.2"'), "joint 'j1' dynamics friction: must be >= 0, got -1.2"),
+    (('<mass value="2.0"/>', '<mass/>'), "link 'link1': inertial mass: no value attribute"),
+    (('<mass value="2.0"/>', '<mass value="0"/>'),
+     "link 'link1': inertia must be 0 for a massless link (inertial mass 0)"),
+    (('xyz="0 0.03 0.3"', 'xyz="0 5000 0.3"'),
+     "joint 'j2' origin xyz: each coordinate must be within +-10 m (the bound on a robot TOML's lengths)"),
+    (('xyz="0.01 0.02 0.15"', 'xyz="0.01 0.02 15"'), "link 'link1' inertial origin xyz: each coordinate must be"),
+    (('effort="60"', 'effort="-60"'), "field 'tau_max': the URDF's <limit effort> must be > 0, got -60.0"),
+    (('<child link="link3"/>', '<child link="nolink"/>'), "joint 'j3': child link 'nolink' not found"),
 ])
 def test_bad_urdf_is_one_line_naming_the_file_and_element(tmp_path, edit, fragment):
     bad = tmp_path / "bad.urdf"
@@ -103,6 +118,51 @@ def test_bad_urdf_is_one_line_naming_the_file_and_element(tmp_path, edit, fragme
         load_urdf(bad, "tool")
     message = str(info.value)
     assert message.startswith(str(bad)) and fragment in message and "\n" not in message
+
+
+CLOSED = [
+    ('<joint name="loop" type="revolute"><parent link="tool"/><child link="link1"/><axis xyz="0 0 1"/>'
+     '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint>',
+     "link 'link1': child of two joints ('j1', 'loop'): a URDF must be a tree (closed chains are not supported)"),
+    ('<link name="a"/><link name="b"/><joint name="ab" type="fixed"><parent link="a"/><child link="b"/></joint>'
+     '<joint name="ba" type="fixed"><parent link="b"/><child link="a"/></joint>',
+     "links 'b', 'a' form a closed loop: a URDF must be a tree (closed chains are not supported)"),
+]
+
+
+@pytest.mark.parametrize("extra, fragment", CLOSED, ids=["two-parents", "loop"])
+def test_a_closed_chain_is_one_line_not_a_hang(tmp_path, extra, fragment):
+    """The walk from the tip to the base went round the loop forever."""
+    bad = tmp_path / "bad.urdf"
+    bad.write_text(WRIST3.read_text().replace("</robot>", extra + "</robot>"))
+    proc = subprocess.run([sys.executable, "-m", "codegen", str(bad), "--tip", "tool", "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert (proc.returncode, proc.stderr) == (2, f"error: {bad}: {fragment}\n")
+
+
+def test_robot_names_are_identifiers_casadi_takes(tmp_path, capsys):
+    """CasADi refuses '__' in a function name (<name>_mass_matrix): exit 3 before."""
+    weird = tmp_path / "weird.urdf"
+    weird.write_text(WRIST3.read_text().replace('<robot name="wrist3">', '<robot name="my robot/../x_">'))
+    assert load_urdf(weird, "tool").name == "my_robot_x"
+    long = tmp_path / "long.urdf"
+    long.write_text(WRIST3.read_text().replace('<robot name="wrist3">', f'<robot name="{"w" * 300}">'))
+    with pytest.raises(RobotFileError, match=r"long\.urdf: <robot name>: must be at most 32 characters .* got 300; "
+                                             r"give --name NAME"):
+        load_urdf(long, "tool")
+    assert load_urdf(long, "tool", name="w").name == "w"
+    assert main([str(WRIST3), "--tip", "tool", "--name", "x__y", "--out", str(tmp_path)]) == 2
+    assert capsys.readouterr().err == ("error: --name: must not contain '__' or end in '_' (CasADi's function "
+                                       "names may not hold '__'), got 'x__y'\n")
+
+
+def test_a_joint_that_moves_no_inertia_is_one_line(tmp_path, capsys):
+    """j3 drives link3 (no <inertial>) and the tool: a point mass once massless, M_33 = 0 (exit 3 before:
+    'no CasADi translation for ComplexInfinity')."""
+    bad = tmp_path / "bad.urdf"
+    bad.write_text(WRIST3.read_text().replace('<mass value="0.5"/>', '<mass value="0"/>'))
+    assert main([str(bad), "--tip", "tool", "--out", str(tmp_path), "--quiet"]) == 2
+    assert capsys.readouterr().err.startswith(f"error: {bad}: joint j3: moves no inertia (no mass off its axis")
 
 
 def test_cli_errors_exit_2_with_one_line(tmp_path, capsys):
