@@ -27,6 +27,17 @@ FAULT_HELP = ("inject a fault (repeatable; the kinds and their fields are listed
               "e.g. actuator:elbow:abrupt:t=8:mag=5, sensor:waist:primary:offset:t=5:mag=0.3")
 
 
+def _port(text: str) -> int:
+    """A TCP port, 1 to 65535 (0, 'any free port', would not be the one printed)."""
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer from 1 to 65535, got {text!r}") from None
+    if not 1 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"must be an integer from 1 to 65535, got {port}")
+    return port
+
+
 def _parser() -> argparse.ArgumentParser:
     from .version import describe
 
@@ -40,7 +51,7 @@ def _parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run one scenario: metrics.json, traces.csv, plots (PNG + CSV)",
                          epilog=epilog, formatter_class=argparse.RawDescriptionHelpFormatter)
     run.add_argument("scenario", help="a built-in name (see `ftc list`) or a path to a TOML file")
-    run.add_argument("--out", type=Path, help="output folder (default out/<name>)")
+    run.add_argument("--out", help="output folder (default out/<name>)")
     run.add_argument("--compare", action="append", default=[], metavar="KEY=V1,V2",
                      help=f"replace the file's variants by these (repeatable, one per KEY: their product); "
                           f"KEY one of {', '.join(COMPARE_KEYS)}; ftc = adapt_f and sensor_ftc together")
@@ -49,17 +60,17 @@ def _parser() -> argparse.ArgumentParser:
                      help="run only the --fault faults: the file's own faults are dropped, and so are the "
                           "variants that name them by id")
     rep = sub.add_parser("report", help="run every paper scenario: report.html, results.md, metrics.json")
-    rep.add_argument("--out", type=Path, default=Path("out"), help="output folder (default out)")
+    rep.add_argument("--out", default="out", help="output folder (default out)")
     rep.add_argument("--only", action="append", default=[], metavar="NAME", help="only these scenarios")
     rep.add_argument("--readme", type=Path, metavar="FILE",
                      help="also put results.md between FILE's results markers (docs/results.md)")
     for p in (lst, run, rep):
-        p.add_argument("--generated", action="append", default=[], type=Path, metavar="DIR",
+        p.add_argument("--generated", action="append", default=[], metavar="DIR",
                        help="look for robot models in DIR first (repeatable; also $FTC_GENERATED)")
     pan = sub.add_parser("panel", help="the front panel: set up, run and compare in the browser")
     pan.add_argument("--robot", help="open on a blank set-up for this robot (default: scenario fig16)")
     pan.add_argument("--scenario", help="open on this shipped scenario")
-    pan.add_argument("--port", type=int, default=8050, help="port (default 8050)")
+    pan.add_argument("--port", type=_port, default=8050, help="port, 1 to 65535 (default 8050)")
     pan.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)")
     from .campaign.cli import add_parser as add_campaign
     add_campaign(sub)
@@ -74,8 +85,12 @@ def _progress(quiet: bool):
     return None if quiet else (lambda line: print(line, file=sys.stderr, flush=True))
 
 
-def _output_folder(out: Path) -> Path:
-    """out, created; a path that cannot be a folder is an --out error."""
+def _output_folder(text: str) -> Path:
+    """--out, created; a path that cannot be a folder is an --out error (an empty one too: Path('')
+    would be the current folder)."""
+    if not text.strip():
+        raise InputError("--out", None, f"must name a folder, got {text!r}")
+    out = Path(text)
     try:
         out.mkdir(parents=True, exist_ok=True)
         probe = out / ".ftc-write-test"
@@ -124,7 +139,7 @@ def _run(args) -> int:
 
     sc = load(args.scenario, extra_faults=args.fault, compare=args.compare, replace_faults=args.replace_faults,
               generated=args.generated)
-    out = _output_folder(args.out or Path("out") / sc.name)
+    out = _output_folder(str(Path("out") / sc.name) if args.out is None else args.out)
     result = write_run(sc, out, _progress(args.quiet))
     print(f"{sc.name}: {sc.title} -> {out}/metrics.json, traces.csv, "
           + ", ".join(result["plots"]))
@@ -136,6 +151,9 @@ def _run(args) -> int:
 def _report(args) -> int:
     from .report import check_readme, splice_readme, summary_text, write_report
 
+    for name in args.only:
+        if not name.strip():
+            raise InputError("--only", None, f"must name a scenario (see `ftc list`), got {name!r}")
     if args.readme:
         check_readme(args.readme)
     out = _output_folder(args.out)
@@ -176,11 +194,17 @@ def main(argv=None) -> int:
     from ftc_input import guarded
 
     from .build import BuildError
+    from .locate import check_roots
 
     args = _parser().parse_args(argv)
-    # environment: no compiler, no generated model, an output that cannot be written
     commands = {"list": _list, "run": _run, "report": _report, "panel": _panel, "campaign": _campaign}
-    return guarded("ftc", lambda: commands[args.command](args), environment=(BuildError, FileNotFoundError, OSError))
+
+    def body() -> int:
+        check_roots(getattr(args, "generated", ()))     # --generated and $FTC_GENERATED: real folders
+        return commands[args.command](args)
+
+    # environment: no compiler, no generated model, an output that cannot be written
+    return guarded("ftc", body, environment=(BuildError, FileNotFoundError, OSError))
 
 
 if __name__ == "__main__":

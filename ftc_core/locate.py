@@ -8,12 +8,15 @@ themselves, next to ftc_core/.
 A robot model is a generated folder (with manifest.json).  By name it is looked up, first
 found wins, in: the folders given (`ftc --generated DIR`), then $FTC_GENERATED (folders
 separated by os.pathsep), then the built-in models.  A path to a folder is used as it is.
+A folder given, or an entry of $FTC_GENERATED, that is not a folder is an error (check_roots).
 """
 from __future__ import annotations
 
 import os
 from pathlib import Path
 from typing import Sequence
+
+from ftc_input import InputError
 
 HERE = Path(__file__).resolve().parent
 ENV_GENERATED = "FTC_GENERATED"
@@ -43,6 +46,23 @@ def model_roots(generated: Sequence[os.PathLike] = ()) -> list[Path]:
     """Folders holding <robot>/manifest.json, in lookup order."""
     env = [Path(p) for p in os.environ.get(ENV_GENERATED, "").split(os.pathsep) if p]
     return [Path(p) for p in generated] + env + [_data("generated")]
+
+
+def check_roots(generated: Sequence[os.PathLike] = ()) -> None:
+    """InputError, naming --generated or $FTC_GENERATED and the entry, if a folder to look in
+    is not one (a typo would otherwise be skipped in silence)."""
+    def problem(path) -> str | None:
+        if not os.fspath(path).strip():
+            return f"must name a folder, got {os.fspath(path)!r}"
+        return None if Path(path).is_dir() else "not a folder" if Path(path).exists() else "no such folder"
+
+    for folder in generated:
+        if problem(folder):
+            raise InputError(f"--generated {folder}".rstrip(), None, problem(folder))
+    for entry in os.environ.get(ENV_GENERATED, "").split(os.pathsep):
+        if entry and problem(entry):
+            raise InputError(f"${ENV_GENERATED}", None, f"entry {entry!r}: {problem(entry)} "
+                                                        f"(folders separated by {os.pathsep!r})")
 
 
 def find_model(robot: str | os.PathLike, generated: Sequence[os.PathLike] = (),

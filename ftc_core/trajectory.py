@@ -1,7 +1,9 @@
 """Reference trajectories q_d(t), qd_d(t), qdd_d(t) per joint, all analytic.
 
 Derivatives are closed-form (no numerical differentiation), so a controller's
-feed-forward terms are exact. Every class has `evaluate(t) -> (q, qd, qdd)`.
+feed-forward terms are exact. Every class has `evaluate(t) -> (q, qd, qdd)`, and
+`speed_peaks()`: the instants of its largest speed (a minimum-jerk segment of distance d over T
+peaks at its middle, 1.875 d / T), which a check sampled at the ticks could miss.
 """
 from __future__ import annotations
 
@@ -57,6 +59,10 @@ class Hold:
         t = np.asarray(t, dtype=float)
         return np.full_like(t, self.value), np.zeros_like(t), np.zeros_like(t)
 
+    def speed_peaks(self) -> tuple[float, ...]:
+        """The instants of its largest speed (none: it never moves)."""
+        return ()
+
 
 @dataclass(frozen=True)
 class SmoothMove:
@@ -75,6 +81,10 @@ class SmoothMove:
     def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         t = np.asarray(t, dtype=float)
         return _quintic(t, self.t0, self.duration, self.start, self.target)
+
+    def speed_peaks(self) -> tuple[float, ...]:
+        """The instant of its largest speed: the middle, 1.875 |target - start| / duration."""
+        return (self.t0 + self.duration / 2,)
 
 
 @dataclass(frozen=True)
@@ -123,6 +133,15 @@ class Sinusoid:
         qdd[fading:] = a * -(w**2 * sin[fading:])
         return q.reshape(t.shape), qd.reshape(t.shape), qdd.reshape(t.shape)
 
+    def speed_peaks(self) -> tuple[float, ...]:
+        """The first instant from the end of the ramp on at which its speed peaks, |amplitude| omega
+        (cos = +-1; none for frequency 0).  Within the ramp the speed is only sampled."""
+        w = self.omega
+        if not w > 0:
+            return ()
+        k = math.ceil((w * self.ramp + self.phase) / math.pi)
+        return ((k * math.pi - self.phase) / w,)
+
     def _faded(self, sin, cos, w, b, db, ddb):
         """q, qd, qdd with the amplitude scaled by the blend b (db, ddb: its time derivatives)."""
         a = self.amplitude
@@ -158,6 +177,10 @@ class Waypoints:
         times, positions = np.array(self.times), np.array(self.positions)
         k = np.clip(np.searchsorted(times, t, side="right") - 1, 0, times.size - 2)
         return _quintic(t, times[k], times[k + 1] - times[k], positions[k], positions[k + 1])
+
+    def speed_peaks(self) -> tuple[float, ...]:
+        """The instants of each segment's largest speed: its middle, 1.875 |step| / its duration."""
+        return tuple((a + b) / 2 for a, b in zip(self.times, self.times[1:]))
 
 
 JointReference = Union[Hold, SmoothMove, Sinusoid, Waypoints]

@@ -162,16 +162,36 @@ def test_compare_skips_the_files_claims(tmp_path):
     (["run", "fig99"], "unknown scenario 'fig99' (built-in: fig10, "),
     (["run", "fig10", "--fault", "actuator:elbow:abrupt:t=20:mag=5"], "field 't0': 20 s is not before the end"),
     (["run", "fig10", "--compare", "ftc=sometimes"], "--compare 'ftc=sometimes': field 'ftc': values must be on or off"),
+    (["run", "{tmp}"], "{tmp}: is a directory, not a scenario file"),
+    (["run", "fig10", "--out", ""], "--out: must name a folder, got ''"),
+    (["run", "fig10", "--generated", "{tmp}/nowhere"], "--generated {tmp}/nowhere: no such folder"),
+    (["run", "fig10", "--generated", "{bad}"], "--generated {bad}: not a folder"),
+    (["report", "--generated", "{tmp}/nowhere"], "--generated {tmp}/nowhere: no such folder"),
+    (["report", "--only", ""], "--only: must name a scenario (see `ftc list`), got ''"),
 ])
 def test_errors_are_one_line_with_exit_code_2(tmp_path, args, expected):
     bad = tmp_path / "bad.toml"
     bad.write_text(SMALL + '[[faults]]\ntype = "actuator"\njoint = "elbw"\nkind = "abrupt"\nt0 = 1.0\nmagnitude = 1.0\n')
-    argv = [a.replace("{bad}", str(bad)) for a in args]
-    proc = subprocess.run([sys.executable, "-m", "ftc_core.cli", *argv, "--out", str(tmp_path / "o")],
+    argv = [a.replace("{bad}", str(bad)).replace("{tmp}", str(tmp_path)) for a in args]
+    out = [] if "--out" in argv else ["--out", str(tmp_path / "o")]
+    proc = subprocess.run([sys.executable, "-m", "ftc_core.cli", *argv, *out],
                           capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
-    assert expected in proc.stderr, proc.stderr
+    assert expected.replace("{bad}", str(bad)).replace("{tmp}", str(tmp_path)) in proc.stderr, proc.stderr
+    assert not (tmp_path / "o").exists() and not (ROOT / ".ftc-write-test").exists()
+
+
+def test_a_missing_ftc_generated_entry_is_one_line_naming_it(tmp_path):
+    """$FTC_GENERATED, like --generated, lists folders that must exist (empty entries are skipped)."""
+    env = {**os.environ, "FTC_GENERATED": f"{tmp_path}::{tmp_path / 'nowhere'}"}
+    proc = subprocess.run([sys.executable, "-m", "ftc_core.cli", "list"], capture_output=True, text=True,
+                          cwd=ROOT, timeout=120, env=env)
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert proc.stderr == f"$FTC_GENERATED: entry '{tmp_path / 'nowhere'}': no such folder (folders separated by ':')\n"
+    env["FTC_GENERATED"] = f"{tmp_path}:"
+    assert subprocess.run([sys.executable, "-m", "ftc_core.cli", "list"], capture_output=True, cwd=ROOT,
+                          timeout=120, env=env).returncode == 0
 
 
 def test_a_reader_that_leaves_early_gets_no_error():

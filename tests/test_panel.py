@@ -195,3 +195,41 @@ def test_a_file_with_an_unknown_robot_is_refused_in_the_loaders_words(tmp_path):
     with pytest.raises(runner.SetupError) as panel:
         app._fill(table, "mine")
     assert str(panel.value) == str(loader.value).replace(str(bad), "mine.toml")
+
+
+@pytest.mark.parametrize("port", ["-1", "0", "70000", "abc"])
+def test_the_port_is_checked_when_the_options_are_read(port, capsys):
+    """1 to 65535 only: 0 would be any free port, not the one printed."""
+    from ftc_core.cli import _parser
+
+    with pytest.raises(SystemExit) as info:
+        _parser().parse_args(["panel", "--port", port])
+    assert info.value.code == 2
+    assert "argument --port: must be an integer from 1 to 65535, got " in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, start", [
+    (["--host", "999.1.1.1"], "--host 999.1.1.1: cannot resolve it: "),
+    (["--host", "192.0.2.1"], "--host 192.0.2.1: cannot listen on 192.0.2.1:"),     # not this machine's
+    (["--scenario", "{bad}"], "{bad}: field 'duration': must be > 0, got -3.0"),
+])
+def test_a_bad_host_or_scenario_is_one_line_and_exit_2_before_serving(tmp_path, argv, start):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(scenario.resolve("fig16").read_text().replace("duration = 12.0", "duration = -3.0"))
+    argv = [a.replace("{bad}", str(bad)) for a in argv]
+    done = subprocess.run([sys.executable, "-m", "ftc_core.cli", "panel", "--port", "18059", *argv],
+                          capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.startswith(start.replace("{bad}", str(bad))) and done.stderr.count("\n") == 1, done.stderr
+
+
+def test_a_port_in_use_is_refused_naming_it():
+    import socket
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        with pytest.raises(runner.SetupError, match=rf"^--port {port}: cannot listen on 127.0.0.1:{port}: "):
+            app.check_address("127.0.0.1", port)
+    app.check_address("127.0.0.1", port)          # free again

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from ftc_core import metrics, scenario
+from ftc_core import locate, metrics, scenario
 from ftc_core.faults import ActuatorFault
 from ftc_core.scenario import ScenarioError, builtin_names, compare_variants, load, parse_fault_spec
 from ftc_core.sensor_faults import SensorFault
@@ -179,6 +179,7 @@ t0 = 2.0
 magnitude = 5.0
 """
 GOOD = FAULTLESS + FAULT + '[[variants]]\nlabel = "ftc"\n'
+CLAIM = '[[claims]]\ntext = "t"\nvariant = "ftc"\njoint = "elbow"\nmetric = "rms_error_after"\n'
 
 
 def _write(tmp_path, text, name="a.toml"):
@@ -222,6 +223,32 @@ BAD = [
      'max = 1.0\n', "claims[0]: field 'variant': unknown variant 'off' (variants: ftc)"),
     ("claim without a test", GOOD + '[[claims]]\ntext = "t"\nvariant = "ftc"\njoint = "elbow"\n'
      'metric = "rms_error_after"\n', "claims[0]: field 'min': a claim needs min, max, equals or never"),
+    ("claim equals of another type", GOOD + CLAIM + 'equals = "a"\n',
+     "claims[0]: field 'equals': must be a number, got string 'a'"),
+    ("claim equals an unknown encoder", GOOD + CLAIM.replace("rms_error_after", "active_encoder") + 'equals = "spare"\n',
+     "claims[0]: field 'equals': must be one of 'primary', 'backup', got 'spare'"),
+    ("claim equals a number on a flag", GOOD + CLAIM.replace("rms_error_after", "unisolated") + "equals = 1\n",
+     "claims[0]: field 'equals': must be true or false, got integer 1"),
+    ("claim bound on an encoder", GOOD + CLAIM.replace("rms_error_after", "isolated_encoder") + "max = 1.0\n",
+     "claims[0]: field 'max': metric 'isolated_encoder' is not a number (use equals or never)"),
+    ("claim min above max", GOOD + CLAIM + "min = 1.0\nmax = 0.5\n",
+     "claims[0]: field 'max': 0.5 is below min = 1: the claim can never hold"),
+    ("claim equals and min", GOOD + CLAIM + "equals = 0\nmin = 1.0\n",
+     "claims[0]: field 'equals': cannot be combined with min/max"),
+    ("claim never and max", GOOD + CLAIM + "never = true\nmax = 1.0\n",
+     "claims[0]: field 'never': cannot be combined with min/max"),
+    ("claim never false", GOOD + CLAIM + "never = false\n", "claims[0]: field 'never': must be true, got false"),
+    ("focus twice", GOOD.replace("dt = 0.001", 'dt = 0.001\nfocus = ["elbow", "elbow"]'),
+     "field 'focus': lists a joint twice ('elbow')"),
+    ("one-tick move", GOOD.replace("duration = 2.0 }", "duration = 0.001 }"),
+     "reference.elbow: exceeds the joint's speed limit qd_max = 1 rad/s (qd_d = 375 rad/s at t = 1.0005 s)"),
+    ("waypoints a tick apart", GOOD.replace('{ type = "move", start = 0.8, target = 1.0, t0 = 1.0, duration = 2.0 }',
+                                            '{ type = "waypoints", times = [1.0, 1.001], positions = [0.0, 1.0] }'),
+     "reference.elbow: exceeds the joint's speed limit qd_max = 1 rad/s (qd_d = 1875 rad/s at t = 1.0005 s)"),
+    ("sinusoid between the ticks", GOOD.replace(
+        '{ type = "move", start = 0.8, target = 1.0, t0 = 1.0, duration = 2.0 }',
+        '{ type = "sinusoid", offset = 0.0, amplitude = 0.001, frequency = 500.0, phase = 1.5707963267948966 }'),
+     "reference.elbow: exceeds the joint's speed limit qd_max = 1 rad/s (qd_d = -3.142 rad/s at t = 0.0005 s)"),
     ("bandwidth size", GOOD + "[controller]\nbandwidth = [60.0, 60.0]\n",
      "controller: field 'bandwidth': must be an array of 5 numbers, got array [60.0, 60.0]"),
     ("invalid TOML", GOOD + "duration = \n", "not valid TOML"),
@@ -236,6 +263,34 @@ def test_a_bad_scenario_fails_with_one_line_naming_the_file_and_the_field(tmp_pa
     message = str(info.value)
     assert "\n" not in message
     assert message.startswith(str(path)) and expected in message, message
+
+
+def test_a_directory_is_not_a_scenario_file(tmp_path):
+    with pytest.raises(ScenarioError, match=r"^\S+: is a directory, not a scenario file$"):
+        load(tmp_path)
+
+
+@pytest.mark.parametrize("edit, expected", [
+    (lambda m: list(m), "manifest.json: must be a JSON object, got list"),
+    (lambda m: {**m, "nq": 7}, "manifest.json: field 'nq': 7, but field 'joints' lists 5 joints"),
+    (lambda m: {**m, "nx": 14}, "manifest.json: field 'nx': 14, but nq = 5 and nz = 5 make 2 nq + nz = 15"),
+    (lambda m: {k: v for k, v in m.items() if k != "robot"}, "manifest.json: field 'robot': missing"),
+    (lambda m: {**m, "joints": [{**j, "tau_max": "15"} for j in m["joints"]]},
+     "manifest.json: field 'joints[0]': needs a name and the numbers q_min, q_max, qd_max, tau_max"),
+    (lambda m: {**m, "plant": {"state": []}}, "manifest.json: field 'plant.state': must be the parts q, qd, z"),
+])
+def test_a_tampered_manifest_is_one_line_naming_it_and_the_field(tmp_path, edit, expected):
+    """The manifest is checked for what the runtime reads, before anything indexes into it."""
+    folder = tmp_path / "arm"
+    folder.mkdir()
+    manifest = json.loads((locate.model_roots()[-1] / "ed7220c" / "manifest.json").read_text())
+    (folder / "manifest.json").write_text(json.dumps(edit(manifest)))
+    path = _write(tmp_path, FAULTLESS.replace('robot = "ed7220c"', 'robot = "./arm"'), "bad.toml")
+    with pytest.raises(ScenarioError) as info:
+        load(path)
+    message = str(info.value)
+    assert "\n" not in message and message.startswith(f"{path}: field 'robot': {folder}/{expected}"), message
+    assert message.endswith("regenerate it with `python -m codegen`)")
 
 
 def test_good_scenario_loads(tmp_path):

@@ -7,7 +7,9 @@ one shared thing, the loaded robot, is used by one simulation at a time (runner)
 from __future__ import annotations
 
 import base64
+import errno
 import io
+import socket
 import tempfile
 import time
 import uuid
@@ -210,12 +212,32 @@ def find(root, cid: str):
     raise KeyError(cid)
 
 
+def check_address(host: str, port: int) -> None:
+    """SetupError naming --host (or --port) if the server could not listen on host:port: a name
+    that does not resolve, an address not of this machine, a port in use or reserved."""
+    try:
+        family, kind, proto, _, address = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)[0]
+    except (socket.gaierror, UnicodeError) as error:
+        why = getattr(error, "strerror", None) or error
+        raise runner.SetupError(f"--host {host}: cannot resolve it: {why}") from None
+    with socket.socket(family, kind, proto) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)      # as the server binds
+        try:
+            probe.bind(address)
+        except OSError as error:
+            option = f"--port {port}" if error.errno in (errno.EADDRINUSE, errno.EACCES) else f"--host {host}"
+            raise runner.SetupError(f"{option}: cannot listen on {host}:{port}: {error.strerror or error}") from None
+
+
 def serve(robot: str | None = None, host: str = "127.0.0.1", port: int = 8050, start: str | None = None) -> None:
     """Serve the panel until interrupted (bound to 127.0.0.1 unless asked otherwise).  The
     page opens on the shipped scenario `start`; with only `robot`, on a blank set-up for it;
     with neither, on fig16."""
     if robot is not None and robot not in robots():
         raise runner.SetupError(f"--robot: unknown robot {robot!r} (robots: {', '.join(robots())})")
+    if start is not None:
+        scenario.load(start)          # a bad file: the loader's one line (ScenarioError), as `ftc run` says it
+    check_address(host, port)
     app = create_app(start or (None if robot else "fig16"), robot)
     runner.warm_up(find(app.layout, "robot").value)
     print(f"ftc panel: http://{host}:{port}/  (Ctrl-C stops it)", flush=True)

@@ -5,7 +5,6 @@ faults, variants and claims it names are read by .faults and .variants.
 """
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,6 +16,7 @@ from ftc_input import REQUIRED, InputError, Table, read_toml
 
 from .. import locate
 from ..design import ENCODER_COUNTS_PER_DEGREE, ENCODER_NOISE
+from ..robot import ManifestError, read_manifest
 from ..trajectory import Hold, Sinusoid, SmoothMove, Waypoints
 
 LOOPS = ("tick", "controller")
@@ -90,7 +90,11 @@ def resolve(name_or_path) -> Path:
     """A built-in scenario's name (fig10) or a path to a TOML file."""
     text = str(name_or_path)
     path = Path(text)
+    if not text:
+        raise ScenarioError("", None, "no scenario given (a built-in name, see `ftc list`, or a path to a .toml file)")
     if path.suffix == ".toml" or path.exists():
+        if path.is_dir():
+            raise ScenarioError(text, None, "is a directory, not a scenario file")
         if not path.is_file():
             raise ScenarioError(text, None, "no such scenario file")
         return path
@@ -139,7 +143,9 @@ def robot(top: Table, path: Path, generated: Sequence[Path]) -> tuple[str, str, 
         top.fail("robot", f"unknown robot {name!r} (robots: {', '.join(known) or 'none found'}; "
                           "or a generated folder, --generated DIR, $FTC_GENERATED)")
     try:
-        return name, str(folder), json.loads((folder / "manifest.json").read_text())
+        return name, str(folder), read_manifest(folder)
+    except ManifestError as exc:
+        top.fail("robot", str(exc))
     except (OSError, ValueError) as exc:
         top.fail("robot", f"{folder}/manifest.json is unreadable: {exc}")
 
@@ -185,16 +191,17 @@ def references(top: Table, joints, limits, duration, dt) -> tuple:
         args = {k: table.numbers(k) if k in ("times", "positions")
                 else table.number(k, 0.0 if k in OPTIONAL_REFERENCE else REQUIRED) for k in keys}
         ref = table.build(cls, **args)
-        q, qd, _ = ref.evaluate(t)
+        at = np.union1d(t, [p for p in ref.speed_peaks() if 0.0 <= p <= t[-1]])   # a one-tick move's peak too
+        q, qd, _ = ref.evaluate(at)
         lo, hi, vmax = limits["q_min"][i], limits["q_max"][i], limits["qd_max"][i]
         if q.min() < lo or q.max() > hi:
             k = int(np.argmax((q < lo) | (q > hi)))
             table.fail(None, f"leaves the joint range [{lo:g}, {hi:g}] rad (q_d = {q[k]:.4g} rad at "
-                             f"t = {t[k]:g} s)")
+                             f"t = {at[k]:g} s)")
         if np.abs(qd).max() > vmax:
             k = int(np.argmax(np.abs(qd)))
             table.fail(None, f"exceeds the joint's speed limit qd_max = {vmax:g} rad/s "
-                             f"(qd_d = {qd[k]:.4g} rad/s at t = {t[k]:g} s)")
+                             f"(qd_d = {qd[k]:.4g} rad/s at t = {at[k]:g} s)")
         out.append(ref)
     return tuple(out)
 
@@ -205,9 +212,11 @@ def focus(top: Table, joints, refs, faults) -> tuple[int, ...]:
         names = top.raw("focus")
         if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
             top.fail("focus", "must be a non-empty list of joint names")
-        for name in names:
+        for k, name in enumerate(names):
             if name not in joints:
                 top.fail("focus", f"unknown joint {name!r} (joints: {', '.join(joints)})")
+            if name in names[:k]:
+                top.fail("focus", f"lists a joint twice ({name!r})")
         return tuple(joints.index(n) for n in names)
     picked = {joints.index(f.joint) for f in faults} | {i for i, r in enumerate(refs) if not isinstance(r, Hold)}
     return tuple(sorted(picked)) or (0,)

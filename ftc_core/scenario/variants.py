@@ -15,6 +15,7 @@ from typing import Sequence
 
 from ftc_input import Table, describe
 
+from ..sensor_faults import ENCODERS
 from .faults import Fault
 from .schema import FLAGS, LOOPS, ScenarioError
 
@@ -24,6 +25,7 @@ CLAIM_KEYS = ("text", "variant", "joint", "metric", "versus", "min", "max", "equ
               "baseline", "checks", "known_issue")
 COMPARE_KEYS = ("ftc", "faults", "friction", "loop") + FLAGS
 _FTC_SETS = ("adapt_f", "sensor_ftc")
+_METRIC_KINDS = {"isolated_encoder": "encoder", "active_encoder": "encoder", "unisolated": "boolean"}   # else numbers
 _SWITCH = {"on": True, "true": True, "yes": True, "off": False, "false": False, "no": False}
 
 
@@ -136,22 +138,50 @@ def read_claims(top: Table, joints, labels) -> tuple:
         for key in ("variant", "versus"):
             if key in claim and labels is not None and claim[key] not in labels:
                 table.fail(key, f"unknown variant {claim[key]!r} (variants: {', '.join(labels)})")
-        for key in ("min", "max"):
-            if table.has(key):
-                claim[key] = table.number(key)
-        if table.has("equals"):
-            if not isinstance(table.raw("equals"), (str, bool, int, float)):
-                table.fail("equals", f"must be a string, boolean or number, got {describe(table.raw('equals'))}")
-            claim["equals"] = table.raw("equals")
-        if table.has("never"):
-            claim["never"] = table.boolean("never")
+        _read_test(table, claim)
         if table.has("baseline"):
             claim["baseline"] = table.boolean("baseline")
         if table.has("checks"):
             claim["checks"] = table.text("checks")
         if table.has("known_issue"):
             claim["known_issue"] = table.text("known_issue")
-        if not any(k in claim for k in ("min", "max", "equals", "never")):
-            table.fail("min", "a claim needs min, max, equals or never")
         out.append(claim)
     return tuple(out)
+
+
+def _read_test(table: Table, claim: dict) -> None:
+    """The claim's test, one of: min and/or max, equals, never = true; each of a type its metric
+    can have (metrics.py: the encoder names, the unisolated flag, else numbers; a ratio (versus)
+    is a number), so that the claim can both hold and fail."""
+    tests = [k for k in ("min", "max", "equals", "never") if table.has(k)]
+    if not tests:
+        table.fail("min", "a claim needs min, max, equals or never")
+    first = "min/max" if tests[0] in ("min", "max") else tests[0]
+    for key in tests[1:]:
+        if first != ("min/max" if key in ("min", "max") else key):
+            table.fail(key, f"cannot be combined with {first}: a claim tests min and/or max, equals, or never")
+    metric = claim["metric"]
+    kind = "number" if "versus" in claim else _METRIC_KINDS.get(metric, "number")
+    if "versus" in claim and metric in _METRIC_KINDS:
+        table.fail("versus", f"metric {metric!r} is not a number: it has no ratio")
+    for key in ("min", "max"):
+        if table.has(key):
+            if kind != "number":
+                table.fail(key, f"metric {metric!r} is not a number (use equals or never)")
+            claim[key] = table.number(key)
+    if "min" in claim and "max" in claim and claim["min"] > claim["max"]:
+        table.fail("max", f"{claim['max']:g} is below min = {claim['min']:g}: the claim can never hold")
+    if table.has("equals"):
+        value = table.raw("equals")
+        if kind == "encoder":
+            table.text("equals", choices=ENCODERS)
+        elif kind == "boolean":
+            table.boolean("equals")
+        else:
+            table.number("equals")
+        claim["equals"] = value
+    if table.has("never"):
+        if not table.boolean("never"):
+            table.fail("never", "must be true, got false (to claim that the metric has a value, give min, "
+                                "max or equals)")
+        claim["never"] = True
