@@ -283,12 +283,10 @@ def _classes(top: _Table, fault_free_fraction: float, dt: float) -> tuple:
         allowed = ("weight", "signed") + (("magnitude",) if unit else ()) + tuple(ranges_default)
         table = _Table(section.data[name], f"{section.where}.{name}", allowed)
         weight = table.number("weight", 1.0, low=0)
-        sign = table.boolean("signed", signed(kind))
-        if sign and not signed(kind):
-            table.fail("signed", f"{name} has no sign")
+        given = table.data.get("signed", signed(kind))      # checked below, after the ranges, as it was
         magnitude = ()
         if unit:
-            magnitude = _magnitude(table, kind, sign)
+            magnitude = _magnitude(table, kind, given if isinstance(given, bool) else signed(kind))
         fields = {f.name: f for f in kind.field_objects()}
         ranges = {}
         for key, default in ranges_default.items():
@@ -297,6 +295,9 @@ def _classes(top: _Table, fault_free_fraction: float, dt: float) -> tuple:
                 table.fail(key, f"must be > 0, got [{ranges[key][0]:g}, {ranges[key][1]:g}]")
             if key in fields and fields[key].low == "dt" and ranges[key][0] < dt:
                 table.fail(key, f"must be >= the servo period {dt:g} s, got [{ranges[key][0]:g}, {ranges[key][1]:g}]")
+        sign = table.boolean("signed", signed(kind))
+        if sign and not signed(kind):
+            table.fail("signed", f"{name} has no sign")
         if weight > 0:
             out.append(FaultClass(name, weight, magnitude, sign, ranges))
     if not out and fault_free_fraction < 1:
