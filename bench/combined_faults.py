@@ -81,9 +81,11 @@ def main() -> None:
                   f"(sensor FTC off {1e3 * rms[1]:.3g}){'; latched healthy ' + ', '.join(blamed) if blamed else ''}"
                   f"{'; diverged only with FTC' if runaway[0] and not runaway[1] else ''}")
     r = np.array(ratios)
+    finite = r[np.isfinite(r)]             # a run whose state blew up either way has no ratio
     print(f"{args.runs} runs ({Path(args.campaign).name}, seed {args.seed}): a healthy encoder latched in {latched}, "
           f"diverged only with FTC {diverged}, actuator-faulted joint's RMS after the fault more than 2x sensor FTC "
-          f"off's in {worse}; ratio FTC / off p50 {np.median(r):.3g}, p90 {np.percentile(r, 90):.3g}")
+          f"off's in {worse}; ratio FTC / off p50 {np.median(finite):.3g}, p90 {np.percentile(finite, 90):.3g} "
+          f"(over the {finite.size} runs that stayed finite)")
 
 
 if __name__ == "__main__":
