@@ -189,6 +189,24 @@ class Table:
             self.fail(exc.field, exc.message)
 
 
+def output_folder(text, option: str = "--out", error: type[InputError] = InputError):
+    """An output folder option, created and probed for writing before any work: `error` in one
+    line naming the option otherwise (an empty one too: Path('') would be the current folder)."""
+    from pathlib import Path
+
+    if not str(text).strip():
+        raise error(option, None, f"must name a folder, got {str(text)!r}")
+    out = Path(text)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".ftc-write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise error(f"{option} {out}", None, f"cannot write there: {exc.strerror or exc}") from None
+    return out
+
+
 class MissingExtra(InputError):
     """A command whose optional dependencies are not installed (a plain `pip install .`)."""
 

@@ -9,7 +9,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from ftc_input import MissingExtra, guarded, require_extra
+from ftc_input import MissingExtra, guarded, output_folder, require_extra
 
 from .pipeline import REPO_DIR, generate
 from .robot_description import RobotDescription, RobotFileError, load_robot
@@ -62,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
                                      f"cannot write there: {exc.strerror or exc}") from None
             print(f"{args.urdf}: written")
             return 0
-        _output_folder(args.out)
+        output_folder(args.out, error=RobotFileError)
         for robot in robots:
             start = time.perf_counter()
             out_dir, done = generate(robot, args.out, force=args.force, progress=progress)
@@ -95,17 +95,6 @@ def _check_distinct_names(robots: list[RobotDescription]) -> None:
             raise RobotFileError(robot.source, None, f"robot name {robot.name!r} is also {first[robot.name]}'s: "
                                  "both would write the same folder; give them different names")
         first[robot.name] = robot.source
-
-
-def _output_folder(out: Path) -> None:
-    """OUT, created and writable, checked before any derivation (as `ftc run --out`)."""
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".codegen-write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise RobotFileError(f"--out {out}", None, f"cannot write there: {exc.strerror or exc}") from None
 
 
 def _check(robots: list[RobotDescription], out_root: Path) -> int:

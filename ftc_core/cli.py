@@ -18,7 +18,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ftc_input import InputError, require_extra
+from ftc_input import InputError, output_folder, require_extra
 
 from .scenario import COMPARE_KEYS, kinds_help
 
@@ -85,22 +85,6 @@ def _progress(quiet: bool):
     return None if quiet else (lambda line: print(line, file=sys.stderr, flush=True))
 
 
-def _output_folder(text: str) -> Path:
-    """--out, created; a path that cannot be a folder is an --out error (an empty one too: Path('')
-    would be the current folder)."""
-    if not text.strip():
-        raise InputError("--out", None, f"must name a folder, got {text!r}")
-    out = Path(text)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".ftc-write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise InputError(f"--out {out}", None, f"cannot write there: {exc.strerror or exc}") from None
-    return out
-
-
 def _list(args) -> int:
     from .scenario import builtin_names, load
 
@@ -139,7 +123,7 @@ def _run(args) -> int:
 
     sc = load(args.scenario, extra_faults=args.fault, compare=args.compare, replace_faults=args.replace_faults,
               generated=args.generated)
-    out = _output_folder(str(Path("out") / sc.name) if args.out is None else args.out)
+    out = output_folder(str(Path("out") / sc.name) if args.out is None else args.out)
     result = write_run(sc, out, _progress(args.quiet))
     print(f"{sc.name}: {sc.title} -> {out}/metrics.json, traces.csv, "
           + ", ".join(result["plots"]))
@@ -156,7 +140,7 @@ def _report(args) -> int:
             raise InputError("--only", None, f"must name a scenario (see `ftc list`), got {name!r}")
     if args.readme:
         check_readme(args.readme)
-    out = _output_folder(args.out)
+    out = output_folder(args.out)
     results = write_report(out, args.only or None, _progress(args.quiet), generated=args.generated)
     if args.readme:
         splice_readme(args.readme, (out / "results.md").read_text())

@@ -135,7 +135,7 @@ def test_spec_errors_name_the_file_and_the_field(tmp_path, change, expected, cap
     ("--scheduler=notanaddress", "--scheduler: must be a Dask scheduler address tcp://host:port, got 'notanaddress'"),
     ("--scheduler=tcp://host", "--scheduler: must be a Dask scheduler address tcp://host:port, got 'tcp://host'"),
     ("--out=", "--out: must name a folder, got ''"),
-    ("--out={file}", "--out {file}: cannot write there: Not a directory"),
+    ("--out={file}", "--out {file}: cannot write there: File exists"),       # as ftc run and codegen say
     ("--out=/proc/ftc-campaign", "--out /proc/ftc-campaign: cannot write there: No such file or directory"),
 ])
 def test_bad_options_exit_2_with_one_line(tmp_path, capsys, option, expected):

@@ -55,15 +55,12 @@ class Store:
         """Prepare DIR; returns the run indices already done (resume), else clears old parts."""
         self.check(resume)
         marker = self.out / "campaign.json"
-        try:
-            if not resume and self.parts.exists():
-                shutil.rmtree(self.parts)
-            self.parts.mkdir(parents=True, exist_ok=True)
-            marker.write_text(json.dumps(self.identity, indent=2) + "\n")
-            for junk in self.parts.glob(".tmp-*"):
-                junk.unlink()
-        except OSError as exc:          # a file, /proc, a read-only disk: the option, not a traceback
-            raise CampaignError(f"--out {self.out}", None, f"cannot write there: {exc.strerror or exc}") from None
+        if not resume and self.parts.exists():
+            shutil.rmtree(self.parts)
+        self.parts.mkdir(parents=True, exist_ok=True)
+        marker.write_text(json.dumps(self.identity, indent=2) + "\n")
+        for junk in self.parts.glob(".tmp-*"):
+            junk.unlink()
         return self.done_runs() if resume else set()
 
     def done_runs(self) -> set[int]:
