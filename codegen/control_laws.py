@@ -227,7 +227,7 @@ def control_law(prog: Program, model: RigidBodyModel, q, v, ref, xc, g: Gains, d
     for i, (joint, zi) in enumerate(zip(joints, joint_states(z_hat, joints))):
         terms = joint.friction.at(v[i] if friction_velocity is None else friction_velocity[i], zi, name)
         f_model.append(terms.force)
-        z_next.extend(terms.update(dt))
+        z_next.extend(terms.implicit_update(dt))
     friction_model = sp.Matrix(f_model)
     tau_constant = prog.let_matrix(feedback_torque(
         model.law_torque(prog, m, v, alpha1, alpha1_dot), g.friction_comp * friction_model, f_hat,

@@ -245,8 +245,8 @@ def _other_friction(prog, friction, v_other, z_other, dt):
     """The friction at the non-feeding observer's own velocity, with its own friction states
     (the feeding observer shares the law's), so that each observer's model holds its joint by
     stiction at rest and slides it in motion as the plant does.  Returns (F, z after dt); z
-    advances by the model's implicit update, stable with the exact steady state and cheaper
-    than the law's exact one."""
+    advances by the model's implicit update, as the law's does (stable, with the exact steady
+    state)."""
     terms = friction.at(v_other, z_other, naming(prog, stribeck="go", rate_coefficient="ao", rate="zdo", force="fo"))
     return terms.force, terms.implicit_update(dt)
 
