@@ -21,7 +21,9 @@ draws the decision as a state diagram).  Per joint, in codegen/sensor_ftc.py:
      healthy observer inject: the active encoder (its observer modelled at the feedback,
      exactly) at any disagreement, the other only while |D| < linear_range and the observers'
      velocities differ by less than velocity_range (its model is moved from the feedback's to
-     first order in gravity, and takes the feedback's velocity in the Coriolis terms).  Blamed
+     first order in gravity, and takes the feedback's velocity in the Coriolis terms); and
+     only while the other encoder's reading has changed within frozen_ticks (a reading that
+     shows no motion cannot tell an actuator fault from a fault of the moving one).  Blamed
      for `persistence` consecutive ticks (or invalid) -> latched failed, and the other encoder
      feeds back.  A detection that blames neither is `unisolated`: the active encoder keeps
      feeding back (what the loop does without sensor FTC), no encoder is latched on it and the
@@ -30,7 +32,7 @@ draws the decision as a state diagram).  Per joint, in codegen/sensor_ftc.py:
   5. select_feedback: the active encoder's observer, coasting on the model while its reading
      is held back; the other encoder feeds back only once the active one is latched.
 Then for all joints, here:
-  6. feeding_readings, run_law: the law of control_laws.py at the feedback, its adaptation held
+  6. fed_frozen, run_law: the law of control_laws.py at the feedback, its adaptation held
      where the feedback cannot be trusted;
   7. observer_accelerations, advance: both observers advance with one M and one LDL^T shared
      with the law; the state one period on.
@@ -63,7 +65,8 @@ from .tick_state import (FRICTION_FIELDS, TICK_FLAG_PARAMS, TICK_JOINT_PARAMS, E
 OBSERVER_STATE = [
     ("q1p", "rad", "primary"), ("q2p", "rad/s", "velocity"), ("dp", "rad/s^2", 0),
     ("q1b", "rad", "backup"), ("q2b", "rad/s", "velocity"), ("db", "rad/s^2", 0),
-    ("z_other", "rad", 0), ("y_fed", "rad", 0), ("nfrozen", "ticks", 0), ("base", "rad/s^2", 0), ("ndet", "ticks", 0),
+    ("z_other", "rad", 0), ("ylp", "rad", 0), ("ylb", "rad", 0), ("nfp", "ticks", 0), ("nfb", "ticks", 0),
+    ("base", "rad/s^2", 0), ("ndet", "ticks", 0),
 ]
 ISOLATION_STATE = [
     ("cntp", "ticks", 0), ("cntb", "ticks", 0), ("failp", "0/1", 0), ("failb", "0/1", 0), ("active", "0/1", 0),
@@ -98,13 +101,6 @@ class TickInputs:
 
 
 @dataclass(frozen=True)
-class FedReading:
-    """The raw reading that fed back, kept to tell a reading stuck at rest."""
-    y: sp.Expr                # the last valid one (an invalid one is not kept: the state stays finite)
-    ticks_unchanged: sp.Expr  # ticks it has not changed; an invalid reading resets the count
-
-
-@dataclass(frozen=True)
 class ObserverModel:
     """Each observer's model acceleration, and the non-feeding observer's friction states after dt."""
     accelerations: list[Pair]   # per joint, per encoder
@@ -125,11 +121,10 @@ def ftc_tick(model: RigidBodyModel) -> Program:
     sensing = [sense(prog, joint, Pair(inputs.y[i], inputs.y[n + i]), memories[i], params[i])
                for i, joint in enumerate(model.robot.joints)]
     gains = Gains.from_vector(inputs.p, n)
-    fed = feeding_readings(prog, inputs.y, sensing, memories)
-    law = run_law(prog, model, inputs, states, sensing, fed, params, gains)
+    law = run_law(prog, model, inputs, states, sensing, fed_frozen(sensing), params, gains)
     observer_model = observer_accelerations(prog, model, law, sensing, memories, gains, inputs.dt)
     time = clock(inputs.s, states)
-    after = [advance(prog, memories[i], sensing[i], fed[i], observer_model.accelerations[i],
+    after = [advance(prog, memories[i], sensing[i], observer_model.accelerations[i],
                      observer_model.z_other_next[i], params[i], time) for i in range(n)]
     prog.output("tau", law.tau, "N m", "saturated joint torque command (finite for any reading)")
     prog.output("s_next", pack_state(states, after, law.xc_next, control_laws.state_layout(n, nz), time + inputs.dt),
@@ -160,24 +155,14 @@ def _declare_inputs(prog: Program, n: int, nz: int) -> TickInputs:
     return TickInputs(y, ref, s, p, prog.input("dt", 1, "s", "servo period")[0])
 
 
-def feeding_readings(prog: Program, y: sp.Matrix, sensing: list[JointSensing],
-                     memories: list[JointMemory]) -> list[FedReading]:
-    """Takes the feedback's choice of encoder; gives per joint the raw reading that fed back
-    and how long it has not changed."""
-    n = len(sensing)
-    fed_valid = [select(joint.feedback.use_b, joint.readings.backup.valid, joint.readings.primary.valid)
-                 for joint in sensing]
-    y_raw = [guard(joint.feedback.use_b, y[n + i], y[i]) for i, joint in enumerate(sensing)]
-    # all the joints' readings are bound before their counts (the order of the generated C)
-    y_fed = [prog.let(guard(valid, raw, memory.y_fed), "yf") for valid, raw, memory in zip(fed_valid, y_raw, memories)]
-    unchanged = [prog.let(valid * sp.Piecewise((memory.ticks_unchanged + 1, sp.Abs(y_now - memory.y_fed) <= 0),
-                                               (0, True)), "nfz")
-                 for valid, y_now, memory in zip(fed_valid, y_fed, memories)]
-    return [FedReading(*joint) for joint in zip(y_fed, unchanged)]
+def fed_frozen(sensing: list[JointSensing]) -> list[sp.Expr]:
+    """Per joint, 0/1: the reading that feeds back has not changed for frozen_ticks."""
+    return [select(joint.feedback.use_b, joint.readings.backup.frozen, joint.readings.primary.frozen)
+            for joint in sensing]
 
 
 def run_law(prog: Program, model: RigidBodyModel, inputs: TickInputs, states: list[dict], sensing: list[JointSensing],
-            fed: list[FedReading], params: list[JointParams], gains: Gains) -> control_laws.ControlTick:
+            frozen: list[sp.Expr], params: list[JointParams], gains: Gains) -> control_laws.ControlTick:
     """The law of control_laws.py at the feedback; gives its torque, state after dt and M.
 
     The adaptive estimates hold while a disagreement is unexplained, since the feedback may be
@@ -196,7 +181,6 @@ def run_law(prog: Program, model: RigidBodyModel, inputs: TickInputs, states: li
     n = len(sensing)
     q_fb = sp.Matrix([joint.feedback.q for joint in sensing])
     inside = [flag(sp.Abs(q_fb[i] - inputs.ref[i]) <= params[i].adapt_deadzone) for i in range(n)]
-    frozen = [flag(fed[i].ticks_unchanged >= params[i].frozen_ticks) for i in range(n)]
     adapt_gate = sp.Matrix([(1 - joint.isolation.unisolated) * (1 - frozen[i]) for i, joint in enumerate(sensing)])
     v_fb = sp.Matrix([joint.feedback.v for joint in sensing])
     # bound once: inline, SymPy rewrites |v (1 - frozen)| and the like at every use (+30 ops)
@@ -251,7 +235,7 @@ def _other_friction(prog, friction, v_other, z_other, dt):
     return terms.force, terms.implicit_update(dt)
 
 
-def advance(prog: Program, memory: JointMemory, sensing: JointSensing, fed: FedReading, accelerations: Pair,
+def advance(prog: Program, memory: JointMemory, sensing: JointSensing, accelerations: Pair,
             z_other_next, params: JointParams, time) -> JointMemory:
     """One joint's state after dt (but the law's own): both observers advanced on their model
     acceleration (a failed encoder's observer re-seeded from the active one: finite, and
@@ -263,15 +247,15 @@ def advance(prog: Program, memory: JointMemory, sensing: JointSensing, fed: FedR
         encoder.observer, acceleration, estimate.correction, gains, params.dt),
         memory.encoders, sensing.estimates, accelerations)
     observer_next = _reseed(prog, advanced, isolation)
-    encoders = per_encoder(lambda encoder, verdict, observer: EncoderMemory(
-        observer, verdict.count, verdict.failed, select(verdict.newly_failed, time, encoder.time_failed)),
-        memory.encoders, isolation.verdicts, observer_next)
+    encoders = per_encoder(lambda encoder, verdict, observer, reading: EncoderMemory(
+        observer, verdict.count, verdict.failed, select(verdict.newly_failed, time, encoder.time_failed),
+        reading.last, reading.ticks_unchanged),
+        memory.encoders, isolation.verdicts, observer_next, sensing.readings)
     primary, backup = memory.encoders
     mean_d = (primary.observer.d + backup.observer.d) / 2
     baseline = memory.baseline + (1 - sensing.residuals.detected) * (params.dt / params.baseline_tau) * (
         mean_d - memory.baseline)
-    return JointMemory(encoders, z_other_next, fed.y, fed.ticks_unchanged, baseline,
-                       sensing.residuals.detection_age, isolation.active)
+    return JointMemory(encoders, z_other_next, baseline, sensing.residuals.detection_age, isolation.active)
 
 
 def _reseed(prog: Program, advanced: Pair[ObserverState], isolation) -> Pair[ObserverState]:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import sys
 from importlib.metadata import version
 from pathlib import Path
 
@@ -47,8 +48,13 @@ def fingerprint(robot: RobotDescription) -> str:
 
 def display_source(path: str) -> str:
     """The robot file as it appears in banners: repo-relative, so output does not depend on
-    where the checkout lives."""
-    p = Path(path).resolve()
+    where the checkout lives; a file of the running Python environment (an installed package's
+    robot) or from outside the checkout by its name, so output does not depend on where that
+    environment lives or on its Python version (a venv inside the checkout put
+    `.venv/lib/python3.11/site-packages/...` into every banner)."""
+    p, environment = Path(path).resolve(), Path(sys.prefix).resolve()
+    if p.is_relative_to(environment) and not REPO_DIR.is_relative_to(environment):
+        return p.name
     try:
         return p.relative_to(REPO_DIR).as_posix()
     except ValueError:

@@ -26,6 +26,9 @@ class EncoderReading:
     valid: sp.Expr       # 0/1
     y: sp.Expr           # the reading it may use: its observer's prediction when invalid
     residual: sp.Expr    # R = y - q1, 0 when invalid
+    last: sp.Expr        # the last valid raw reading (this one when valid)
+    ticks_unchanged: sp.Expr  # ticks the raw reading has not changed; an invalid one resets it
+    frozen: sp.Expr      # 0/1: unchanged for frozen_ticks, so it shows no motion of the joint
 
 
 @dataclass(frozen=True)
@@ -114,7 +117,12 @@ def validate(prog: Program, joint, readings: Pair, memory: JointMemory, params: 
         in_range = flag(raw >= low) * flag(raw <= high)
         valid = prog.let(either(in_range, flag(sp.Abs(raw - predicted) <= params.range_jump)), "ok")
         residual = prog.let(guard(valid, raw - predicted, 0), "R")
-        return EncoderReading(valid, prog.let(predicted + residual, "ys"), residual)
+        # an invalid reading is not kept (the state stays finite)
+        last = prog.let(guard(valid, raw, encoder.last_reading), "yl")
+        unchanged = prog.let(valid * sp.Piecewise((encoder.ticks_unchanged + 1, sp.Abs(last - encoder.last_reading) <= 0),
+                                                  (0, True)), "nf")
+        return EncoderReading(valid, prog.let(predicted + residual, "ys"), residual, last, unchanged,
+                              prog.let(flag(unchanged >= params.frozen_ticks), "fz"))
     return per_encoder(one, readings, memory.encoders)
 
 
@@ -152,7 +160,13 @@ def isolate(prog: Program, readings: Pair[EncoderReading], residuals: Residuals,
     An encoder is blamed only by evidence that a healthy encoder cannot produce (ftc_tick.py's
     docstring): a residual or injection gap beyond its threshold while the baseline is fresh,
     or a model gap beyond thr_model: for the active encoder at any time, for the other while |D|
-    and the observers' velocity difference are within the linear and velocity ranges.  Suspect
+    and the observers' velocity difference are within the linear and velocity ranges.  And only
+    while the other encoder's reading shows the joint's motion: every test compares the two
+    observers, which takes an actuator fault's acceleration to show in both alike, and a
+    reading unchanged for frozen_ticks shows none.  A joint moved by an unknown torque with
+    that encoder stuck then reads as a still joint whose other reading moved, so nothing blames
+    the moving one: the detection is unisolated (bench/combined_faults.py: a stuck reading on a
+    hold, then an actuator fault, latched the healthy encoder in 12 of 300 runs).  Suspect
     (blamed or invalid) for `persistence` consecutive ticks -> latched failed."""
     ftc_on = params.sensor_ftc
     # the baseline is the observers' common model mismatch when the detection began; the
@@ -166,12 +180,12 @@ def isolate(prog: Program, readings: Pair[EncoderReading], residuals: Residuals,
     near_feedback = (flag(sp.Abs(residuals.disagreement) < params.linear_range)
                      * flag(sp.Abs(primary.observer.q2 - backup.observer.q2) < params.velocity_range))
 
-    def blame(sign: int, active: sp.Expr, hint: str) -> sp.Expr:
+    def blame(sign: int, active: sp.Expr, other: EncoderReading, hint: str) -> sp.Expr:
         fresh_evidence = fresh * either(flag(sign * residuals.residual_gap > params.thr_residual),
                                         flag(sign * residuals.injection_gap > params.thr_injection))
         model_evidence = either(active, near_feedback) * flag(sign * residuals.model_gap > params.thr_model)
-        return prog.let(residuals.detected * either(fresh_evidence, model_evidence), hint)
-    blamed = Pair(blame(1, 1 - memory.active, "bp"), blame(-1, memory.active, "bb"))
+        return prog.let(residuals.detected * (1 - other.frozen) * either(fresh_evidence, model_evidence), hint)
+    blamed = Pair(blame(1, 1 - memory.active, readings.backup, "bp"), blame(-1, memory.active, readings.primary, "bb"))
     unisolated = prog.let(ftc_on * residuals.detected * (1 - blamed.primary) * (1 - blamed.backup), "uni")
 
     def verdict(reading: EncoderReading, blamed_now, encoder) -> Verdict:

@@ -67,7 +67,7 @@ TICK_FLAG_PARAMS = [
     Param("evidence_window", "ticks", "the residual and injection tests blame only while the detection's age "
           "(up one per detected tick, down one per agreeing tick) is within this", default=100),
     Param("frozen_ticks", "ticks", "f_hat holds, and the law's friction takes the joint at rest, once the feeding "
-          "reading is unchanged this long", default=50,
+          "reading is unchanged this long; no encoder is blamed while the other's is", default=50,
           bounds={"ge": 1}),
     Param("baseline_tau", "s", "time constant of the observers' common injection baseline", default=0.02,
           bounds=POSITIVE),
@@ -96,6 +96,8 @@ class EncoderMemory:
     count: sp.Expr            # consecutive suspect ticks (cntp)
     failed: sp.Expr           # 0/1, latched failed (failp)
     time_failed: sp.Expr      # s, the time it latched, -1 never (tfailp)
+    last_reading: sp.Expr     # rad, its last valid reading (ylp)
+    ticks_unchanged: sp.Expr  # ticks that reading has not changed (nfp)
 
 
 @dataclass(frozen=True)
@@ -104,19 +106,16 @@ class JointMemory:
     writes it as its vector xc)."""
     encoders: Pair[EncoderMemory]
     z_other: tuple            # the non-feeding observer's friction states (LuGre: its bristle)
-    y_fed: sp.Expr            # the last valid reading fed back
-    ticks_unchanged: sp.Expr  # ticks it has not changed (nfrozen)
     baseline: sp.Expr         # the observers' common injection baseline (base)
     detection_age: sp.Expr    # ticks: up one per detected tick, down one per agreeing tick (ndet)
     active: sp.Expr           # 0/1: 1 the backup is the active encoder
 
 
 # JointMemory's fields (but encoders) -> the layout's names; EncoderMemory's -> their stems
-JOINT_NAMES = {"z_other": "z_other", "y_fed": "y_fed", "ticks_unchanged": "nfrozen", "baseline": "base",
-               "detection_age": "ndet", "active": "active"}
+JOINT_NAMES = {"z_other": "z_other", "baseline": "base", "detection_age": "ndet", "active": "active"}
 FRICTION_FIELDS = ("z_other",)     # layout names whose entries are per friction state, not per joint
 OBSERVER_STEMS = ("q1", "q2", "d")
-ENCODER_STEMS = ("cnt", "fail", "tfail")
+ENCODER_STEMS = ("cnt", "fail", "tfail", "yl", "nf")
 CLOCK_NAME = "time"
 
 
@@ -164,8 +163,8 @@ def _named(memory: JointMemory) -> dict:
     for t, encoder in zip(ENCODER_SUFFIXES, memory.encoders):
         named.update({stem + t: value for stem, value in zip(OBSERVER_STEMS, (encoder.observer.q1, encoder.observer.q2,
                                                                               encoder.observer.d))})
-        named.update({stem + t: value for stem, value in zip(ENCODER_STEMS, (encoder.count, encoder.failed,
-                                                                             encoder.time_failed))})
+        named.update({stem + t: value for stem, value in zip(ENCODER_STEMS, (
+            encoder.count, encoder.failed, encoder.time_failed, encoder.last_reading, encoder.ticks_unchanged))})
     return named
 
 

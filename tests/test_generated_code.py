@@ -57,6 +57,21 @@ def test_banner_names_generator_and_versions_without_timestamps():
         assert not re.search(r"20\d\d-\d\d-\d\d|\d\d:\d\d:\d\d", path.read_text()), path.name
 
 
+def test_banner_names_a_robot_file_by_where_it_lives_not_where_the_venv_is(monkeypatch, tmp_path):
+    """A robot file of the checkout is named repo-relative; one of the running Python
+    environment (an installed package's URDF, e.g. example-robot-data's Panda) or from outside
+    the checkout by its file name, also when the venv lives inside the checkout, so the
+    generated C does not carry the venv's path or its Python version."""
+    from codegen import pipeline
+    assert pipeline.display_source(str(ED7220C_TOML)) == "codegen/robots/ed7220c.toml"
+    assert pipeline.display_source(str(tmp_path / "arm.urdf")) == "arm.urdf"
+    venv = ROOT / ".venv-display-test"
+    monkeypatch.setattr(sys, "prefix", str(venv))
+    inside = venv / "lib" / "python3.11" / "site-packages" / "robots" / "panda.urdf"
+    assert pipeline.display_source(str(inside)) == "panda.urdf"
+    assert pipeline.display_source(str(ED7220C_TOML)) == "codegen/robots/ed7220c.toml"
+
+
 def test_manifest_describes_every_function():
     manifest = json.loads((GEN / "manifest.json").read_text())
     assert manifest["source_sha256"] == hashlib.sha256(ED7220C_TOML.read_bytes()).hexdigest()

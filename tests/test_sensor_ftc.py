@@ -9,6 +9,7 @@ from conftest import ROOT
 
 from ftc_core.campaign import draw, spec
 from ftc_core.design import gains_for_bandwidth, tick_params
+from ftc_core.faults import ActuatorFault
 from ftc_core.sensor_faults import SensorFault
 from ftc_core.simulate import simulate_ftc
 from ftc_core.trajectory import Sinusoid
@@ -357,6 +358,75 @@ def test_a_stuck_backup_the_joint_sweeps_through_does_not_get_the_healthy_primar
         assert res.isolation_time(wrist_roll, "primary") == np.inf
         assert np.abs(res.error[:, wrist_roll]).max() <= 0.01
         assert res.diag_block("unisolated")[:, wrist_roll].max() == 1
+
+
+def test_no_encoder_is_blamed_while_the_other_reading_shows_no_motion(robot, params):
+    """One tick from a crafted elbow state, the encoders 0.1 rad apart, one observer injecting
+    1.5 thr_model: blamed by the model test (long after the detection began) or the injection
+    test (a new detection, 1.5 thr_injection), but only while the other encoder's reading has
+    changed within frozen_ticks.  A reading unchanged that long shows no motion: a joint moved
+    by an actuator fault with that encoder stuck reads the same as a still joint whose other
+    reading moved, so the moving one is not blamed (docs/sensor_ftc.md, *Known gaps*)."""
+    still = int(params.frozen_ticks)
+    apart = 0.1
+    readings = {"primary": CRAFTED_Q[ELBOW], "backup": CRAFTED_Q[ELBOW] - apart}
+
+    def counts(injecting: str, other_still: int, age: int, injection: float) -> tuple:
+        other = "backup" if injecting == "primary" else "primary"
+        crafted = {"ndet": age, "d" + injecting[0]: injection,
+                   "yl" + other[0]: readings[other], "nf" + other[0]: other_still - 1}
+        s_next = _one_tick(robot, params, ELBOW, apart, crafted)
+        return s_next["cntp"], s_next["cntb"], s_next["nf" + other[0]]
+
+    model, injection, window = 1.5 * params.thr_model[ELBOW], 1.5 * params.thr_injection[ELBOW], params.evidence_window
+    assert injection < params.thr_model[ELBOW] and apart < params.linear_range[ELBOW]
+    for injecting, blamed in (("primary", (1, 0)), ("backup", (0, 1))):
+        for age, size in ((2 * window, model), (0, injection)):
+            assert counts(injecting, still - 1, age, size) == (*blamed, still - 1)    # it moved 49 ticks ago
+            assert counts(injecting, still, age, size) == (0, 0, still)              # unchanged for 50
+
+
+def test_a_stuck_backup_then_an_actuator_fault_latches_the_stuck_one(robot, params):
+    """Run 3 of `bench/combined_faults.py`: the shoulder's backup sticks at 1.51 s while the
+    shoulder holds, and a -19.6 N m actuator fault at 2.36 s moves it.  Only the primary's
+    observer sees the fault's acceleration, so its residual and injection tests used to blame the
+    healthy primary: latched, and the shoulder ran away on the stuck backup (70 rad RMS).  The
+    backup's reading, unchanged since it stuck, now blocks them: the detection is unisolated 6-8
+    ms after the fault, then the stuck backup is latched 41-43 ms after it (its survivor, the
+    primary, moves).  The shoulder stays within 20.1-20.3 mrad, against 17.4-17.6 without sensor
+    FTC (noise seeds 0-3)."""
+    run = _campaign_run("ed7220c.toml", 1, 3)
+    actuator = ActuatorFault(SHOULDER, "abrupt", 2.357, -19.6)
+    kw = dict(faults=[actuator], sensor_faults=[SensorFault(SHOULDER, "backup", "stuck", 1.5146)])
+    for seed in range(4):
+        res, off = (simulate_ftc(robot, run.references, 10.0, p, **kw, **dict(SENSING, seed=seed))
+                    for p in (params, params.with_(sensor_ftc=False)))
+        assert res.isolation_time(SHOULDER, "primary") == np.inf
+        assert res.isolation_time(SHOULDER, "backup") <= actuator.t0 + 0.06
+        worst = np.abs(res.error[:, SHOULDER]).max()
+        assert worst <= 0.025 and worst <= 1.25 * np.abs(off.error[:, SHOULDER]).max()
+
+
+def test_a_stuck_primary_then_an_actuator_fault_is_reported_and_no_healthy_encoder_latched(robot, params):
+    """Run 202 of `bench/combined_faults.py`: the wrist pitch's primary sticks at 2.14 s on a
+    hold, and a +1.24 N m actuator fault at 2.81 s moves the joint behind it.  It used to get the
+    healthy backup latched.  The readings are those of a still joint whose backup moved, so
+    neither is blamed now: the tick reports the disagreement unisolated 7-11 ms after the fault,
+    the stop the application makes of it (docs/sensor_ftc.md, *The safe reaction*).  The tick
+    alone keeps the stuck primary in the loop, as the loop without sensor FTC does, and the joint
+    runs away the same way (93-112 rad, noise seeds 0-3)."""
+    wrist_pitch = 3
+    run = _campaign_run("ed7220c.toml", 1, 202)
+    actuator = ActuatorFault(wrist_pitch, "abrupt", 2.8148, 1.243)
+    kw = dict(faults=[actuator], sensor_faults=[SensorFault(wrist_pitch, "primary", "stuck", 2.1446)])
+    for seed in range(4):
+        res, off = (simulate_ftc(robot, run.references, 10.0, p, **kw, **dict(SENSING, seed=seed))
+                    for p in (params, params.with_(sensor_ftc=False)))
+        assert res.isolation_time(wrist_pitch, "backup") == np.inf
+        assert res.isolation_time(wrist_pitch, "primary") == np.inf
+        unisolated = res.diag_block("unisolated")[:, wrist_pitch]
+        assert unisolated.max() == 1 and np.argmax(unisolated > 0) * 1e-3 <= actuator.t0 + 0.015
+        assert np.abs(res.error[:, wrist_pitch]).max() <= 1.01 * np.abs(off.error[:, wrist_pitch]).max()
 
 
 def test_a_suspect_active_encoder_coasts_and_keeps_the_loop_until_it_is_latched(robot, params):

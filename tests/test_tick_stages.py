@@ -54,7 +54,7 @@ def test_a_layout_entry_without_a_record_field_is_one_line():
 @pytest.mark.parametrize("record", [sensor_ftc.EncoderReading, sensor_ftc.Residuals, sensor_ftc.Verdict,
                                     sensor_ftc.Isolation, sensor_ftc.Estimate, sensor_ftc.Feedback,
                                     sensor_ftc.JointSensing, tick_state.JointParams, tick_state.JointMemory,
-                                    tick_state.EncoderMemory, tick_state.Pair, ftc_tick.FedReading,
+                                    tick_state.EncoderMemory, tick_state.Pair,
                                     ftc_tick.ObserverModel])
 def test_stage_records_are_frozen(record):
     value = record(*([0] * len(dataclasses.fields(record))))

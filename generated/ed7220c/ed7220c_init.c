@@ -55,8 +55,10 @@ void ed7220c_ftc_tick_init(const casadi_real* y, const casadi_real* qd, casadi_r
     s[ED7220C_S_Q2B + i] = (qd && isfinite(qd[i])) ? qd[i] : FTC_R(0.0);  /* the measured velocity (0 without a finite one: at rest) */
     s[ED7220C_S_DB + i] = FTC_R(0.0);
     s[ED7220C_S_Z_OTHER + i] = FTC_R(0.0);
-    s[ED7220C_S_Y_FED + i] = FTC_R(0.0);
-    s[ED7220C_S_NFROZEN + i] = FTC_R(0.0);
+    s[ED7220C_S_YLP + i] = FTC_R(0.0);
+    s[ED7220C_S_YLB + i] = FTC_R(0.0);
+    s[ED7220C_S_NFP + i] = FTC_R(0.0);
+    s[ED7220C_S_NFB + i] = FTC_R(0.0);
     s[ED7220C_S_BASE + i] = FTC_R(0.0);
     s[ED7220C_S_NDET + i] = FTC_R(0.0);
     s[ED7220C_S_CNTP + i] = FTC_R(0.0);
