@@ -459,10 +459,12 @@ def test_a_suspect_active_encoder_coasts_and_keeps_the_loop_until_it_is_latched(
 def test_the_observers_dead_band_cuts_the_chatter_in_motion_and_is_closed_at_rest(robot, params):
     """The dead band (design.OBSERVER_DEADBAND_COUNTS, a third of a count) on MOTION: the
     fault-free torque chatter (the campaign's metric: RMS of tau minus its 20 ms moving average)
-    falls to at most 0.66x the plain observers' on every joint (measured 0.62x at this seed,
-    0.616-0.637x over seeds 3-7), for at most 1.45x their tracking RMS (measured 1.32x, up to
-    1.37x over seeds 3-7; all below 0.08 mrad).  With every reference held still the band is
-    closed: the tick is bit for bit the plain observers' one."""
+    falls to at most 0.66x the plain observers' on every joint (measured 0.613-0.633x over
+    seeds 3-10, with glibc's FMA/AVX2 paths on and off), for at most 1.6x their tracking RMS
+    (measured 1.27-1.50x: the worst joint's ratio of two RMS errors below a count moves with the
+    seed and with libm's last bits, 1.34x at this seed and 1.50x with FMA off; all below 0.08
+    mrad, up to 0.075).  With every reference held still the band is closed: the tick is bit for
+    bit the plain observers' one."""
     from ftc_core.campaign.metrics import chatter
     from ftc_core.trajectory import Hold
 
@@ -470,7 +472,7 @@ def test_the_observers_dead_band_cuts_the_chatter_in_motion_and_is_closed_at_res
     banded, unbanded = (simulate_ftc(robot, MOTION, 10.0, p, **SENSING) for p in (params, plain))
     assert np.all(params.obs_deadband > 0)
     assert np.all(chatter(banded.tau.T, 20) <= 0.66 * chatter(unbanded.tau.T, 20))
-    assert np.all(banded.rms_error(1.0) <= 1.45 * unbanded.rms_error(1.0))
+    assert np.all(banded.rms_error(1.0) <= 1.6 * unbanded.rms_error(1.0))
     assert np.all(banded.rms_error(1.0) <= 8e-5)
     hold = [Hold(0.0), Hold(-0.5), Hold(0.8), Hold(0.3), Hold(0.0)]
     still, still_plain = (simulate_ftc(robot, hold, 2.0, p, **SENSING) for p in (params, plain))
