@@ -49,7 +49,7 @@ from . import observers
 from . import c_init
 from . import control_laws
 from .control_laws import Gains, append_layout, control_law, param_layout as controller_layout
-from .logic import flag, guard, select
+from .logic import flag, select
 from .dynamics import RigidBodyModel, bias, ldl_factor, ldl_substitute
 from .observers import ObserverState
 from .program import Program
