@@ -21,7 +21,8 @@ draws the decision as a state diagram).  Per joint, in codegen/sensor_ftc.py:
      healthy observer inject: the active encoder (its observer modelled at the feedback,
      exactly) at any disagreement, the other only while |D| < linear_range and the observers'
      velocities differ by less than velocity_range (its model is moved from the feedback's to
-     first order in gravity, and takes the feedback's velocity in the Coriolis terms); and
+     first order in gravity, and takes the feedback's velocity in the Coriolis terms), either
+     only while the other observer's |d| is within thr_model (no unknown torque reaches it); and
      only while the other encoder's reading has changed within frozen_ticks (a reading that
      shows no motion cannot tell an actuator fault from a fault of the moving one).  Blamed
      for `persistence` consecutive ticks (or invalid) -> latched failed, and the other encoder

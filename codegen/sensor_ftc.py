@@ -160,7 +160,12 @@ def isolate(prog: Program, readings: Pair[EncoderReading], residuals: Residuals,
     An encoder is blamed only by evidence that a healthy encoder cannot produce (ftc_tick.py's
     docstring): a residual or injection gap beyond its threshold while the baseline is fresh,
     or a model gap beyond thr_model: for the active encoder at any time, for the other while |D|
-    and the observers' velocity difference are within the linear and velocity ranges.  And only
+    and the observers' velocity difference are within the linear and velocity ranges, and in
+    both cases only while the other observer's |d| is within thr_model.  Then "this encoder is
+    faulty" needs no unknown torque and "the other one is" needs one; with both beyond it an
+    unknown torque (an actuator fault) reaches both observers, and one encoder's fault can make
+    its observer's |d| the smaller (bench/combined_faults.py run 217: a drifting backup's own
+    friction cancelled part of the fault, and the healthy primary was latched).  And only
     while the other encoder's reading shows the joint's motion: every test compares the two
     observers, which takes an actuator fault's acceleration to show in both alike, and a
     reading unchanged for frozen_ticks shows none.  A joint moved by an unknown torque with
@@ -180,12 +185,14 @@ def isolate(prog: Program, readings: Pair[EncoderReading], residuals: Residuals,
     near_feedback = (flag(sp.Abs(residuals.disagreement) < params.linear_range)
                      * flag(sp.Abs(primary.observer.q2 - backup.observer.q2) < params.velocity_range))
 
-    def blame(sign: int, active: sp.Expr, other: EncoderReading, hint: str) -> sp.Expr:
+    def blame(sign: int, active: sp.Expr, other: EncoderReading, other_d, hint: str) -> sp.Expr:
         fresh_evidence = fresh * either(flag(sign * residuals.residual_gap > params.thr_residual),
                                         flag(sign * residuals.injection_gap > params.thr_injection))
-        model_evidence = either(active, near_feedback) * flag(sign * residuals.model_gap > params.thr_model)
+        model_evidence = (either(active, near_feedback) * flag(sign * residuals.model_gap > params.thr_model)
+                          * flag(sp.Abs(other_d) <= params.thr_model))
         return prog.let(residuals.detected * (1 - other.frozen) * either(fresh_evidence, model_evidence), hint)
-    blamed = Pair(blame(1, 1 - memory.active, readings.backup, "bp"), blame(-1, memory.active, readings.primary, "bb"))
+    blamed = Pair(blame(1, 1 - memory.active, readings.backup, backup.observer.d, "bp"),
+                  blame(-1, memory.active, readings.primary, primary.observer.d, "bb"))
     unisolated = prog.let(ftc_on * residuals.detected * (1 - blamed.primary) * (1 - blamed.backup), "uni")
 
     def verdict(reading: EncoderReading, blamed_now, encoder) -> Verdict:

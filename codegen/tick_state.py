@@ -51,7 +51,8 @@ TICK_JOINT_PARAMS = [
     Param("thr_disagree", "rad", "detection: |y_primary - y_backup| beyond this", bounds=POSITIVE),
     Param("thr_injection", "rad/s^2", "blame: |d - baseline| of an observer beyond the other's by this much",
           bounds=POSITIVE),
-    Param("thr_model", "rad/s^2", "blame: |d| of an observer beyond the other's by this much (the model's bound)",
+    Param("thr_model", "rad/s^2", "blame: |d| of an observer beyond the other's by this much, the other's "
+          "within it (the model's bound)",
           bounds=POSITIVE),
     Param("linear_range", "rad", "the model test blames the inactive encoder only while |D| is below this "
           "(first-order model shift)"),

@@ -310,6 +310,52 @@ def test_the_model_test_blames_the_active_encoder_anywhere_and_the_other_only_ne
     assert blamed(params, 1.0, 1, "backup", fast) == {"primary": 0, "backup": 1}   # active backup: anywhere
 
 
+def test_the_model_test_blames_an_encoder_only_while_the_others_injection_is_within_the_bound(robot, params):
+    """One tick from a crafted elbow state, long after the detection began (only the model test
+    can blame), one observer injecting 2.5 thr_model and the other 0.9 or 1.2 thr_model, of
+    either sign.  The gap is beyond thr_model each time, but it is evidence only while the
+    other observer's |d| is within thr_model: then "this encoder is faulty" needs no unknown
+    torque, and "the other one is" needs one.  With both beyond it, an unknown torque (an
+    actuator fault) reaches both observers; one encoder's fault can then make its observer's
+    |d| smaller, not larger, and the larger |d| blamed the healthy encoder (bench/combined_faults.py
+    run 217, and run 237 with --seed 2).  The active primary is judged at |D| = 1 rad, the
+    inactive backup near the feedback, at 0.1 rad."""
+    thr = params.thr_model[ELBOW]
+
+    def counts(disagreement, injecting, other_d) -> tuple:
+        other = "db" if injecting == "primary" else "dp"
+        crafted = {"ndet": 2 * params.evidence_window, "active": 0,
+                   "d" + injecting[0]: 2.5 * thr, other: other_d * thr}
+        s_next = _one_tick(robot, params, ELBOW, disagreement, crafted)
+        return s_next["cntp"], s_next["cntb"]
+
+    for disagreement, injecting, blamed in ((1.0, "primary", (1, 0)), (0.1, "backup", (0, 1))):
+        for other_d in (0.9, -0.9):
+            assert counts(disagreement, injecting, other_d) == blamed
+        for other_d in (1.2, -1.2):
+            assert counts(disagreement, injecting, other_d) == (0, 0)
+
+
+def test_a_drifting_backup_then_an_actuator_fault_does_not_get_the_healthy_primary_latched(robot, params):
+    """Run 217 of `bench/combined_faults.py`: the waist's backup drifts at +0.053 rad/s from
+    3.78 s, reported unisolated, and a -6.73 N m actuator fault comes at 5.97 s during a dwell.
+    Both observers inject the fault's acceleration, but the drifting backup's own friction, at
+    the drift's speed, cancels 17 rad/s^2 of it: the primary's |d| passed the backup's by
+    thr_model and the healthy primary was latched 1.5 s after the fault (the waist then 0.33 rad
+    off on the drifting reading).  The backup's |d| is beyond thr_model too, so nothing is
+    blamed now: the waist stays within 9.1-9.2 mrad, against 7.4-7.8 without sensor FTC (noise
+    seeds 0-3; f_hat holds while unisolated)."""
+    run = _campaign_run("ed7220c.toml", 1, 217)
+    actuator = ActuatorFault(WAIST, "abrupt", 5.9715, -6.729)
+    kw = dict(faults=[actuator], sensor_faults=[SensorFault(WAIST, "backup", "drift", 3.7836, 0.0532)])
+    for seed in range(4):
+        res, off = (simulate_ftc(robot, run.references, 10.0, p, **kw, **dict(SENSING, seed=seed))
+                    for p in (params, params.with_(sensor_ftc=False)))
+        assert res.isolation_time(WAIST, "primary") == np.inf
+        worst = np.abs(res.error[:, WAIST]).max()
+        assert worst <= 0.01 and worst <= 1.3 * np.abs(off.error[:, WAIST]).max()
+
+
 def test_the_detection_age_falls_back_only_while_the_encoders_agree(robot, params):
     """One tick from a crafted elbow state, the primary's observer injecting 1.5 thr_injection
     beyond the baseline (below thr_model, so only the injection test can blame).  The detection's

@@ -82,7 +82,7 @@
 #define ED7220C_PT_THR_RESIDUAL 75  /* 5 x rad: blame: |R| of an encoder beyond the other's by this much */
 #define ED7220C_PT_THR_DISAGREE 80  /* 5 x rad: detection: |y_primary - y_backup| beyond this */
 #define ED7220C_PT_THR_INJECTION 85  /* 5 x rad/s^2: blame: |d - baseline| of an observer beyond the other's by this much */
-#define ED7220C_PT_THR_MODEL 90  /* 5 x rad/s^2: blame: |d| of an observer beyond the other's by this much (the model's bound) */
+#define ED7220C_PT_THR_MODEL 90  /* 5 x rad/s^2: blame: |d| of an observer beyond the other's by this much, the other's within it (the model's bound) */
 #define ED7220C_PT_LINEAR_RANGE 95  /* 5 x rad: the model test blames the inactive encoder only while |D| is below this (first-order model shift) */
 #define ED7220C_PT_VELOCITY_RANGE 100  /* 5 x rad/s: ... and while the observers' velocities differ by less than this (the Coriolis terms at the feedback's velocity) */
 #define ED7220C_PT_RANGE_MARGIN 105  /* 5 x rad: readings outside [q_min - margin, q_max + margin] are invalid ... */

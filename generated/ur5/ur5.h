@@ -82,7 +82,7 @@
 #define UR5_PT_THR_RESIDUAL 89  /* 6 x rad: blame: |R| of an encoder beyond the other's by this much */
 #define UR5_PT_THR_DISAGREE 95  /* 6 x rad: detection: |y_primary - y_backup| beyond this */
 #define UR5_PT_THR_INJECTION 101  /* 6 x rad/s^2: blame: |d - baseline| of an observer beyond the other's by this much */
-#define UR5_PT_THR_MODEL 107  /* 6 x rad/s^2: blame: |d| of an observer beyond the other's by this much (the model's bound) */
+#define UR5_PT_THR_MODEL 107  /* 6 x rad/s^2: blame: |d| of an observer beyond the other's by this much, the other's within it (the model's bound) */
 #define UR5_PT_LINEAR_RANGE 113  /* 6 x rad: the model test blames the inactive encoder only while |D| is below this (first-order model shift) */
 #define UR5_PT_VELOCITY_RANGE 119  /* 6 x rad/s: ... and while the observers' velocities differ by less than this (the Coriolis terms at the feedback's velocity) */
 #define UR5_PT_RANGE_MARGIN 125  /* 6 x rad: readings outside [q_min - margin, q_max + margin] are invalid ... */
