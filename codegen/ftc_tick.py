@@ -28,7 +28,8 @@ draws the decision as a state diagram).  Per joint, in codegen/sensor_ftc.py:
      for `persistence` consecutive ticks (or invalid) -> latched failed, and the other encoder
      feeds back.  A detection that blames neither is `unisolated`: the active encoder keeps
      feeding back (what the loop does without sensor FTC), no encoder is latched on it and the
-     adaptive estimates hold; the application reacts (a controlled stop, then torque off: docs/sensor_ftc.md);
+     adaptive estimates hold unless neither observer explains the torque (run_law); the
+     application reacts (a controlled stop, then torque off: docs/sensor_ftc.md);
   4. observe: each observer's correction (none from a suspect reading) and estimate now;
   5. select_feedback: the active encoder's observer, coasting on the model while its reading
      is held back; the other encoder feeds back only once the active one is latched.
@@ -50,7 +51,7 @@ from . import observers
 from . import c_init
 from . import control_laws
 from .control_laws import Gains, append_layout, control_law, param_layout as controller_layout
-from .logic import flag, select
+from .logic import either, flag, select
 from .dynamics import RigidBodyModel, bias, ldl_factor, ldl_substitute
 from .observers import ObserverState
 from .program import Program
@@ -167,8 +168,13 @@ def run_law(prog: Program, model: RigidBodyModel, inputs: TickInputs, states: li
     """The law of control_laws.py at the feedback; gives its torque, state after dt and M.
 
     The adaptive estimates hold while a disagreement is unexplained, since the feedback may be
-    wrong.  f_hat also holds once the feeding reading has not changed for frozen_ticks: a
-    reading stuck at rest is off the truth by up to half a count plus its noise, a constant
+    wrong, unless neither observer explains the torque (both |d| beyond thr_model): an unknown
+    torque, an actuator fault, then reaches the joint whichever encoder is faulty, and they
+    adapt to it as they do without sensor FTC (bench/combined_faults.py: a backup fault, then an
+    actuator fault on its joint, left 27 of 300 runs above twice the loop without sensor FTC's
+    error while they held; 8 now).  f_hat also holds once the feeding reading has not changed
+    for frozen_ticks: a reading stuck at rest is off the truth by up to half a count plus its
+    noise, a constant
     error that would wind f_hat up until the joint breaks away with the stuck reading still in
     the loop; a reading that moves keeps f_hat adapting, so actuator faults are compensated
     down to the fault-free error.  While the feeding reading is unchanged so long, the friction
@@ -182,7 +188,8 @@ def run_law(prog: Program, model: RigidBodyModel, inputs: TickInputs, states: li
     n = len(sensing)
     q_fb = sp.Matrix([joint.feedback.q for joint in sensing])
     inside = [flag(sp.Abs(q_fb[i] - inputs.ref[i]) <= params[i].adapt_deadzone) for i in range(n)]
-    adapt_gate = sp.Matrix([(1 - joint.isolation.unisolated) * (1 - frozen[i]) for i, joint in enumerate(sensing)])
+    adapt_gate = sp.Matrix([either(1 - joint.isolation.unisolated, joint.residuals.unknown_torque) * (1 - frozen[i])
+                            for i, joint in enumerate(sensing)])
     v_fb = sp.Matrix([joint.feedback.v for joint in sensing])
     # bound once: inline, SymPy rewrites |v (1 - frozen)| and the like at every use (+30 ops)
     at_rest = prog.let_matrix(sp.Matrix([v_fb[i] * (1 - frozen[i]) for i in range(n)]), "vf")

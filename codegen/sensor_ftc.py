@@ -40,6 +40,8 @@ class Residuals:
     residual_gap: sp.Expr     # |R_p| - |R_b|
     injection_gap: sp.Expr    # |d_p - baseline| - |d_b - baseline|
     model_gap: sp.Expr        # |d_p| - |d_b|
+    explained: Pair           # per observer 0/1: its |d| within thr_model (the torque explained)
+    unknown_torque: sp.Expr   # 0/1: neither explains it: an unknown torque reaches the joint
 
 
 @dataclass(frozen=True)
@@ -149,7 +151,13 @@ def form_residuals(prog: Program, readings: Pair[EncoderReading], memory: JointM
     residual_gap = prog.let(sp.Abs(readings.primary.residual) - sp.Abs(readings.backup.residual), "rg")
     injection_gap = prog.let(deviation.primary - deviation.backup, "ig")
     model_gap = prog.let(sp.Abs(primary.observer.d) - sp.Abs(backup.observer.d), "mg")
-    return Residuals(disagreement, detected, detection_age, residual_gap, injection_gap, model_gap)
+    # an observer whose |d| is within the model's bound explains the torque; with neither, an
+    # unknown torque (an actuator fault) reaches the joint
+    explained = per_encoder(lambda encoder: prog.let(flag(sp.Abs(encoder.observer.d) <= params.thr_model), "ex"),
+                            memory.encoders)
+    unknown_torque = prog.let(1 - either(explained.primary, explained.backup), "ut")
+    return Residuals(disagreement, detected, detection_age, residual_gap, injection_gap, model_gap, explained,
+                     unknown_torque)
 
 
 def isolate(prog: Program, readings: Pair[EncoderReading], residuals: Residuals, memory: JointMemory,
@@ -185,14 +193,14 @@ def isolate(prog: Program, readings: Pair[EncoderReading], residuals: Residuals,
     near_feedback = (flag(sp.Abs(residuals.disagreement) < params.linear_range)
                      * flag(sp.Abs(primary.observer.q2 - backup.observer.q2) < params.velocity_range))
 
-    def blame(sign: int, active: sp.Expr, other: EncoderReading, other_d, hint: str) -> sp.Expr:
+    def blame(sign: int, active: sp.Expr, other: EncoderReading, other_explained, hint: str) -> sp.Expr:
         fresh_evidence = fresh * either(flag(sign * residuals.residual_gap > params.thr_residual),
                                         flag(sign * residuals.injection_gap > params.thr_injection))
         model_evidence = (either(active, near_feedback) * flag(sign * residuals.model_gap > params.thr_model)
-                          * flag(sp.Abs(other_d) <= params.thr_model))
+                          * other_explained)
         return prog.let(residuals.detected * (1 - other.frozen) * either(fresh_evidence, model_evidence), hint)
-    blamed = Pair(blame(1, 1 - memory.active, readings.backup, backup.observer.d, "bp"),
-                  blame(-1, memory.active, readings.primary, primary.observer.d, "bb"))
+    blamed = Pair(blame(1, 1 - memory.active, readings.backup, residuals.explained.backup, "bp"),
+                  blame(-1, memory.active, readings.primary, residuals.explained.primary, "bb"))
     unisolated = prog.let(ftc_on * residuals.detected * (1 - blamed.primary) * (1 - blamed.backup), "uni")
 
     def verdict(reading: EncoderReading, blamed_now, encoder) -> Verdict:

@@ -344,7 +344,7 @@ def test_a_drifting_backup_then_an_actuator_fault_does_not_get_the_healthy_prima
     thr_model and the healthy primary was latched 1.5 s after the fault (the waist then 0.33 rad
     off on the drifting reading).  The backup's |d| is beyond thr_model too, so nothing is
     blamed now: the waist stays within 9.1-9.2 mrad, against 7.4-7.8 without sensor FTC (noise
-    seeds 0-3; f_hat holds while unisolated)."""
+    seeds 0-3)."""
     run = _campaign_run("ed7220c.toml", 1, 217)
     actuator = ActuatorFault(WAIST, "abrupt", 5.9715, -6.729)
     kw = dict(faults=[actuator], sensor_faults=[SensorFault(WAIST, "backup", "drift", 3.7836, 0.0532)])
@@ -354,6 +354,25 @@ def test_a_drifting_backup_then_an_actuator_fault_does_not_get_the_healthy_prima
         assert res.isolation_time(WAIST, "primary") == np.inf
         worst = np.abs(res.error[:, WAIST]).max()
         assert worst <= 0.01 and worst <= 1.3 * np.abs(off.error[:, WAIST]).max()
+
+
+def test_f_hat_adapts_while_unisolated_once_neither_observer_explains_the_torque(robot, params):
+    """Run 208 of `bench/combined_faults.py`: the shoulder's backup drifts at -0.067 rad/s from
+    2.47 s, reported unisolated, and a +18.6 N m actuator fault comes at 4.87 s.  f_hat used to
+    hold while the detection was unisolated, since the feedback may be wrong, so the fault
+    went uncompensated: 8.6-8.7 mrad RMS after it, 6.1-6.2x the loop without sensor FTC.  Both
+    observers now inject beyond thr_model, so an unknown torque reaches the joint, whichever
+    encoder is faulty, and f_hat adapts to it as it does without sensor FTC: 1.59-1.60 mrad,
+    1.13-1.14x (noise seeds 0-3).  Nothing is latched."""
+    run = _campaign_run("ed7220c.toml", 1, 208)
+    actuator = ActuatorFault(SHOULDER, "abrupt", 4.8746, 18.643)
+    kw = dict(faults=[actuator], sensor_faults=[SensorFault(SHOULDER, "backup", "drift", 2.4712, -0.067198)])
+    for seed in range(4):
+        res, off = (simulate_ftc(robot, run.references, 10.0, p, **kw, **dict(SENSING, seed=seed))
+                    for p in (params, params.with_(sensor_ftc=False)))
+        assert res.isolation_time(SHOULDER, "primary") == res.isolation_time(SHOULDER, "backup") == np.inf
+        after, without = (r.rms_error(actuator.t0, 10.0)[SHOULDER] for r in (res, off))
+        assert after <= 1.25 * without
 
 
 def test_the_detection_age_falls_back_only_while_the_encoders_agree(robot, params):
