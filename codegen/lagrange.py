@@ -23,7 +23,10 @@ class LagrangeModel:
     """The Lagrangian model as trig polynomials; `*_expr` give SymPy matrices.
 
     `*_expr(horner=True)` (the default) writes each polynomial in nested Horner form over
-    (s_0.., c_0..): the same polynomial with ~20 % fewer operations in the generated C.
+    (s_0, c_0, s_1, c_1, ..): the same polynomial with ~20 % fewer operations in the generated
+    C.  Nesting a joint's sine and cosine together, not all the sines first, takes the
+    ED-7220C's M a + C y + G, C v + G and dG/dq y from 673 to 576 CasADi operations (the tick
+    6,624 -> 6,476 instructions, the controller step 2,449 -> 2,319, callgrind -O2).
     Proofs use horner=False, the canonical expanded form."""
 
     robot: RobotDescription
@@ -40,7 +43,7 @@ class LagrangeModel:
         if key not in self._forms:
             e = self.trig.to_expr(p)
             if horner and e.is_Add:
-                e = sp.horner(e, *self.trig.sin_symbols, *self.trig.cos_symbols)
+                e = sp.horner(e, *[x for pair in zip(self.trig.sin_symbols, self.trig.cos_symbols) for x in pair])
             self._forms[key] = e
         return self._forms[key]
 

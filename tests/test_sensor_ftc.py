@@ -343,7 +343,7 @@ def test_a_drifting_backup_then_an_actuator_fault_does_not_get_the_healthy_prima
     the drift's speed, cancels 17 rad/s^2 of it: the primary's |d| passed the backup's by
     thr_model and the healthy primary was latched 1.5 s after the fault (the waist then 0.33 rad
     off on the drifting reading).  The backup's |d| is beyond thr_model too, so nothing is
-    blamed now: the waist stays within 9.1-9.2 mrad, against 7.4-7.8 without sensor FTC (noise
+    blamed now: the waist stays within 9.1-9.2 mrad, against 7.5-7.7 without sensor FTC (noise
     seeds 0-3)."""
     run = _campaign_run("ed7220c.toml", 1, 217)
     actuator = ActuatorFault(WAIST, "abrupt", 5.9715, -6.729)
@@ -363,7 +363,7 @@ def test_f_hat_adapts_while_unisolated_once_neither_observer_explains_the_torque
     went uncompensated: 8.6-8.7 mrad RMS after it, 6.1-6.2x the loop without sensor FTC.  Both
     observers now inject beyond thr_model, so an unknown torque reaches the joint, whichever
     encoder is faulty, and f_hat adapts to it as it does without sensor FTC: 1.59-1.60 mrad,
-    1.13-1.14x (noise seeds 0-3).  Nothing is latched."""
+    1.13-1.15x (noise seeds 0-3).  Nothing is latched."""
     run = _campaign_run("ed7220c.toml", 1, 208)
     actuator = ActuatorFault(SHOULDER, "abrupt", 4.8746, 18.643)
     kw = dict(faults=[actuator], sensor_faults=[SensorFault(SHOULDER, "backup", "drift", 2.4712, -0.067198)])
