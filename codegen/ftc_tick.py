@@ -174,10 +174,9 @@ def run_law(prog: Program, model: RigidBodyModel, inputs: TickInputs, states: li
     actuator fault on its joint, left 27 of 300 runs above twice the loop without sensor FTC's
     error while they held; 8 now).  f_hat also holds once the feeding reading has not changed
     for frozen_ticks: a reading stuck at rest is off the truth by up to half a count plus its
-    noise, a constant
-    error that would wind f_hat up until the joint breaks away with the stuck reading still in
-    the loop; a reading that moves keeps f_hat adapting, so actuator faults are compensated
-    down to the fault-free error.  While the feeding reading is unchanged so long, the friction
+    noise, a constant error that would wind f_hat up until the joint breaks away with the stuck
+    reading still in the loop; a reading that moves keeps f_hat adapting, so actuator faults are
+    compensated down to the fault-free error.  While the feeding reading is unchanged so long, the friction
     model also takes the joint at rest (velocity 0: the bristles hold their deflection): the
     reading says it moved less than a count in frozen_ticks, and the friction at the observer's
     small velocity estimate only pushed a joint whose reading had stuck, the way the stuck

@@ -129,8 +129,9 @@ def validate(prog: Program, joint, readings: Pair, memory: JointMemory, params: 
 
 
 def form_residuals(prog: Program, readings: Pair[EncoderReading], memory: JointMemory, params: JointParams) -> Residuals:
-    """Stage 2, the residuals: takes the validated readings; gives D, the detection and the
-    gaps between the encoders' residuals, injections against the baseline, and injections."""
+    """Stage 2, the residuals: takes the validated readings; gives D, the detection, the gaps
+    between the encoders' residuals, injections against the baseline, and injections, and
+    whether each observer explains the torque (its |d| within thr_model)."""
     primary, backup = memory.encoders
     both_valid = readings.primary.valid * readings.backup.valid
     healthy_pair = (1 - primary.failed) * (1 - backup.failed)
