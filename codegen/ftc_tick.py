@@ -176,11 +176,12 @@ def run_law(prog: Program, model: RigidBodyModel, inputs: TickInputs, states: li
     for frozen_ticks: a reading stuck at rest is off the truth by up to half a count plus its
     noise, a constant error that would wind f_hat up until the joint breaks away with the stuck
     reading still in the loop; a reading that moves keeps f_hat adapting, so actuator faults are
-    compensated down to the fault-free error.  While the feeding reading is unchanged so long, the friction
-    model also takes the joint at rest (velocity 0: the bristles hold their deflection): the
-    reading says it moved less than a count in frozen_ticks, and the friction at the observer's
-    small velocity estimate only pushed a joint whose reading had stuck, the way the stuck
-    reading never shows (an elbow stuck at rest slid away at 0.015 rad/s, 7 rad in 8 s).
+    compensated down to the fault-free error.  While the feeding reading is unchanged so long,
+    the friction model also takes the joint at rest (velocity 0: the bristles hold their
+    deflection): the reading says it moved less than a count in frozen_ticks, and the friction
+    at the observer's small velocity estimate only pushed a joint whose reading had stuck, the
+    way the stuck reading never shows (an elbow stuck at rest slid away at 0.015 rad/s, 7 rad in
+    8 s).
     rho_hat holds inside the dead zone |q_fb - q_d| <= adapt_deadzone, an error the encoder
     cannot resolve, where noise would trade it against f_hat (Peterson and Narendra's
     bounded-error adaptation)."""

@@ -36,6 +36,13 @@ def _campaign_run(file: str, seed: int, index: int):
     return draw.draw(spec.load(ROOT / "campaigns" / file), seed, index)
 
 
+def _with_and_without_sensor_ftc(robot, params, run, seed: int, **faults):
+    """A campaign draw's motion run 10 s with `faults`, on noise seed `seed`: the shipped tick,
+    and the same tick with sensor FTC off (the primary in the loop, f_hat adapting)."""
+    return tuple(simulate_ftc(robot, run.references, 10.0, p, **faults, **dict(SENSING, seed=seed))
+                 for p in (params, params.with_(sensor_ftc=False)))
+
+
 def _alarms(res) -> float:
     return sum(res.diag_block(k).max() for k in ("failp", "failb", "unisolated"))
 
@@ -349,8 +356,7 @@ def test_a_drifting_backup_then_an_actuator_fault_does_not_get_the_healthy_prima
     actuator = ActuatorFault(WAIST, "abrupt", 5.9715, -6.729)
     kw = dict(faults=[actuator], sensor_faults=[SensorFault(WAIST, "backup", "drift", 3.7836, 0.0532)])
     for seed in range(4):
-        res, off = (simulate_ftc(robot, run.references, 10.0, p, **kw, **dict(SENSING, seed=seed))
-                    for p in (params, params.with_(sensor_ftc=False)))
+        res, off = _with_and_without_sensor_ftc(robot, params, run, seed, **kw)
         assert res.isolation_time(WAIST, "primary") == np.inf
         worst = np.abs(res.error[:, WAIST]).max()
         assert worst <= 0.01 and worst <= 1.3 * np.abs(off.error[:, WAIST]).max()
@@ -368,8 +374,7 @@ def test_f_hat_adapts_while_unisolated_once_neither_observer_explains_the_torque
     actuator = ActuatorFault(SHOULDER, "abrupt", 4.8746, 18.643)
     kw = dict(faults=[actuator], sensor_faults=[SensorFault(SHOULDER, "backup", "drift", 2.4712, -0.067198)])
     for seed in range(4):
-        res, off = (simulate_ftc(robot, run.references, 10.0, p, **kw, **dict(SENSING, seed=seed))
-                    for p in (params, params.with_(sensor_ftc=False)))
+        res, off = _with_and_without_sensor_ftc(robot, params, run, seed, **kw)
         assert res.isolation_time(SHOULDER, "primary") == res.isolation_time(SHOULDER, "backup") == np.inf
         after, without = (r.rms_error(actuator.t0, 10.0)[SHOULDER] for r in (res, off))
         assert after <= 1.25 * without
@@ -464,8 +469,7 @@ def test_a_stuck_backup_then_an_actuator_fault_latches_the_stuck_one(robot, para
     actuator = ActuatorFault(SHOULDER, "abrupt", 2.357, -19.6)
     kw = dict(faults=[actuator], sensor_faults=[SensorFault(SHOULDER, "backup", "stuck", 1.5146)])
     for seed in range(4):
-        res, off = (simulate_ftc(robot, run.references, 10.0, p, **kw, **dict(SENSING, seed=seed))
-                    for p in (params, params.with_(sensor_ftc=False)))
+        res, off = _with_and_without_sensor_ftc(robot, params, run, seed, **kw)
         assert res.isolation_time(SHOULDER, "primary") == np.inf
         assert res.isolation_time(SHOULDER, "backup") <= actuator.t0 + 0.06
         worst = np.abs(res.error[:, SHOULDER]).max()
@@ -485,8 +489,7 @@ def test_a_stuck_primary_then_an_actuator_fault_is_reported_and_no_healthy_encod
     actuator = ActuatorFault(wrist_pitch, "abrupt", 2.8148, 1.243)
     kw = dict(faults=[actuator], sensor_faults=[SensorFault(wrist_pitch, "primary", "stuck", 2.1446)])
     for seed in range(4):
-        res, off = (simulate_ftc(robot, run.references, 10.0, p, **kw, **dict(SENSING, seed=seed))
-                    for p in (params, params.with_(sensor_ftc=False)))
+        res, off = _with_and_without_sensor_ftc(robot, params, run, seed, **kw)
         assert res.isolation_time(wrist_pitch, "backup") == np.inf
         assert res.isolation_time(wrist_pitch, "primary") == np.inf
         unisolated = res.diag_block("unisolated")[:, wrist_pitch]
