@@ -56,14 +56,16 @@ from .dynamics import RigidBodyModel, bias, ldl_factor, ldl_substitute
 from .observers import ObserverState
 from .program import Program
 from .sensor_ftc import JointSensing, sense
-from .tick_state import (FRICTION_FIELDS, TICK_FLAG_PARAMS, TICK_JOINT_PARAMS, EncoderMemory, JointMemory, JointParams, Pair, clock,
+from .tick_state import (FRICTION_FIELDS, TICK_FLAG_PARAMS, TICK_JOINT_PARAMS, EncoderMemory, JointMemory, JointParams, Pair,
                          joint_memory, joint_params, law_state, pack_state, per_encoder)
 
 # The tick's state, (name, unit, initial: codegen/c_init.py): n values each (z_other: one per
-# friction state, FRICTION_ROWS), then the clock.
+# friction state, FRICTION_ROWS).  It keeps no clock: the application counts its own ticks, and
+# it sees a latch as failp/failb rising (a float32 clock summing dt is 2 % off after an hour,
+# and stops at 9.1 h).
 # At the first tick both observers sit at their encoder's reading with the measured velocity,
-# nothing is estimated, detected or failed (tfail -1: never), and the law starts as
-# controller_step does (its own STATE, in one piece).
+# nothing is estimated, detected or failed, and the law starts as controller_step does (its own
+# STATE, in one piece).
 OBSERVER_STATE = [
     ("q1p", "rad", "primary"), ("q2p", "rad/s", "velocity"), ("dp", "rad/s^2", 0),
     ("q1b", "rad", "backup"), ("q2b", "rad/s", "velocity"), ("db", "rad/s^2", 0),
@@ -72,10 +74,8 @@ OBSERVER_STATE = [
 ]
 ISOLATION_STATE = [
     ("cntp", "ticks", 0), ("cntb", "ticks", 0), ("failp", "0/1", 0), ("failb", "0/1", 0), ("active", "0/1", 0),
-    ("tfailp", "s", -1), ("tfailb", "s", -1),
 ]
 STATE = OBSERVER_STATE + control_laws.STATE + ISOLATION_STATE
-CLOCK = [("time", "s", 0)]
 FRICTION_ROWS = FRICTION_FIELDS + control_laws.FRICTION_ROWS
 DIAG = ["Rp", "Rb", "etap", "etab", "D", "detected", "active", "failp", "failb", "unisolated"] + control_laws.DIAG
 
@@ -89,7 +89,7 @@ def state_layout(n: int, nz: int | None = None) -> list[dict]:
     """Offsets and start values of the tick's state s; nz: the friction states' count (n when
     omitted, one per joint as LuGre has)."""
     sizes = {name: n if nz is None else nz for name in FRICTION_ROWS}
-    return c_init.layout("codegen/ftc_tick.py STATE", STATE, n, CLOCK, sizes=sizes)
+    return c_init.layout("codegen/ftc_tick.py STATE", STATE, n, sizes=sizes)
 
 
 @dataclass(frozen=True)
@@ -125,11 +125,10 @@ def ftc_tick(model: RigidBodyModel) -> Program:
     gains = Gains.from_vector(inputs.p, n)
     law = run_law(prog, model, inputs, states, sensing, fed_frozen(sensing), params, gains)
     observer_model = observer_accelerations(prog, model, law, sensing, memories, gains, inputs.dt)
-    time = clock(inputs.s, states)
     after = [advance(prog, memories[i], sensing[i], observer_model.accelerations[i],
-                     observer_model.z_other_next[i], params[i], time) for i in range(n)]
+                     observer_model.z_other_next[i], params[i]) for i in range(n)]
     prog.output("tau", law.tau, "N m", "saturated joint torque command (finite for any reading)")
-    prog.output("s_next", pack_state(states, after, law.xc_next, control_laws.state_layout(n, nz), time + inputs.dt),
+    prog.output("s_next", pack_state(states, after, law.xc_next, control_laws.state_layout(n, nz)),
                 "mixed", "tick state after dt")
     prog.output("diag", _diagnostics(law, sensing, memories, n), "mixed", "[" + ", ".join(DIAG) + "]")
     return prog
@@ -244,10 +243,10 @@ def _other_friction(prog, friction, v_other, z_other, dt):
 
 
 def advance(prog: Program, memory: JointMemory, sensing: JointSensing, accelerations: Pair,
-            z_other_next, params: JointParams, time) -> JointMemory:
+            z_other_next, params: JointParams) -> JointMemory:
     """One joint's state after dt (but the law's own): both observers advanced on their model
     acceleration (a failed encoder's observer re-seeded from the active one: finite, and
-    ready), the latches and counts of isolation (`time`: the clock, when a latch is new), and
+    ready), the latches and counts of isolation, and
     the baseline, which follows the observers' mean while they agree and holds once they
     disagree."""
     gains, isolation = params.observer_gains, sensing.isolation
@@ -256,8 +255,7 @@ def advance(prog: Program, memory: JointMemory, sensing: JointSensing, accelerat
         memory.encoders, sensing.estimates, accelerations)
     observer_next = _reseed(prog, advanced, isolation)
     encoders = per_encoder(lambda encoder, verdict, observer, reading: EncoderMemory(
-        observer, verdict.count, verdict.failed, select(verdict.newly_failed, time, encoder.time_failed),
-        reading.last, reading.ticks_unchanged),
+        observer, verdict.count, verdict.failed, reading.last, reading.ticks_unchanged),
         memory.encoders, isolation.verdicts, observer_next, sensing.readings)
     primary, backup = memory.encoders
     mean_d = (primary.observer.d + backup.observer.d) / 2

@@ -96,7 +96,6 @@ class EncoderMemory:
     observer: ObserverState   # q1, q2, d of its observer (q1p, q2p, dp)
     count: sp.Expr            # consecutive suspect ticks (cntp)
     failed: sp.Expr           # 0/1, latched failed (failp)
-    time_failed: sp.Expr      # s, the time it latched, -1 never (tfailp)
     last_reading: sp.Expr     # rad, its last valid reading (ylp)
     ticks_unchanged: sp.Expr  # ticks that reading has not changed (nfp)
 
@@ -116,8 +115,7 @@ class JointMemory:
 JOINT_NAMES = {"z_other": "z_other", "baseline": "base", "detection_age": "ndet", "active": "active"}
 FRICTION_FIELDS = ("z_other",)     # layout names whose entries are per friction state, not per joint
 OBSERVER_STEMS = ("q1", "q2", "d")
-ENCODER_STEMS = ("cnt", "fail", "tfail", "yl", "nf")
-CLOCK_NAME = "time"
+ENCODER_STEMS = ("cnt", "fail", "yl", "nf")
 
 
 def joint_params(p: sp.Matrix, layout: list[dict], i: int, n: int, dt) -> JointParams:
@@ -153,11 +151,6 @@ def joint_memory(s: sp.Matrix, layout: list[dict], i: int, friction_slots: tuple
     return JointMemory(encoders, **{field: value(name) for field, name in JOINT_NAMES.items()})
 
 
-def clock(s: sp.Matrix, layout: list[dict]) -> sp.Expr:
-    """The tick's time, s, at the tick's start."""
-    return _blocks(s, layout)[CLOCK_NAME][0]
-
-
 def _named(memory: JointMemory) -> dict:
     """The layout's name of each of a joint's values."""
     named = {name: getattr(memory, field) for field, name in JOINT_NAMES.items()}
@@ -165,22 +158,19 @@ def _named(memory: JointMemory) -> dict:
         named.update({stem + t: value for stem, value in zip(OBSERVER_STEMS, (encoder.observer.q1, encoder.observer.q2,
                                                                               encoder.observer.d))})
         named.update({stem + t: value for stem, value in zip(ENCODER_STEMS, (
-            encoder.count, encoder.failed, encoder.time_failed, encoder.last_reading, encoder.ticks_unchanged))})
+            encoder.count, encoder.failed, encoder.last_reading, encoder.ticks_unchanged))})
     return named
 
 
-def pack_state(layout: list[dict], joints: list[JointMemory], law_state: sp.Matrix, law_layout: list[dict],
-               time) -> sp.Matrix:
-    """The tick state vector in `layout`'s order from each joint's record, the law's state
-    xc (`law_layout`: its entries) and the clock."""
+def pack_state(layout: list[dict], joints: list[JointMemory], law_state: sp.Matrix, law_layout: list[dict]) -> sp.Matrix:
+    """The tick state vector in `layout`'s order from each joint's record and the law's state
+    xc (`law_layout`: its entries)."""
     law = _blocks(law_state, law_layout)
     named = [_named(memory) for memory in joints]
     values = []
     for entry in layout:
         name = entry["name"]
-        if name == CLOCK_NAME:
-            values.append(time)
-        elif name in law:
+        if name in law:
             values.extend(law[name])
         elif name in FRICTION_FIELDS:
             values.extend(value for joint in named for value in joint[name])

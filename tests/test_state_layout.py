@@ -1,5 +1,5 @@
 """The servo states' layouts and start values are declared once (codegen/control_laws.py STATE,
-codegen/ftc_tick.py STATE and CLOCK; codegen/c_init.py reads them) and everything else is
+codegen/ftc_tick.py STATE; codegen/c_init.py reads them) and everything else is
 written from that declaration: the manifest, the header's offset macros and <robot>_init.c,
 which ftc_core.simulate and the example firmware call.  These tests fail when the start values
 or the offsets are typed a second time, by hand, anywhere in the project."""
@@ -22,7 +22,7 @@ from ftc_core.trajectory import Sinusoid
 
 ROBOTS = ("ed7220c", "ur5")
 SKIP_DIRS = {".venv", "generated", "build", ".git", "node_modules", "__pycache__", ".pytest_cache"}
-STATE_NAMES = {name for name, _, _ in ftc_tick.STATE + ftc_tick.CLOCK}
+STATE_NAMES = {name for name, _, _ in ftc_tick.STATE}
 
 
 @pytest.fixture(scope="module", params=ROBOTS)
@@ -104,7 +104,7 @@ def test_a_model_without_init_functions_is_refused_in_one_line(tmp_path):
 def test_simulations_start_from_the_generated_init(arm):
     """simulate_ftc's s[0] and simulate's xc[0] are the generated init's, which for the true
     angle and velocity is the start the runtime had typed before (both observers at the true
-    state, tfail -1, the rest 0: bit for bit, measured on both robots before the change)."""
+    state, the rest 0 (and the latch times, -1, before the tick dropped them): bit for bit, measured on both robots before the change)."""
     n = arm.n
     gains = gains_for_bandwidth(arm, 60.0, dt=1e-3)
     refs = [Sinusoid(0.05, 0.2, 0.5, ramp=0.1)] * n
@@ -194,23 +194,23 @@ _C_CONSTANT = re.compile(r"[<>]=?\s*" + _OFFSET_MACRO + r"[^;\n]*\breturn\s*[-+(
 
 def c_findings(text: str) -> list[int]:
     """Lines of C that write a state entry at its offset macro, or return a constant for the
-    entries of an offset range (i >= <R>_S_TFAILP ... return -1)."""
+    entries of an offset range (i >= <R>_S_CNTP ... return 0)."""
     return [k + 1 for k, line in enumerate(text.splitlines()) if _C_WRITE.search(line) or _C_CONSTANT.search(line)]
 
 
 OLD_PYTHON = '''
 def ftc_initial_state(robot, x0):
-    for names, value in ((("q1p", "q1b"), x0[:n]), (("q2p", "q2b"), x0[n:2 * n]), (("tfailp", "tfailb"), -1.0)):
+    for names, value in ((("q1p", "q1b"), x0[:n]), (("q2p", "q2b"), x0[n:2 * n]), (("cntp", "cntb"), 0.0)):
         for name in names:
             s0[layout[name]["offset"]:layout[name]["offset"] + n] = value
 s[at["q1p"] + SHOULDER] = s[at["q1b"] + SHOULDER] = -0.35
-s[at["tfailp"]:at["tfailp"] + robot.n] = s[at["tfailb"]:at["tfailb"] + robot.n] = -1
+s[at["cntp"]:at["cntp"] + robot.n] = s[at["cntb"]:at["cntb"] + robot.n] = 0
 '''
 OLD_C = '''
     law_s[FTC_UC(_S_Q1P) + i] = first->y[i];
     law_s[FTC_UC(_S_Q2P) + i] = law_s[FTC_UC(_S_Q2B) + i] = first->qd[i];
-    s[ED7220C_S_TFAILP + i] = -1;
-    if (i >= FTC_UC(_S_TFAILP) && i < FTC_UC(_S_TFAILB) + NQ) return -1;
+    s[ED7220C_S_CNTP + i] = 0;
+    if (i >= FTC_UC(_S_CNTP) && i < FTC_UC(_S_CNTB) + NQ) return 0;
 '''
 READS = '''
 x = s[at["cntp"] + SHOULDER]

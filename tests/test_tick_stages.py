@@ -25,8 +25,7 @@ def test_joint_views_read_every_entry_at_its_offset_and_pack_writes_it_back():
     assert memories[1].encoders.backup.count == s[next(e["offset"] for e in states if e["name"] == "cntb") + 1]
     assert memories[2].baseline == s[next(e["offset"] for e in states if e["name"] == "base") + 2]
     law = tick_state.law_state(s, states, control_laws.state_layout(N))
-    time = tick_state.clock(s, states)
-    assert tick_state.pack_state(states, memories, law, control_laws.state_layout(N), time) == s
+    assert tick_state.pack_state(states, memories, law, control_laws.state_layout(N)) == s
 
     params = ftc_tick.param_layout(N)
     p = vector("p", params)
@@ -45,7 +44,7 @@ def test_a_layout_entry_without_a_record_field_is_one_line():
     memories = [tick_state.joint_memory(s, states, i) for i in range(N)]
     extra = states + [{"name": "spare", "offset": 999, "size": N}]
     with pytest.raises(ValueError, match=r"^codegen/ftc_tick.py STATE: entry 'spare' has no field"):
-        tick_state.pack_state(extra, memories, sp.zeros(3 * N, 1), control_laws.state_layout(N), 0)
+        tick_state.pack_state(extra, memories, sp.zeros(3 * N, 1), control_laws.state_layout(N))
     params = ftc_tick.param_layout(N)
     with pytest.raises(ValueError, match=r"^codegen/ftc_tick.py param_layout: no entry 'range_jump' \(codegen/tick_state.py TICK_JOINT_PARAMS\)"):
         tick_state.joint_params(vector("p", params), [e for e in params if e["name"] != "range_jump"], 0, N, 1)

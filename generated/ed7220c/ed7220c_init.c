@@ -66,9 +66,6 @@ void ed7220c_ftc_tick_init(const casadi_real* y, const casadi_real* qd, casadi_r
     s[ED7220C_S_FAILP + i] = FTC_R(0.0);
     s[ED7220C_S_FAILB + i] = FTC_R(0.0);
     s[ED7220C_S_ACTIVE + i] = FTC_R(0.0);
-    s[ED7220C_S_TFAILP + i] = -FTC_R(1.0);
-    s[ED7220C_S_TFAILB + i] = -FTC_R(1.0);
   }
-  s[ED7220C_S_TIME] = FTC_R(0.0);
   ed7220c_controller_init(s + ED7220C_S_Z_HAT);  /* the law's state [z_hat, f_hat, rho_hat] */
 }

@@ -66,9 +66,6 @@ void ur5_ftc_tick_init(const casadi_real* y, const casadi_real* qd, casadi_real*
     s[UR5_S_FAILP + i] = FTC_R(0.0);
     s[UR5_S_FAILB + i] = FTC_R(0.0);
     s[UR5_S_ACTIVE + i] = FTC_R(0.0);
-    s[UR5_S_TFAILP + i] = -FTC_R(1.0);
-    s[UR5_S_TFAILB + i] = -FTC_R(1.0);
   }
-  s[UR5_S_TIME] = FTC_R(0.0);
   ur5_controller_init(s + UR5_S_Z_HAT);  /* the law's state [z_hat, f_hat, rho_hat] */
 }
