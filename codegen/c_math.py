@@ -11,16 +11,23 @@ firmware's sources and the library cannot disagree:
 portable(c_code) rewrites CasADi's code text.  It leaves comments, strings and preprocessor
 lines alone and rewrites only
   - calls of C99 <math.h> functions, `sin(x)` -> `FTC_SIN(x)`, and
-  - floating literals, `2.` -> `FTC_R(2.)`, `-4.0899999999999999e-03` -> `-FTC_R(4.08...e-03)`,
+  - floating literals, `2.` -> `FTC_R(2.)`, `-4.0899999999999999e-03` -> `-FTC_R(0.00409)`,
 and prelude(prefix, code) defines those macros (those `code` uses; all of them without code).
-In a double build `FTC_SIN(x)` is `sin(x)` and `FTC_R(x)` is `x`: after preprocessing the code is token for token what CasADi wrote, so the
-double build compiles to the same instructions as before.  In a float build `FTC_SIN(x)` is
-`sinf(x)` and `FTC_R(x)` pastes the `f` suffix, so constants are rounded once, from decimal
-to float.  The prelude includes <math.h> and nothing else.
+CasADi prints every literal with 17 significant digits; shortest() spells it with the fewest
+that read back as the same double and, checked exactly, round to the same float, so the
+constants are CasADi's in either build (and the text is shorter: 5.9 KiB of the 7-DoF Panda's).
+In a double build `FTC_SIN(x)` is `sin(x)` and `FTC_R(x)` is `x`: after preprocessing the code
+is what CasADi wrote, constant for constant, so the double build compiles to the same
+instructions as before.  In a float build `FTC_SIN(x)` is `sinf(x)` and `FTC_R(x)` pastes the
+`f` suffix, so constants are rounded once, from decimal to float.  The prelude includes
+<math.h> and nothing else.
 """
 from __future__ import annotations
 
 import re
+from fractions import Fraction
+
+import numpy as np
 
 # C99 <math.h> functions of one precision-generic name: name -> number of arguments.  CasADi
 # emits a subset (sin cos tan asin acos atan atan2 sinh cosh tanh asinh acosh atanh exp expm1
@@ -88,9 +95,29 @@ def prelude(prefix: str, code: str | None = None) -> str:
     return "\n".join(lines) + "\n\n"
 
 
+def _binary32(literal: str) -> np.float32:
+    """The float nearest the decimal `literal` (ties to even), as a C compiler reads `literalf`:
+    exactly, not through the double, which could round twice."""
+    exact = Fraction(literal)
+    near = np.float32(float(exact))
+    candidates = (near, np.nextafter(near, np.float32(-np.inf)), np.nextafter(near, np.float32(np.inf)))
+    return min(candidates, key=lambda c: (abs(Fraction(float(c)) - exact), int(np.array(c).view(np.uint32)) & 1))
+
+
+def shortest(literal: str) -> str:
+    """A C floating literal in the fewest characters that read back as the same double and the
+    same float: `5.0000000000000000e-01` -> `0.5`, `2.` stays.  Where the shortest double's
+    decimal rounds to another float than CasADi's (it can, next to a float's midpoint), the
+    literal stays as CasADi wrote it."""
+    short = repr(float(literal))
+    if len(short) >= len(literal) or _binary32(short) != _binary32(literal):
+        return literal
+    return short
+
+
 def _rewrite(match: re.Match) -> str:
     if match.group("number"):
-        return f"FTC_R({match.group('number')})"
+        return f"FTC_R({shortest(match.group('number'))})"
     if match.group("call"):
         return macro(match.group("call"))
     return match.group(0)

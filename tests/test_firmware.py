@@ -130,17 +130,36 @@ def test_firmware_stops_on_a_lasting_unisolated_disagreement_then_takes_torque_o
 def test_prelude_maps_maths_and_literals_by_casadi_real():
     code = "a=-4.0899999999999999e-03;\nb=(2.*a);\nc=casadi_fabs(sin(b));\n/* 3.5 sin( */ d=fmax(1e-05,.5);\n"
     out = c_math.portable(code)
-    assert out == ("a=-FTC_R(4.0899999999999999e-03);\nb=(FTC_R(2.)*a);\nc=casadi_fabs(FTC_SIN(b));\n"
+    assert out == ("a=-FTC_R(0.00409);\nb=(FTC_R(2.)*a);\nc=casadi_fabs(FTC_SIN(b));\n"
                    "/* 3.5 sin( */ d=FTC_FMAX(FTC_R(1e-05),FTC_R(.5));\n")
     prelude = c_math.prelude("r")
     assert re.findall(r"#\s*include\s*\S+", prelude) == ["#include <math.h>"]
-    expected = {"double": "a=-4.0899999999999999e-03;b=(2.*a);c=casadi_fabs(sin(b));d=fmax(1e-05,.5);",
-                "float": "a=-4.0899999999999999e-03f;b=(2.f*a);c=casadi_fabs(sinf(b));d=fmaxf(1e-05f,.5f);"}
+    expected = {"double": "a=-0.00409;b=(2.*a);c=casadi_fabs(sin(b));d=fmax(1e-05,.5);",
+                "float": "a=-0.00409f;b=(2.f*a);c=casadi_fabs(sinf(b));d=fmaxf(1e-05f,.5f);"}
     for real, text in expected.items():
         flags = [] if real == "double" else ["-Dcasadi_real=float"]
         pre = subprocess.run(["cc", "-E", "-P", *flags, "-x", "c", "-"], input=prelude + out,
                              capture_output=True, text=True, check=True).stdout
         assert re.sub(r"\s+", "", pre[pre.index("a=-"):]) == text, pre[pre.index("a=-"):]
+
+
+def test_literals_are_shortened_only_where_both_builds_read_the_same_constant(tmp_path):
+    """c_math.shortest: the shortest decimal of CasADi's double is used where the C compiler
+    reads it as the same double and the same float.  Next to a float's midpoint the two decimals
+    can round to different floats: 8.134570598602295 (the shortest of the midpoint between the
+    floats 8.13457 and 8.134571) reads as the upper float, CasADi's 17 digits as the lower one,
+    so that literal is kept."""
+    kept, shortened = "8.1345705986022949e+00", "4.0899999999999999e-03"
+    assert c_math.shortest(kept) == kept and c_math.shortest(shortened) == "0.00409"
+    assert c_math.shortest("2.") == "2." and c_math.shortest(".5") == ".5"
+    source = tmp_path / "lit.c"
+    source.write_text("#include <stdio.h>\nint main(void) {\n" + "".join(
+        f'  printf("%a %a\\n", (double){text}, (double){text}f);\n'
+        for text in (kept, repr(float(kept)), shortened, "0.00409")) + "  return 0;\n}\n")
+    subprocess.run(["cc", "-std=c99", "-o", str(tmp_path / "lit"), str(source)], check=True)
+    values = subprocess.run([str(tmp_path / "lit")], capture_output=True, text=True, check=True).stdout.split("\n")
+    assert values[0].split()[0] == values[1].split()[0] and values[0].split()[1] != values[1].split()[1]
+    assert values[2] == values[3]
 
 
 def test_float_library_calls_only_float_maths(build):

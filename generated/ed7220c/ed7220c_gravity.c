@@ -101,8 +101,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a02=FTC_COS(a01);
   a03=in_0[2];
   a04=FTC_COS(a03);
-  a05=-FTC_R(4.0633020000000002e+00);
-  a06=FTC_R(5.5916999999999994e-01);
+  a05=-FTC_R(4.063302);
+  a06=FTC_R(0.55917);
   a07=in_0[3];
   a08=FTC_SIN(a07);
   a09=(a06*a08);
@@ -115,9 +115,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a05+a09);
   a05=(a02*a05);
   a01=FTC_SIN(a01);
-  a10=-FTC_R(8.4473909999999997e+00);
-  a11=FTC_R(4.0633020000000002e+00);
-  a12=-FTC_R(5.5916999999999994e-01);
+  a10=-FTC_R(8.447391);
+  a11=FTC_R(4.063302);
+  a12=-FTC_R(0.55917);
   a13=(a12*a08);
   a11=(a11+a13);
   a11=(a03*a11);

@@ -136,7 +136,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a00=in_0[0];
   a01=in_2[0];
   a02=in_0[6];
-  a03=FTC_R(5.0000000000000000e-01);
+  a03=FTC_R(0.5);
   a03=(a03*a01);
   a04=in_1[0];
   a05=(a03*a02);
@@ -198,11 +198,11 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a32 = w[23];
   a27=(a04-a27);
   a33=in_3[0];
-  a34=FTC_R(1.0000000000000000e-03);
+  a34=FTC_R(0.001);
   a35=casadi_sign(a02);
   a36=(a34*a35);
   a37=in_0[12];
-  a38=-FTC_R(1.0000000000000000e-03);
+  a38=-FTC_R(0.001);
   a35=(a38*a35);
   a37=(a37+a35);
   a35=FTC_R(1000.);

@@ -95,7 +95,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   const casadi_real* in_0 = arg[0] ? arg[0] : ftc_zeros;
   casadi_real* out_0 = res[0];
   casadi_real a0, a1;
-  a0=FTC_R(1.0000000000000000e-03);
+  a0=FTC_R(0.001);
   a1=in_0[0];
   a1=casadi_sign(a1);
   a1=(a0*a1);
