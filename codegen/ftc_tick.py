@@ -22,14 +22,16 @@ draws the decision as a state diagram).  Per joint, in codegen/sensor_ftc.py:
      exactly) at any disagreement, the other only while |D| < linear_range and the observers'
      velocities differ by less than velocity_range (its model is moved from the feedback's to
      first order in gravity, and takes the feedback's velocity in the Coriolis terms), either
-     only while the other observer's |d| is within thr_model (no unknown torque reaches it); and
-     only while the other encoder's reading has changed within frozen_ticks (a reading that
-     shows no motion cannot tell an actuator fault from a fault of the moving one).  Blamed
-     for `persistence` consecutive ticks (or invalid) -> latched failed, and the other encoder
-     feeds back.  A detection that blames neither is `unisolated`: the active encoder keeps
-     feeding back (what the loop does without sensor FTC), no encoder is latched on it and the
-     adaptive estimates hold unless neither observer explains the torque (run_law); the
-     application reacts (a controlled stop, then torque off: docs/sensor_ftc.md);
+     only until the detection has seen an unknown torque reach both observers (neither |d|
+     within thr_model, or both d moved from the baseline alike), unless the blamed reading has
+     not changed for frozen_ticks; and only while the other encoder's reading has changed
+     within frozen_ticks (a reading that shows no motion cannot tell an actuator fault from a
+     fault of the moving one).  Blamed for `persistence` consecutive ticks (or invalid) ->
+     latched failed, and the other encoder feeds back.  A detection that blames neither is
+     `unisolated`: the active encoder keeps feeding back (what the loop does without sensor
+     FTC), no encoder is latched on it and the adaptive estimates hold unless neither observer
+     explains the torque (run_law); the application reacts (a controlled stop, then torque
+     off: docs/sensor_ftc.md);
   4. observe: each observer's correction (none from a suspect reading) and estimate now;
   5. select_feedback: the active encoder's observer, coasting on the model while its reading
      is held back; the other encoder feeds back only once the active one is latched.
@@ -70,7 +72,7 @@ OBSERVER_STATE = [
     ("q1p", "rad", "primary"), ("q2p", "rad/s", "velocity"), ("dp", "rad/s^2", 0),
     ("q1b", "rad", "backup"), ("q2b", "rad/s", "velocity"), ("db", "rad/s^2", 0),
     ("z_other", "rad", 0), ("ylp", "rad", 0), ("ylb", "rad", 0), ("nfp", "ticks", 0), ("nfb", "ticks", 0),
-    ("base", "rad/s^2", 0), ("ndet", "ticks", 0),
+    ("base", "rad/s^2", 0), ("ndet", "ticks", 0), ("tqs", "0/1", 0),
 ]
 ISOLATION_STATE = [
     ("cntp", "ticks", 0), ("cntb", "ticks", 0), ("failp", "0/1", 0), ("failb", "0/1", 0), ("active", "0/1", 0),
@@ -261,7 +263,8 @@ def advance(prog: Program, memory: JointMemory, sensing: JointSensing, accelerat
     mean_d = (primary.observer.d + backup.observer.d) / 2
     baseline = memory.baseline + (1 - sensing.residuals.detected) * (params.dt / params.baseline_tau) * (
         mean_d - memory.baseline)
-    return JointMemory(encoders, z_other_next, baseline, sensing.residuals.detection_age, isolation.active)
+    return JointMemory(encoders, z_other_next, baseline, sensing.residuals.detection_age, isolation.active,
+                       sensing.residuals.torque_seen)
 
 
 def _reseed(prog: Program, advanced: Pair[ObserverState], isolation) -> Pair[ObserverState]:

@@ -42,6 +42,7 @@ class Residuals:
     model_gap: sp.Expr        # |d_p| - |d_b|
     explained: Pair           # per observer 0/1: its |d| within thr_model (the torque explained)
     unknown_torque: sp.Expr   # 0/1: neither explains it: an unknown torque reaches the joint
+    torque_seen: sp.Expr      # 0/1: this detection has seen an unknown torque reach both observers (tqs)
 
 
 @dataclass(frozen=True)
@@ -130,8 +131,12 @@ def validate(prog: Program, joint, readings: Pair, memory: JointMemory, params: 
 
 def form_residuals(prog: Program, readings: Pair[EncoderReading], memory: JointMemory, params: JointParams) -> Residuals:
     """Stage 2, the residuals: takes the validated readings; gives D, the detection, the gaps
-    between the encoders' residuals, injections against the baseline, and injections, and
-    whether each observer explains the torque (its |d| within thr_model)."""
+    between the encoders' residuals, injections against the baseline, and injections, whether
+    each observer explains the torque (its |d| within thr_model), and whether this detection
+    has seen an unknown torque reach both observers: at some tick neither explained it, or both
+    injections had moved from the baseline the same way, each by more than thr_injection (the
+    step an actuator fault gives both, where one encoder's fault moves one).  That memory lasts
+    while the detection does."""
     primary, backup = memory.encoders
     both_valid = readings.primary.valid * readings.backup.valid
     healthy_pair = (1 - primary.failed) * (1 - backup.failed)
@@ -148,7 +153,9 @@ def form_residuals(prog: Program, readings: Pair[EncoderReading], memory: JointM
     # again once the encoders have agreed for evidence_window ticks (5 baseline time constants)
     detection_age = prog.let(sp.Min(sp.Max(memory.detection_age + 2 * detected - 1, 0),
                                     2 * params.evidence_window), "nd")
-    deviation = per_encoder(lambda encoder: sp.Abs(encoder.observer.d - memory.baseline), memory.encoders)
+    # each observer's injection against the baseline, bound: SymPy would expand its products
+    eta = per_encoder(lambda encoder: prog.let(encoder.observer.d - memory.baseline, "eta"), memory.encoders)
+    deviation = per_encoder(sp.Abs, eta)
     residual_gap = prog.let(sp.Abs(readings.primary.residual) - sp.Abs(readings.backup.residual), "rg")
     injection_gap = prog.let(deviation.primary - deviation.backup, "ig")
     model_gap = prog.let(sp.Abs(primary.observer.d) - sp.Abs(backup.observer.d), "mg")
@@ -157,8 +164,10 @@ def form_residuals(prog: Program, readings: Pair[EncoderReading], memory: JointM
     explained = per_encoder(lambda encoder: prog.let(flag(sp.Abs(encoder.observer.d) <= params.thr_model), "ex"),
                             memory.encoders)
     unknown_torque = prog.let(1 - either(explained.primary, explained.backup), "ut")
+    alike = flag(eta.primary * eta.backup > 0) * flag(sp.Min(deviation.primary, deviation.backup) > params.thr_injection)
+    torque_seen = prog.let(detected * either(memory.torque_seen, alike, unknown_torque), "tq")
     return Residuals(disagreement, detected, detection_age, residual_gap, injection_gap, model_gap, explained,
-                     unknown_torque)
+                     unknown_torque, torque_seen)
 
 
 def isolate(prog: Program, readings: Pair[EncoderReading], residuals: Residuals, memory: JointMemory,
@@ -170,11 +179,17 @@ def isolate(prog: Program, readings: Pair[EncoderReading], residuals: Residuals,
     docstring): a residual or injection gap beyond its threshold while the baseline is fresh,
     or a model gap beyond thr_model: for the active encoder at any time, for the other while |D|
     and the observers' velocity difference are within the linear and velocity ranges, and in
-    both cases only while the other observer's |d| is within thr_model.  Then "this encoder is
-    faulty" needs no unknown torque and "the other one is" needs one; with both beyond it an
-    unknown torque (an actuator fault) reaches both observers, and one encoder's fault can make
-    its observer's |d| the smaller (bench/combined_faults.py run 217: a drifting backup's own
-    friction cancelled part of the fault, and the healthy primary was latched).  And only
+    both cases only until the detection has seen an unknown torque reach both observers
+    (form_residuals).  Before, the smaller |d| is the clean one: "this encoder is faulty" needs
+    no unknown torque, and "the other one is" needs one beyond model error.  After, an unknown
+    torque (an actuator fault) is in both, and one encoder's fault can cancel part of it, so
+    that the faulty observer's |d| is the smaller, then or seconds later, while its reading
+    drifts on (bench/combined_faults.py runs 217 and 250, and 226 with --seed 4: the healthy
+    primary was latched, and with --seed 4 the shoulder ran 1.1 rad off).  But for an encoder
+    whose own reading has not changed for frozen_ticks while the other's moves: no torque
+    explains a still reading of a moving joint (a stuck primary the joint runs away behind, on
+    the UR5 at 2 rad/s, where the healthy backup's model error at that speed moved its injection
+    with the stuck one's).  And only
     while the other encoder's reading shows the joint's motion: every test compares the two
     observers, which takes an actuator fault's acceleration to show in both alike, and a
     reading unchanged for frozen_ticks shows none.  A joint moved by an unknown torque with
@@ -194,14 +209,14 @@ def isolate(prog: Program, readings: Pair[EncoderReading], residuals: Residuals,
     near_feedback = (flag(sp.Abs(residuals.disagreement) < params.linear_range)
                      * flag(sp.Abs(primary.observer.q2 - backup.observer.q2) < params.velocity_range))
 
-    def blame(sign: int, active: sp.Expr, other: EncoderReading, other_explained, hint: str) -> sp.Expr:
+    def blame(sign: int, active: sp.Expr, own: EncoderReading, other: EncoderReading, hint: str) -> sp.Expr:
         fresh_evidence = fresh * either(flag(sign * residuals.residual_gap > params.thr_residual),
                                         flag(sign * residuals.injection_gap > params.thr_injection))
         model_evidence = (either(active, near_feedback) * flag(sign * residuals.model_gap > params.thr_model)
-                          * other_explained)
+                          * either(1 - residuals.torque_seen, own.frozen))
         return prog.let(residuals.detected * (1 - other.frozen) * either(fresh_evidence, model_evidence), hint)
-    blamed = Pair(blame(1, 1 - memory.active, readings.backup, residuals.explained.backup, "bp"),
-                  blame(-1, memory.active, readings.primary, residuals.explained.primary, "bb"))
+    blamed = Pair(blame(1, 1 - memory.active, readings.primary, readings.backup, "bp"),
+                  blame(-1, memory.active, readings.backup, readings.primary, "bb"))
     unisolated = prog.let(ftc_on * residuals.detected * (1 - blamed.primary) * (1 - blamed.backup), "uni")
 
     def verdict(reading: EncoderReading, blamed_now, encoder) -> Verdict:

@@ -109,10 +109,11 @@ class JointMemory:
     baseline: sp.Expr         # the observers' common injection baseline (base)
     detection_age: sp.Expr    # ticks: up one per detected tick, down one per agreeing tick (ndet)
     active: sp.Expr           # 0/1: 1 the backup is the active encoder
+    torque_seen: sp.Expr      # 0/1: this detection has seen an unknown torque reach both observers (tqs)
 
 
 # JointMemory's fields (but encoders) -> the layout's names; EncoderMemory's -> their stems
-JOINT_NAMES = {"z_other": "z_other", "baseline": "base", "detection_age": "ndet", "active": "active"}
+JOINT_NAMES = {"z_other": "z_other", "baseline": "base", "detection_age": "ndet", "active": "active", "torque_seen": "tqs"}
 FRICTION_FIELDS = ("z_other",)     # layout names whose entries are per friction state, not per joint
 OBSERVER_STEMS = ("q1", "q2", "d")
 ENCODER_STEMS = ("cnt", "fail", "yl", "nf")

@@ -326,12 +326,13 @@ def test_the_model_test_blames_an_encoder_only_while_the_others_injection_is_wit
     actuator fault) reaches both observers; one encoder's fault can then make its observer's
     |d| smaller, not larger, and the larger |d| blamed the healthy encoder (bench/combined_faults.py
     run 217, and run 237 with --seed 2).  The active primary is judged at |D| = 1 rad, the
-    inactive backup near the feedback, at 0.1 rad."""
+    inactive backup near the feedback, at 0.1 rad; the baseline is the other observer's d, so
+    only one injection moved from it (two that moved alike hold the test back: the next test)."""
     thr = params.thr_model[ELBOW]
 
     def counts(disagreement, injecting, other_d) -> tuple:
         other = "db" if injecting == "primary" else "dp"
-        crafted = {"ndet": 2 * params.evidence_window, "active": 0,
+        crafted = {"ndet": 2 * params.evidence_window, "active": 0, "base": other_d * thr,
                    "d" + injecting[0]: 2.5 * thr, other: other_d * thr}
         s_next = _one_tick(robot, params, ELBOW, disagreement, crafted)
         return s_next["cntp"], s_next["cntb"]
@@ -341,6 +342,51 @@ def test_the_model_test_blames_an_encoder_only_while_the_others_injection_is_wit
             assert counts(disagreement, injecting, other_d) == blamed
         for other_d in (1.2, -1.2):
             assert counts(disagreement, injecting, other_d) == (0, 0)
+
+
+def test_once_both_injections_moved_alike_the_model_test_blames_only_a_reading_that_shows_no_motion(robot, params):
+    """One tick from a crafted elbow state, long after the detection began (only the model test
+    can blame), the active primary's observer injecting 2.5 thr_model and the backup's 0.2.
+    Once this detection has seen both injections move from the baseline alike (the same sign,
+    both beyond thr_injection) or both beyond thr_model, an unknown torque has reached the
+    joint, and a small |d| no longer clears an encoder: a drifting backup's own signature can
+    cancel the torque (bench/combined_faults.py run 250, and run 226 with --seed 4).  The
+    memory (tqs) then holds the model test back, but for a reading unchanged for frozen_ticks
+    while the other moves, which no torque explains (a stuck primary the joint runs away
+    behind).  The memory is set by such a tick and ends with the detection."""
+    thr, thr_injection = params.thr_model[ELBOW], params.thr_injection[ELBOW]
+
+    def tick(disagreement=1.0, **crafted) -> dict:
+        state = dict({"ndet": 2 * params.evidence_window, "active": 0, "dp": 2.5 * thr, "db": 0.2 * thr}, **crafted)
+        return _one_tick(robot, params, ELBOW, disagreement, state)
+
+    assert tick()["cntp"] == 1 and tick()["tqs"] == 0                 # a clean reference: blamed
+    assert tick(tqs=1)["cntp"] == 0 and tick(tqs=1)["tqs"] == 1       # after a common move: not
+    frozen = dict(nfp=params.frozen_ticks, ylp=CRAFTED_Q[ELBOW])      # the primary unchanged so long
+    assert tick(tqs=1, **frozen)["cntp"] == 1                         # ... unless it shows no motion
+    for dp, db, seen in ((1.5, 1.5, 1), (-1.5, -1.5, 1), (1.5, -1.5, 0), (1.5, 0.5, 0)):
+        assert tick(dp=dp * thr_injection, db=db * thr_injection)["tqs"] == seen
+    assert tick(dp=1.2 * thr, db=-1.2 * thr)["tqs"] == 1              # neither explains the torque
+    assert tick(disagreement=0.0, tqs=1)["tqs"] == 0                  # ends with the detection
+
+
+def test_a_drifting_backup_then_an_actuator_fault_on_its_joint_does_not_run_the_arm_away(robot, params):
+    """Run 226 of `bench/combined_faults.py --seed 4`: the shoulder's backup drifts at
+    -0.183 rad/s from 3.84 s, reported unisolated, and a -9.35 N m actuator fault comes at
+    7.90 s.  Both injections stepped by about -15 rad/s^2 at the fault; then the backup's,
+    its drift's own signature adding, stayed within thr_model while the primary's passed it,
+    and the healthy primary was latched at 8.48 s: the shoulder ran 1.12 rad off on the
+    drifting reading, where without sensor FTC it stays within 5.5 mrad.  The step the two
+    shared now holds the model test back: nothing is latched and the shoulder stays within
+    6.3-6.4 mrad, 1.16-1.19x sensor FTC off's worst (noise seeds 0-3)."""
+    run = _campaign_run("ed7220c.toml", 1, 226)
+    kw = dict(faults=[ActuatorFault(SHOULDER, "abrupt", 7.8986, -9.3491)],
+              sensor_faults=[SensorFault(SHOULDER, "backup", "drift", 3.8406, -0.18258)])
+    for seed in range(4):
+        res, off = _with_and_without_sensor_ftc(robot, params, run, seed, **kw)
+        assert res.isolation_time(SHOULDER, "primary") == np.inf
+        worst = np.abs(res.error[:, SHOULDER]).max()
+        assert worst <= 0.01 and worst <= 1.3 * np.abs(off.error[:, SHOULDER]).max()
 
 
 def test_a_drifting_backup_then_an_actuator_fault_does_not_get_the_healthy_primary_latched(robot, params):

@@ -61,6 +61,7 @@ void ed7220c_ftc_tick_init(const casadi_real* y, const casadi_real* qd, casadi_r
     s[ED7220C_S_NFB + i] = FTC_R(0.0);
     s[ED7220C_S_BASE + i] = FTC_R(0.0);
     s[ED7220C_S_NDET + i] = FTC_R(0.0);
+    s[ED7220C_S_TQS + i] = FTC_R(0.0);
     s[ED7220C_S_CNTP + i] = FTC_R(0.0);
     s[ED7220C_S_CNTB + i] = FTC_R(0.0);
     s[ED7220C_S_FAILP + i] = FTC_R(0.0);

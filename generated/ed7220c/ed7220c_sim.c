@@ -414,11 +414,11 @@ int ed7220c_ftc_tick_batch(casadi_int count, const casadi_real** arg, casadi_rea
   for (k = 0; k < count; ++k) {
     a[0] = arg[0] + k * 10;
     a[1] = arg[1] + k * 15;
-    a[2] = arg[2] + k * 105;
+    a[2] = arg[2] + k * 110;
     a[3] = arg[3] + k * 126;
     a[4] = arg[4] + k * 1;
     r[0] = res[0] + k * 5;
-    r[1] = res[1] + k * 105;
+    r[1] = res[1] + k * 110;
     r[2] = res[2] + k * 70;
     if (ed7220c_ftc_tick(a, r, iw, w, 0)) return 1;
   }

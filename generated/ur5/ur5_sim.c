@@ -396,11 +396,11 @@ int ur5_ftc_tick_batch(casadi_int count, const casadi_real** arg, casadi_real** 
   for (k = 0; k < count; ++k) {
     a[0] = arg[0] + k * 12;
     a[1] = arg[1] + k * 18;
-    a[2] = arg[2] + k * 126;
+    a[2] = arg[2] + k * 132;
     a[3] = arg[3] + k * 149;
     a[4] = arg[4] + k * 1;
     r[0] = res[0] + k * 6;
-    r[1] = res[1] + k * 126;
+    r[1] = res[1] + k * 132;
     r[2] = res[2] + k * 84;
     if (ur5_ftc_tick(a, r, iw, w, 0)) return 1;
   }
