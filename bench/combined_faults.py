@@ -8,17 +8,21 @@ and adds, from numpy's Philox generator on SeedSequence(--seed, spawn_key=(i,)):
     reading, equally often, on either encoder of any joint;
   - an abrupt actuator fault at t2 in [t1 + 0.5, 8] s of 5-60 % of tau_max (random sign) on any
     joint.
+With --actuator-first the same draws swap their onsets: the actuator fault at t1, the sensor
+fault at t2.
 Each run is simulated with the shipped tick (sensor FTC and f_hat on) and with sensor FTC off
 (f_hat on, the primary in the loop), as the campaign's sensor-FTC-off twin.  It prints the runs
 in which FTC latched an encoder that was not faulty, diverged (true error > 0.5 rad) where sensor
-FTC off did not, or left the actuator-faulted joint's RMS error from t2 on more than twice the
-one without sensor FTC; then the counts and the ratio's percentiles.
+FTC off did not, or left the actuator-faulted joint's RMS error from the actuator fault on more
+than twice the one without sensor FTC; then the counts and the ratio's percentiles.
 
     .venv/bin/python bench/combined_faults.py [--runs 200] [--seed 1] [--campaign campaigns/ed7220c.toml]
+                                              [--actuator-first]
 """
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +35,7 @@ from ftc_core.simulate import simulate_ftc
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def faults(i: int, seed: int, n: int, tau_max: np.ndarray):
+def faults(i: int, seed: int, n: int, tau_max: np.ndarray, actuator_first: bool = False):
     rng = np.random.Generator(np.random.Philox(np.random.SeedSequence(seed, spawn_key=(i,))))
     joint, encoder = int(rng.integers(n)), ("primary", "backup")[rng.integers(2)]
     t1 = rng.uniform(1.5, 4.0)
@@ -42,6 +46,8 @@ def faults(i: int, seed: int, n: int, tau_max: np.ndarray):
     j = int(rng.integers(n))
     actuator = ActuatorFault(j, "abrupt", rng.uniform(t1 + 0.5, 8.0),
                              float(rng.choice([-1, 1]) * rng.uniform(0.05, 0.6) * tau_max[j]))
+    if actuator_first:
+        sensor, actuator = replace(sensor, t0=actuator.t0), replace(actuator, t0=sensor.t0)
     return sensor, actuator
 
 
@@ -50,6 +56,7 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=200)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--campaign", default=str(ROOT / "campaigns" / "ed7220c.toml"))
+    ap.add_argument("--actuator-first", action="store_true", help="the actuator fault first, then the sensor fault")
     args = ap.parse_args()
     c = spec.load(args.campaign)
     robot = execute.robot_for(c)
@@ -59,7 +66,7 @@ def main() -> None:
     ratios = []
     for i in range(args.runs):
         run = draw.draw(c, c.seed, i)
-        sensor, actuator = faults(i, args.seed, robot.n, tau_max)
+        sensor, actuator = faults(i, args.seed, robot.n, tau_max, args.actuator_first)
         scale = run.mass_scale + run.inertia_scale + run.friction_scale
         kw = dict(faults=[actuator], sensor_faults=[sensor], q_quantum=c.q_quantum, noise_std=c.noise_std,
                   seed=run.noise_seed, dt=c.dt, friction=c.friction,
@@ -82,7 +89,8 @@ def main() -> None:
                   f"{'; diverged only with FTC' if runaway[0] and not runaway[1] else ''}")
     r = np.array(ratios)
     finite = r[np.isfinite(r)]             # a run whose state blew up either way has no ratio
-    print(f"{args.runs} runs ({Path(args.campaign).name}, seed {args.seed}): a healthy encoder latched in {latched}, "
+    order = ", actuator fault first" if args.actuator_first else ""
+    print(f"{args.runs} runs ({Path(args.campaign).name}, seed {args.seed}{order}): a healthy encoder latched in {latched}, "
           f"diverged only with FTC {diverged}, actuator-faulted joint's RMS after the fault more than 2x sensor FTC "
           f"off's in {worse}; ratio FTC / off p50 {np.median(finite):.3g}, p90 {np.percentile(finite, 90):.3g} "
           f"(over the {finite.size} runs that stayed finite)")
