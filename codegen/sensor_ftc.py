@@ -189,10 +189,9 @@ def isolate(prog: Program, readings: Pair[EncoderReading], residuals: Residuals,
     whose own reading has not changed for frozen_ticks while the other's moves: no torque
     explains a still reading of a moving joint (a stuck primary the joint runs away behind, on
     the UR5 at 2 rad/s, where the healthy backup's model error at that speed moved its injection
-    with the stuck one's).  And only
-    while the other encoder's reading shows the joint's motion: every test compares the two
-    observers, which takes an actuator fault's acceleration to show in both alike, and a
-    reading unchanged for frozen_ticks shows none.  A joint moved by an unknown torque with
+    with the stuck one's).  And every test blames only while the other encoder's reading shows
+    the joint's motion: every test compares the two observers, which takes an actuator fault's
+    acceleration to show in both alike, and a reading unchanged for frozen_ticks shows none.  A joint moved by an unknown torque with
     that encoder stuck then reads as a still joint whose other reading moved, so nothing blames
     the moving one: the detection is unisolated (bench/combined_faults.py: a stuck reading on a
     hold, then an actuator fault, latched the healthy encoder in 12 of 300 runs).  Suspect
