@@ -29,9 +29,9 @@ draws the decision as a state diagram).  Per joint, in codegen/sensor_ftc.py:
      fault of the moving one).  Blamed for `persistence` consecutive ticks (or invalid) ->
      latched failed, and the other encoder feeds back.  A detection that blames neither is
      `unisolated`: the active encoder keeps feeding back (what the loop does without sensor
-     FTC), no encoder is latched on it and the adaptive estimates hold unless neither observer
-     explains the torque (run_law); the application reacts (a controlled stop, then torque
-     off: docs/sensor_ftc.md);
+     FTC), no encoder is latched on it and the adaptive estimates hold unless the detection
+     has seen an unknown torque (run_law); the application reacts (a controlled stop, then
+     torque off: docs/sensor_ftc.md);
   4. observe: each observer's correction (none from a suspect reading) and estimate now;
   5. select_feedback: the active encoder's observer, coasting on the model while its reading
      is held back; the other encoder feeds back only once the active one is latched.
@@ -169,11 +169,12 @@ def run_law(prog: Program, model: RigidBodyModel, inputs: TickInputs, states: li
     """The law of control_laws.py at the feedback; gives its torque, state after dt and M.
 
     The adaptive estimates hold while a disagreement is unexplained, since the feedback may be
-    wrong, unless neither observer explains the torque (both |d| beyond thr_model): an unknown
-    torque, an actuator fault, then reaches the joint whichever encoder is faulty, and they
-    adapt to it as they do without sensor FTC (bench/combined_faults.py: a backup fault, then an
-    actuator fault on its joint, left 27 of 300 runs above twice the loop without sensor FTC's
-    error while they held; 8 now).  f_hat also holds once the feeding reading has not changed
+    wrong, unless the detection has seen an unknown torque reach both observers (the memory of
+    form_residuals: both |d| beyond thr_model, or both d moved from the baseline alike): an
+    actuator fault then reaches the joint whichever encoder is faulty, and they adapt to it as
+    they do without sensor FTC (bench/combined_faults.py: a backup fault, then an actuator fault
+    on its joint, left 27 of 300 runs above twice the loop without sensor FTC's error while
+    they held; 8 with the gate on both |d| beyond thr_model alone, 5 on the memory).  f_hat also holds once the feeding reading has not changed
     for frozen_ticks: a reading stuck at rest is off the truth by up to half a count plus its
     noise, a constant error that would wind f_hat up until the joint breaks away with the stuck
     reading still in the loop; a reading that moves keeps f_hat adapting, so actuator faults are
@@ -189,7 +190,7 @@ def run_law(prog: Program, model: RigidBodyModel, inputs: TickInputs, states: li
     n = len(sensing)
     q_fb = sp.Matrix([joint.feedback.q for joint in sensing])
     inside = [flag(sp.Abs(q_fb[i] - inputs.ref[i]) <= params[i].adapt_deadzone) for i in range(n)]
-    adapt_gate = sp.Matrix([either(1 - joint.isolation.unisolated, joint.residuals.unknown_torque) * (1 - frozen[i])
+    adapt_gate = sp.Matrix([either(1 - joint.isolation.unisolated, joint.residuals.torque_seen) * (1 - frozen[i])
                             for i, joint in enumerate(sensing)])
     v_fb = sp.Matrix([joint.feedback.v for joint in sensing])
     # bound once: inline, SymPy rewrites |v (1 - frozen)| and the like at every use (+30 ops)

@@ -426,6 +426,24 @@ def test_f_hat_adapts_while_unisolated_once_neither_observer_explains_the_torque
         assert after <= 1.25 * without
 
 
+def test_f_hat_adapts_while_unisolated_once_both_injections_moved_alike(robot, params):
+    """Run 200 of `bench/combined_faults.py --seed 2`: the elbow's backup drifts at
+    -0.088 rad/s from 3.05 s, reported unisolated, and a +3.41 N m actuator fault comes at
+    5.09 s.  Its acceleration stays within thr_model in the healthy primary's observer, so the
+    gate on both |d| beyond thr_model kept f_hat holding: 4.3-4.6 mrad RMS after the fault,
+    5.9-6.2x the loop without sensor FTC.  Both injections moved from the baseline alike, so
+    the detection's memory of an unknown torque now lets f_hat adapt: 0.95-0.99 mrad,
+    1.30-1.35x (noise seeds 0-3).  Nothing is latched."""
+    run = _campaign_run("ed7220c.toml", 1, 200)
+    actuator = ActuatorFault(ELBOW, "abrupt", 5.0881, 3.413)
+    kw = dict(faults=[actuator], sensor_faults=[SensorFault(ELBOW, "backup", "drift", 3.0487, -0.0877)])
+    for seed in range(4):
+        res, off = _with_and_without_sensor_ftc(robot, params, run, seed, **kw)
+        assert res.isolation_time(ELBOW, "primary") == res.isolation_time(ELBOW, "backup") == np.inf
+        after, without = (r.rms_error(actuator.t0, 10.0)[ELBOW] for r in (res, off))
+        assert after <= 1.5 * without
+
+
 def test_the_detection_age_falls_back_only_while_the_encoders_agree(robot, params):
     """One tick from a crafted elbow state, the primary's observer injecting 1.5 thr_injection
     beyond the baseline (below thr_model, so only the injection test can blame).  The detection's
