@@ -408,40 +408,32 @@ def test_a_drifting_backup_then_an_actuator_fault_does_not_get_the_healthy_prima
         assert worst <= 0.01 and worst <= 1.3 * np.abs(off.error[:, WAIST]).max()
 
 
-def test_f_hat_adapts_while_unisolated_once_neither_observer_explains_the_torque(robot, params):
-    """Run 208 of `bench/combined_faults.py`: the shoulder's backup drifts at -0.067 rad/s from
-    2.47 s, reported unisolated, and a +18.6 N m actuator fault comes at 4.87 s.  f_hat used to
-    hold while the detection was unisolated, since the feedback may be wrong, so the fault
-    went uncompensated: 8.6-8.7 mrad RMS after it, 6.1-6.2x the loop without sensor FTC.  Both
-    observers now inject beyond thr_model, so an unknown torque reaches the joint, whichever
-    encoder is faulty, and f_hat adapts to it as it does without sensor FTC: 1.59-1.60 mrad,
-    1.13-1.15x (noise seeds 0-3).  Nothing is latched."""
-    run = _campaign_run("ed7220c.toml", 1, 208)
-    actuator = ActuatorFault(SHOULDER, "abrupt", 4.8746, 18.643)
-    kw = dict(faults=[actuator], sensor_faults=[SensorFault(SHOULDER, "backup", "drift", 2.4712, -0.067198)])
+@pytest.mark.parametrize("index, joint, actuator, sensor, bound", [
+    (208, SHOULDER, (4.8746, 18.643), (2.4712, -0.067198), 1.25),
+    (200, ELBOW, (5.0881, 3.413), (3.0487, -0.0877), 1.5),
+], ids=["neither_observer_explains_the_torque", "both_injections_moved_alike"])
+def test_f_hat_adapts_while_unisolated_once_the_detection_has_seen_an_unknown_torque(robot, params, index, joint,
+                                                                                     actuator, sensor, bound):
+    """A backup drifts, reported unisolated, then an actuator fault comes on its joint.  f_hat
+    used to hold while the detection was unisolated, since the feedback may be wrong, so the
+    fault went uncompensated.  Once the detection has seen an unknown torque reach both
+    observers, it reaches the joint whichever encoder is faulty, and f_hat adapts to it as it
+    does without sensor FTC (noise seeds 0-3; nothing is latched):
+      - run 208 of `bench/combined_faults.py`: the shoulder's backup at -0.067 rad/s from
+        2.47 s, +18.6 N m at 4.87 s.  Both |d| go beyond thr_model.  8.6-8.7 mrad RMS after
+        the fault, 6.1-6.2x the loop without sensor FTC, became 1.59-1.60 mrad, 1.13-1.15x;
+      - run 200 of `--seed 2`: the elbow's backup at -0.088 rad/s from 3.05 s, +3.41 N m at
+        5.09 s, whose acceleration stays within thr_model in the healthy primary's observer;
+        both injections moved from the baseline alike.  4.3-4.6 mrad, 5.9-6.2x, became
+        0.95-0.99 mrad, 1.30-1.35x."""
+    run = _campaign_run("ed7220c.toml", 1, index)
+    fault = ActuatorFault(joint, "abrupt", *actuator)
+    kw = dict(faults=[fault], sensor_faults=[SensorFault(joint, "backup", "drift", *sensor)])
     for seed in range(4):
         res, off = _with_and_without_sensor_ftc(robot, params, run, seed, **kw)
-        assert res.isolation_time(SHOULDER, "primary") == res.isolation_time(SHOULDER, "backup") == np.inf
-        after, without = (r.rms_error(actuator.t0, 10.0)[SHOULDER] for r in (res, off))
-        assert after <= 1.25 * without
-
-
-def test_f_hat_adapts_while_unisolated_once_both_injections_moved_alike(robot, params):
-    """Run 200 of `bench/combined_faults.py --seed 2`: the elbow's backup drifts at
-    -0.088 rad/s from 3.05 s, reported unisolated, and a +3.41 N m actuator fault comes at
-    5.09 s.  Its acceleration stays within thr_model in the healthy primary's observer, so the
-    gate on both |d| beyond thr_model kept f_hat holding: 4.3-4.6 mrad RMS after the fault,
-    5.9-6.2x the loop without sensor FTC.  Both injections moved from the baseline alike, so
-    the detection's memory of an unknown torque now lets f_hat adapt: 0.95-0.99 mrad,
-    1.30-1.35x (noise seeds 0-3).  Nothing is latched."""
-    run = _campaign_run("ed7220c.toml", 1, 200)
-    actuator = ActuatorFault(ELBOW, "abrupt", 5.0881, 3.413)
-    kw = dict(faults=[actuator], sensor_faults=[SensorFault(ELBOW, "backup", "drift", 3.0487, -0.0877)])
-    for seed in range(4):
-        res, off = _with_and_without_sensor_ftc(robot, params, run, seed, **kw)
-        assert res.isolation_time(ELBOW, "primary") == res.isolation_time(ELBOW, "backup") == np.inf
-        after, without = (r.rms_error(actuator.t0, 10.0)[ELBOW] for r in (res, off))
-        assert after <= 1.5 * without
+        assert res.isolation_time(joint, "primary") == res.isolation_time(joint, "backup") == np.inf
+        after, without = (r.rms_error(fault.t0, 10.0)[joint] for r in (res, off))
+        assert after <= bound * without
 
 
 def test_the_detection_age_falls_back_only_while_the_encoders_agree(robot, params):
