@@ -45,34 +45,32 @@ FUNCTIONS = {  # short name: (C parameters, doc)
 }
 
 
-def _initial(where: str, name: str, initial, per_joint: bool):
+def _initial(where: str, name: str, initial):
     if isinstance(initial, str):
-        if initial not in INITIAL_SOURCES or not per_joint:
-            allowed = ", ".join(INITIAL_SOURCES) if per_joint else "a number (a scalar entry)"
-            raise ValueError(f"{where}: state entry {name!r}: initial {initial!r} is not {allowed} or a number")
+        if initial not in INITIAL_SOURCES:
+            raise ValueError(f"{where}: state entry {name!r}: initial {initial!r} is not "
+                             f"{', '.join(INITIAL_SOURCES)} or a number")
         return initial
     if isinstance(initial, bool) or not isinstance(initial, (int, float)) or not math.isfinite(initial):
         raise ValueError(f"{where}: state entry {name!r}: initial {initial!r} is not a finite number")
     return float(initial)
 
 
-def layout(where: str, rows, n: int, scalars=(), sizes: dict | None = None) -> list[dict]:
-    """The entries of a state declared as (name, unit, initial) rows: `rows` n values each
-    (`sizes`: a row's own size, e.g. one per friction state), then `scalars` one value each;
-    `where` names the declaration in errors.  A scalar entry says so ("scalar": true)."""
+def layout(where: str, rows, n: int, sizes: dict | None = None) -> list[dict]:
+    """The entries of a state declared as (name, unit, initial) rows, n values each (`sizes`: a
+    row's own size, e.g. one per friction state); `where` names the declaration in errors."""
     out, offset, seen = [], 0, set()
     sizes = sizes or {}
-    for group, scalar in ((rows, False), (scalars, True)):
-        for name, unit, initial in group:
-            if name in seen:
-                raise ValueError(f"{where}: state entry {name!r} declared twice")
-            seen.add(name)
-            size = 1 if scalar else sizes.get(name, n)
-            if not scalar and size != n and isinstance(initial, str):
-                raise ValueError(f"{where}: state entry {name!r}: initial {initial!r} needs one value per joint")
-            out.append({"name": name, "offset": offset, "size": size, "unit": unit,
-                        "initial": _initial(where, name, initial, not scalar)} | ({"scalar": True} if scalar else {}))
-            offset += size
+    for name, unit, initial in rows:
+        if name in seen:
+            raise ValueError(f"{where}: state entry {name!r} declared twice")
+        seen.add(name)
+        size = sizes.get(name, n)
+        if size != n and isinstance(initial, str):
+            raise ValueError(f"{where}: state entry {name!r}: initial {initial!r} needs one value per joint")
+        out.append({"name": name, "offset": offset, "size": size, "unit": unit,
+                    "initial": _initial(where, name, initial)})
+        offset += size
     return out
 
 
@@ -96,7 +94,7 @@ def _note(initial) -> str:
 def _other_rows(prefix: str, array: str, macro: str, entries: list[dict], n: int, nz: int) -> list[str]:
     """The rows of nz values (one per friction state) when nz != n: a loop of their own."""
     up = prefix.upper()
-    rows = [e for e in entries if not e.get("scalar") and e["size"] != n]
+    rows = [e for e in entries if e["size"] != n]
     if any(e["size"] != nz for e in rows):
         raise ValueError(f"{prefix}: a state row of {rows[0]['size']} values is neither NQ ({n}) nor NZ ({nz})")
     if not rows:
@@ -135,9 +133,8 @@ def _tick(prefix: str, n: int, nz: int, entries: list[dict], law: list[dict]) ->
              "  casadi_int i;",
              f"  for (i = 0; i < {up}_NQ; ++i) {{"]
     lines += [f"    s[{up}_S_{e['name'].upper()} + i] = {_value(prefix, e['initial'])};{_note(e['initial'])}"
-              for e in own if e["size"] == n and not e.get("scalar")]
+              for e in own if e["size"] == n]
     lines += ["  }"] + _other_rows(prefix, "s", "S", own, n, nz)
-    lines += [f"  s[{up}_S_{e['name'].upper()}] = {_value(prefix, e['initial'])};" for e in own if e.get("scalar")]
     lines += [f"  {prefix}_controller_init(s + {up}_S_{law[0]['name'].upper()});  "
               f"/* the law's state [{', '.join(e['name'] for e in law)}] */", "}", ""]
     return lines

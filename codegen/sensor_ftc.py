@@ -40,7 +40,6 @@ class Residuals:
     residual_gap: sp.Expr     # |R_p| - |R_b|
     injection_gap: sp.Expr    # |d_p - baseline| - |d_b - baseline|
     model_gap: sp.Expr        # |d_p| - |d_b|
-    explained: Pair           # per observer 0/1: its |d| within thr_model (the torque explained)
     unknown_torque: sp.Expr   # 0/1: neither explains it: an unknown torque reaches the joint
     torque_seen: sp.Expr      # 0/1: this detection has seen an unknown torque reach both observers (tqs)
 
@@ -132,7 +131,7 @@ def validate(prog: Program, joint, readings: Pair, memory: JointMemory, params: 
 def form_residuals(prog: Program, readings: Pair[EncoderReading], memory: JointMemory, params: JointParams) -> Residuals:
     """Stage 2, the residuals: takes the validated readings; gives D, the detection, the gaps
     between the encoders' residuals, injections against the baseline, and injections, whether
-    each observer explains the torque (its |d| within thr_model), and whether this detection
+    neither observer explains the torque (neither |d| within thr_model), and whether this detection
     has seen an unknown torque reach both observers: at some tick neither explained it, or both
     injections had moved from the baseline the same way, each by more than thr_injection (the
     step an actuator fault gives both, where one encoder's fault moves one).  That memory lasts
@@ -166,8 +165,8 @@ def form_residuals(prog: Program, readings: Pair[EncoderReading], memory: JointM
     unknown_torque = prog.let(1 - either(explained.primary, explained.backup), "ut")
     alike = flag(eta.primary * eta.backup > 0) * flag(sp.Min(deviation.primary, deviation.backup) > params.thr_injection)
     torque_seen = prog.let(detected * either(memory.torque_seen, alike, unknown_torque), "tq")
-    return Residuals(disagreement, detected, detection_age, residual_gap, injection_gap, model_gap, explained,
-                     unknown_torque, torque_seen)
+    return Residuals(disagreement, detected, detection_age, residual_gap, injection_gap, model_gap, unknown_torque,
+                     torque_seen)
 
 
 def isolate(prog: Program, readings: Pair[EncoderReading], residuals: Residuals, memory: JointMemory,
@@ -191,9 +190,9 @@ def isolate(prog: Program, readings: Pair[EncoderReading], residuals: Residuals,
     the UR5 at 2 rad/s, where the healthy backup's model error at that speed moved its injection
     with the stuck one's).  And every test blames only while the other encoder's reading shows
     the joint's motion: every test compares the two observers, which takes an actuator fault's
-    acceleration to show in both alike, and a reading unchanged for frozen_ticks shows none.  A joint moved by an unknown torque with
-    that encoder stuck then reads as a still joint whose other reading moved, so nothing blames
-    the moving one: the detection is unisolated (bench/combined_faults.py: a stuck reading on a
+    acceleration to show in both alike, and a reading unchanged for frozen_ticks shows none.  A
+    joint moved by an unknown torque with that encoder stuck then reads as a still joint whose
+    other reading moved, so nothing blames the moving one: the detection is unisolated (bench/combined_faults.py: a stuck reading on a
     hold, then an actuator fault, latched the healthy encoder in 12 of 300 runs).  Suspect
     (blamed or invalid) for `persistence` consecutive ticks -> latched failed."""
     ftc_on = params.sensor_ftc

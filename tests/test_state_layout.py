@@ -139,8 +139,6 @@ def test_declaration_errors_name_the_declaration_and_the_entry():
         c_init.layout("here", [("a", "rad", 0), ("a", "rad", 0)], 2)
     with pytest.raises(ValueError, match=r"^here: state entry 'b': initial 'reading' is not primary, backup, "):
         c_init.layout("here", [("b", "rad", "reading")], 2)
-    with pytest.raises(ValueError, match=r"^here: state entry 't': initial 'primary' is not a number"):
-        c_init.layout("here", [], 2, [("t", "s", "primary")])
     with pytest.raises(ValueError, match=r"^here: state entry 'c': initial nan is not a finite number$"):
         c_init.layout("here", [("c", "rad", float("nan"))], 2)
 
