@@ -29,7 +29,7 @@ import casadi as ca
 import sympy as sp
 from sympy.functions.elementary.piecewise import ExprCondPair
 
-from . import c_init, c_math, c_sim
+from . import c_init, c_math, c_schedule, c_sim
 from .program import Call, Program
 from .progress import Progress, stage
 
@@ -374,7 +374,7 @@ def write_c(out_dir: Path, prefix: str, programs: list[Program], meta: dict, pro
             else:
                 headers.append((f.name(), h_code))
             code = link_calls(c_code, shared_names - {f.name()})
-            code = c_math.portable(hoist_io(select_min_max(code)))
+            code = c_math.portable(c_schedule.schedule(hoist_io(select_min_max(code))))
             files[source_name(f)] = banner + c_math.prelude(prefix, code) + code
     files[f"{prefix}.h"] = banner + _header(prefix, joined_header(headers), meta, functions)
     files[f"{prefix}_sim.c"] = banner + c_sim.source(prefix, functions)

@@ -219,7 +219,7 @@ def panda(tmp_path_factory) -> Path:
 
 def test_the_panda_generates_within_400_kib_of_c(panda):
     """Issue 13's size target for a 7-DoF arm: at most 400 KiB of C and headers (measured
-    394.1 KiB; the generated text is the same on every machine for one CasADi and SymPy).
+    392.9 KiB; the generated text is the same on every machine for one CasADi and SymPy).
     bench/panda.py measures its time, compile and instruction counts."""
     files = sorted(panda.glob("*.[ch]"))
     assert len(files) > 10
