@@ -33,6 +33,7 @@ import sympy as sp
 
 from . import c_init
 from .friction import joint_states, naming, state_count
+from .exp_polynomial import polynomial_exp
 from .dynamics import RigidBodyModel, mass_symbols, trig_assignments
 from .program import Program
 
@@ -225,7 +226,8 @@ def control_law(prog: Program, model: RigidBodyModel, q, v, ref, xc, g: Gains, d
     f_model, z_next = [], []
     name = naming(prog, stribeck="g", rate_coefficient="a", rate="zd", force="fh")
     for i, (joint, zi) in enumerate(zip(joints, joint_states(z_hat, joints))):
-        terms = joint.friction.at(v[i] if friction_velocity is None else friction_velocity[i], zi, name)
+        terms = joint.friction.at(v[i] if friction_velocity is None else friction_velocity[i], zi, name,
+                                  exp=polynomial_exp)
         f_model.append(terms.force)
         z_next.extend(terms.implicit_update(dt))
     friction_model = sp.Matrix(f_model)

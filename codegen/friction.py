@@ -16,7 +16,9 @@ registered in MODELS.  It declares
     at(v, z)     its symbolic terms at joint velocity v and states z: `rate` (z'), `force`
                  (the joint-side torque opposing motion), `update(h)` (z after h with v
                  frozen, exact: the plant's and the law's step), `implicit_update(h)` (a
-                 cheaper stable step with the same fixed point: the observers')
+                 cheaper stable step with the same fixed point: the observers'); the
+                 controllers pass exp=, e^x for x <= 0 without a libm call
+                 (codegen/exp_polynomial.py), which a model that needs e^x uses
     energy(z)    the energy its states store (the power balance's)
     steady_force(v)  the force once z sits at its fixed point for velocity v
     urdf_dynamics()  its viscous and Coulomb levels, for URDF's <dynamics damping friction>
@@ -103,7 +105,9 @@ class FrictionModel:
     def values(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
-    def at(self, v, z: tuple, name: Namer = _inline):
+    def at(self, v, z: tuple, name: Namer = _inline, exp: Callable | None = None):
+        """The model's terms at velocity v and states z; exp: e^x for x <= 0 where the model
+        needs it (None: SymPy's, libm's in C; the controllers pass exp_polynomial's)."""
         raise NotImplementedError
 
     def energy(self, z: tuple):
@@ -122,9 +126,9 @@ def _exact(value):
 class _LuGreTerms:
     """LuGre's terms at one joint velocity v and bristle state z (each named on first use)."""
 
-    def __init__(self, model: "LuGre", v, z: tuple, name: Namer):
+    def __init__(self, model: "LuGre", v, z: tuple, name: Namer, exp: Callable | None = None):
         (self.z,) = z
-        self.model, self.v, self.name = model, v, name
+        self.model, self.v, self.name, self.exp = model, v, name, exp
 
     @cached_property
     def stribeck(self):
@@ -135,7 +139,7 @@ class _LuGreTerms:
         fc, fs, vs, delta = _exact(p.fc), _exact(p.fs), _exact(p.vs), _exact(p.stribeck_exponent)
         ratio = self.v / vs
         shape = ratio**2 if delta == 2 else sp.Abs(ratio) ** delta
-        return self.name(fc + (fs - fc) * sp.exp(-shape), "stribeck")
+        return self.name(fc + (fs - fc) * (self.exp or sp.exp)(-shape), "stribeck")
 
     @cached_property
     def rate_coefficient(self):
@@ -213,8 +217,8 @@ class LuGre(FrictionModel):
     def urdf_dynamics(self) -> tuple[float, float]:
         return self.sigma2, self.fc
 
-    def at(self, v, z: tuple, name: Namer = _inline) -> _LuGreTerms:
-        return _LuGreTerms(self, v, z, name)
+    def at(self, v, z: tuple, name: Namer = _inline, exp: Callable | None = None) -> _LuGreTerms:
+        return _LuGreTerms(self, v, z, name, exp)
 
     def energy(self, z: tuple):
         """The bristle spring's 1/2 sigma0 z^2."""

@@ -48,6 +48,7 @@ from dataclasses import dataclass, fields, replace
 
 import sympy as sp
 
+from .exp_polynomial import polynomial_exp
 from .friction import naming, state_count, state_offsets
 from . import observers
 from . import c_init
@@ -241,7 +242,8 @@ def _other_friction(prog, friction, v_other, z_other, dt):
     stiction at rest and slides it in motion as the plant does.  Returns (F, z after dt); z
     advances by the model's implicit update, as the law's does (stable, with the exact steady
     state)."""
-    terms = friction.at(v_other, z_other, naming(prog, stribeck="go", rate_coefficient="ao", rate="zdo", force="fo"))
+    terms = friction.at(v_other, z_other, naming(prog, stribeck="go", rate_coefficient="ao", rate="zdo", force="fo"),
+                        exp=polynomial_exp)
     return terms.force, terms.implicit_update(dt)
 
 

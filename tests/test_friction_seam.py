@@ -64,7 +64,7 @@ class SmoothCoulomb(friction.FrictionModel):
     def urdf_dynamics(self):
         return self.viscous, self.fc
 
-    def at(self, v, z, name=lambda expr, role: expr):
+    def at(self, v, z, name=lambda expr, role: expr, exp=None):     # no e^x to take
         assert z == ()
         return _SmoothCoulombTerms(self, v, name)
 
