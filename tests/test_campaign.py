@@ -581,9 +581,13 @@ SAMPLE_RTOL = 0.55
 
 def test_the_committed_summary_is_what_the_code_gives(robot):
     """Re-simulate the committed summary's sample runs: same draws and alarms, and tracking
-    RMS within SAMPLE_RTOL.  A closed loop with quantised encoders moves with libm's last bits:
-    with glibc's FMA/AVX2 paths off the sample's RMS errors (0.05-0.3 mrad, near the encoders'
-    count) moved by up to 27 % (rms_before) and 24 % (rms_after); the tolerance is twice that."""
+    RMS within SAMPLE_RTOL of it plus one encoder count.  A closed loop with quantised encoders
+    moves with libm's last bits: with glibc's FMA/AVX2 paths off the sample's RMS errors
+    (0.05-0.3 mrad, near the encoders' count) moved by up to 27 % (rms_before) and 24 %
+    (rms_after), so the relative tolerance is twice that.  Over the first 80 runs, though, a
+    sub-count RMS moved by up to 0.30 mrad (up to 2x), on the build with libm's exp in the
+    controllers as on the one without: count flips, which a relative tolerance cannot bound,
+    so one count (0.36 mrad) is allowed on top."""
     from ftc_core.campaign.summary import SAMPLE_RUNS, sample
 
     summary = json.loads(COMMITTED.read_text())
@@ -595,7 +599,7 @@ def test_the_committed_summary_is_what_the_code_gives(robot):
         assert {k: v for k, v in old.items() if k not in floats} == {k: v for k, v in new.items() if k not in floats}, \
             f"run {old['run']} differs from campaigns/ed7220c.summary.json: run `make campaign`"
         for k in floats:
-            assert np.allclose(np.array(new[k], float), np.array(old[k], float), rtol=SAMPLE_RTOL, atol=1e-9,
+            assert np.allclose(np.array(new[k], float), np.array(old[k], float), rtol=SAMPLE_RTOL, atol=c.q_quantum,
                                equal_nan=True), (old["run"], k)
 
 
