@@ -585,9 +585,9 @@ def test_the_committed_summary_is_what_the_code_gives(robot):
     moves with libm's last bits: with glibc's FMA/AVX2 paths off the sample's RMS errors
     (0.05-0.3 mrad, near the encoders' count) moved by up to 27 % (rms_before) and 24 %
     (rms_after), so the relative tolerance is twice that.  Over the first 80 runs, though, a
-    sub-count RMS moved by up to 0.30 mrad (up to 2x), on the build with libm's exp in the
-    controllers as on the one without: count flips, which a relative tolerance cannot bound,
-    so one count (0.36 mrad) is allowed on top."""
+    sub-count RMS moved by up to 0.30 mrad (up to 199 % of its value), on the build with libm's
+    exp in the controllers as on the one without: count flips, which a relative tolerance
+    cannot bound, so one count (0.36 mrad) is allowed on top."""
     from ftc_core.campaign.summary import SAMPLE_RUNS, sample
 
     summary = json.loads(COMMITTED.read_text())
