@@ -66,7 +66,9 @@ def _single_assignment(lines: list[str]) -> list[_Statement]:
     for line in lines:
         match = _ASSIGN.match(line)
         defines = match is not None
-        text = match.group(2) if defines else _STORE.match(line).group(1) + "a" + _STORE.match(line).group(2)
+        if not defines:
+            store = _STORE.match(line)
+        text = match.group(2) if defines else store.group(1) + "a" + store.group(2)
         operands = []
 
         def operand(name: re.Match) -> str:

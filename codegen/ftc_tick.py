@@ -59,8 +59,8 @@ from .dynamics import RigidBodyModel, bias, ldl_factor, ldl_substitute
 from .observers import ObserverState
 from .program import Program
 from .sensor_ftc import JointSensing, sense
-from .tick_state import (FRICTION_FIELDS, TICK_FLAG_PARAMS, TICK_JOINT_PARAMS, EncoderMemory, JointMemory, JointParams, Pair,
-                         joint_memory, joint_params, law_state, pack_state, per_encoder)
+from .tick_state import (FRICTION_FIELDS, TICK_FLAG_PARAMS, TICK_JOINT_PARAMS, EncoderMemory, JointMemory,
+                         JointParams, Pair, joint_memory, joint_params, law_state, pack_state, per_encoder)
 
 # The tick's state, (name, unit, initial: codegen/c_init.py): n values each (z_other: one per
 # friction state, FRICTION_ROWS).  It keeps no clock: the application counts its own ticks, and
@@ -174,17 +174,17 @@ def run_law(prog: Program, model: RigidBodyModel, inputs: TickInputs, states: li
     form_residuals: both |d| beyond thr_model, or both d moved from the baseline alike): an
     actuator fault then reaches the joint whichever encoder is faulty, and they adapt to it as
     they do without sensor FTC (bench/combined_faults.py: a backup fault, then an actuator fault
-    on its joint, left 27 of 300 runs above twice the loop without sensor FTC's error while
-    they held; 8 with the gate on both |d| beyond thr_model alone, 5 on the memory).  f_hat also holds once the feeding reading has not changed
-    for frozen_ticks: a reading stuck at rest is off the truth by up to half a count plus its
-    noise, a constant error that would wind f_hat up until the joint breaks away with the stuck
-    reading still in the loop; a reading that moves keeps f_hat adapting, so actuator faults are
-    compensated down to the fault-free error.  While the feeding reading is unchanged so long,
-    the friction model also takes the joint at rest (velocity 0: the bristles hold their
-    deflection): the reading says it moved less than a count in frozen_ticks, and the friction
-    at the observer's small velocity estimate only pushed a joint whose reading had stuck, the
-    way the stuck reading never shows (an elbow stuck at rest slid away at 0.015 rad/s, 7 rad in
-    8 s).
+    on its joint, left 27 of 300 runs above twice the loop without sensor FTC's error while they
+    held; 8 with the gate on both |d| beyond thr_model alone, 5 on the memory).  f_hat also holds
+    once the feeding reading has not changed for frozen_ticks: a reading stuck at rest is off
+    the truth by up to half a count plus its noise, a constant error that would wind f_hat up
+    until the joint breaks away with the stuck reading still in the loop; a reading that moves
+    keeps f_hat adapting, so actuator faults are compensated down to the fault-free error.  While
+    the feeding reading is unchanged so long, the friction model also takes the joint at rest
+    (velocity 0: the bristles hold their deflection): the reading says it moved less than a
+    count in frozen_ticks, and the friction at the observer's small velocity estimate only
+    pushed a joint whose reading had stuck, the way the stuck reading never shows (an elbow
+    stuck at rest slid away at 0.015 rad/s, 7 rad in 8 s).
     rho_hat holds inside the dead zone |q_fb - q_d| <= adapt_deadzone, an error the encoder
     cannot resolve, where noise would trade it against f_hat (Peterson and Narendra's
     bounded-error adaptation)."""

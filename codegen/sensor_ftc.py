@@ -163,7 +163,8 @@ def form_residuals(prog: Program, readings: Pair[EncoderReading], memory: JointM
     explained = per_encoder(lambda encoder: prog.let(flag(sp.Abs(encoder.observer.d) <= params.thr_model), "ex"),
                             memory.encoders)
     unknown_torque = prog.let(1 - either(explained.primary, explained.backup), "ut")
-    alike = flag(eta.primary * eta.backup > 0) * flag(sp.Min(deviation.primary, deviation.backup) > params.thr_injection)
+    alike = (flag(eta.primary * eta.backup > 0)
+             * flag(sp.Min(deviation.primary, deviation.backup) > params.thr_injection))
     torque_seen = prog.let(detected * either(memory.torque_seen, alike, unknown_torque), "tq")
     return Residuals(disagreement, detected, detection_age, residual_gap, injection_gap, model_gap, unknown_torque,
                      torque_seen)
@@ -192,8 +193,9 @@ def isolate(prog: Program, readings: Pair[EncoderReading], residuals: Residuals,
     the joint's motion: every test compares the two observers, which takes an actuator fault's
     acceleration to show in both alike, and a reading unchanged for frozen_ticks shows none.  A
     joint moved by an unknown torque with that encoder stuck then reads as a still joint whose
-    other reading moved, so nothing blames the moving one: the detection is unisolated (bench/combined_faults.py: a stuck reading on a
-    hold, then an actuator fault, latched the healthy encoder in 12 of 300 runs).  Suspect
+    other reading moved, so nothing blames the moving one: the detection is unisolated
+    (bench/combined_faults.py: a stuck reading on a hold, then an actuator fault, latched the
+    healthy encoder in 12 of 300 runs).  Suspect
     (blamed or invalid) for `persistence` consecutive ticks -> latched failed."""
     ftc_on = params.sensor_ftc
     # the baseline is the observers' common model mismatch when the detection began; the
