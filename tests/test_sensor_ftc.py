@@ -378,7 +378,7 @@ def test_a_drifting_backup_then_an_actuator_fault_on_its_joint_does_not_run_the_
     and the healthy primary was latched at 8.48 s: the shoulder ran 1.12 rad off on the
     drifting reading, where without sensor FTC it stays within 5.5 mrad.  The step the two
     shared now holds the model test back: nothing is latched and the shoulder stays within
-    6.3-6.4 mrad, 1.16-1.19x sensor FTC off's worst (noise seeds 0-3)."""
+    6.2-6.4 mrad, 1.16-1.17x sensor FTC off's worst (noise seeds 0-3)."""
     run = _campaign_run("ed7220c.toml", 1, 226)
     kw = dict(faults=[ActuatorFault(SHOULDER, "abrupt", 7.8986, -9.3491)],
               sensor_faults=[SensorFault(SHOULDER, "backup", "drift", 3.8406, -0.18258)])
@@ -421,11 +421,11 @@ def test_f_hat_adapts_while_unisolated_once_the_detection_has_seen_an_unknown_to
     does without sensor FTC (noise seeds 0-3; nothing is latched):
       - run 208 of `bench/combined_faults.py`: the shoulder's backup at -0.067 rad/s from
         2.47 s, +18.6 N m at 4.87 s.  Both |d| go beyond thr_model.  8.6-8.7 mrad RMS after
-        the fault, 6.1-6.2x the loop without sensor FTC, became 1.59-1.60 mrad, 1.13-1.15x;
+        the fault, 6.1-6.2x the loop without sensor FTC, became 1.46-1.48 mrad, 1.04-1.05x;
       - run 200 of `--seed 2`: the elbow's backup at -0.088 rad/s from 3.05 s, +3.41 N m at
         5.09 s, whose acceleration stays within thr_model in the healthy primary's observer;
         both injections moved from the baseline alike.  4.3-4.6 mrad, 5.9-6.2x, became
-        0.95-0.99 mrad, 1.30-1.35x."""
+        0.94-0.98 mrad, 1.27-1.34x."""
     run = _campaign_run("ed7220c.toml", 1, index)
     fault = ActuatorFault(joint, "abrupt", *actuator)
     kw = dict(faults=[fault], sensor_faults=[SensorFault(joint, "backup", "drift", *sensor)])
