@@ -207,18 +207,19 @@ class ControlTick:
 
 
 def control_law(prog: Program, model: RigidBodyModel, q, v, ref, xc, g: Gains, dt, adapt_gate=None,
-                rho_gate=None, friction_velocity=None) -> ControlTick:
+                rho_gate=None, friction_velocity=None, sin_cos=None) -> ControlTick:
     """The discrete law at (q, v) into `prog`: backstepping torque, saturation, anti-windup,
     adaptation with projection, exact LuGre observer update.  The trig symbols of q are
     assigned here.  adapt_gate, rho_gate: per joint 0/1, 0 holds that joint's f_hat, rho_hat
     (the firmware tick's conditions); None: adapt everywhere.  friction_velocity: the
     velocity the friction model is evaluated at (the tick's: 0 where its reading says the joint
-    is at rest); None: v."""
+    is at rest); None: v.  sin_cos: the trig of q (dynamics.trig_assignments; the tick's:
+    codegen/trig_polynomial.py); None: libm's."""
     n, joints = model.robot.n, model.robot.joints
     q_d, qd_d, qdd_d = ref[:n, 0], ref[n:2 * n, 0], ref[2 * n:, 0]
     z_hat, f_hat, rho_hat = (xc[e["offset"]:e["offset"] + e["size"], 0]
                              for e in state_layout(n, state_count(joints)))
-    trig_assignments(prog, model, q)
+    trig_assignments(prog, model, q, sin_cos=sin_cos)
     m = mass_symbols(prog, model)
     e1, e2, alpha1, alpha1_dot = tracking_errors(q, v, q_d, qd_d, qdd_d, g)
     e1, e2 = prog.let_matrix(e1, "e1"), prog.let_matrix(e2, "e2")

@@ -18,12 +18,15 @@ from .program import Program
 RigidBodyModel = LagrangeModel | RecursiveModel   # M, C, G as polynomials or by recursions
 
 
-def trig_assignments(prog: Program, model: RigidBodyModel, q: sp.Matrix) -> None:
-    """s_i = sin(q_i), c_i = cos(q_i): the only transcendental calls of the rigid body."""
+def trig_assignments(prog: Program, model: RigidBodyModel, q: sp.Matrix, sin_cos=None) -> None:
+    """s_i = sin(q_i), c_i = cos(q_i): the only transcendental calls of the rigid body.
+    sin_cos(prog, x, hint) -> (sin x, cos x) replaces libm's (the controllers:
+    codegen/trig_polynomial.py); None: sp.sin, sp.cos."""
     trig = model.trig
     for i in range(model.robot.n):
-        prog.assignments.append((trig.sin_symbols[i], sp.sin(q[i])))
-        prog.assignments.append((trig.cos_symbols[i], sp.cos(q[i])))
+        s, c = (sp.sin(q[i]), sp.cos(q[i])) if sin_cos is None else sin_cos(prog, q[i], f"tr{i}")
+        prog.assignments.append((trig.sin_symbols[i], s))
+        prog.assignments.append((trig.cos_symbols[i], c))
     model.bind_pose(prog)
 
 

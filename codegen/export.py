@@ -33,7 +33,7 @@ from . import c_init, c_math, c_schedule, c_sim
 from .program import Call, Program
 from .progress import Progress, stage
 
-_UNARY = {sp.sin: ca.sin, sp.cos: ca.cos, sp.exp: ca.exp, sp.Abs: ca.fabs,
+_UNARY = {sp.sin: ca.sin, sp.cos: ca.cos, sp.exp: ca.exp, sp.Abs: ca.fabs, sp.floor: ca.floor,
           sp.sign: ca.sign, sp.tanh: ca.tanh, sp.sqrt: ca.sqrt}
 
 

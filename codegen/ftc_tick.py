@@ -49,6 +49,7 @@ from dataclasses import dataclass, fields, replace
 import sympy as sp
 
 from .exp_polynomial import polynomial_exp
+from .trig_polynomial import sin_cos
 from .friction import naming, state_count, state_offsets
 from . import observers
 from . import c_init
@@ -199,7 +200,8 @@ def run_law(prog: Program, model: RigidBodyModel, inputs: TickInputs, states: li
     return control_law(prog, model, q_fb, v_fb, inputs.ref,
                        law_state(inputs.s, states, control_laws.state_layout(n, state_count(model.robot.joints))),
                        gains, inputs.dt, adapt_gate=adapt_gate,
-                       rho_gate=sp.Matrix([1 - inside[i] for i in range(n)]), friction_velocity=at_rest)
+                       rho_gate=sp.Matrix([1 - inside[i] for i in range(n)]), friction_velocity=at_rest,
+                       sin_cos=sin_cos)
 
 
 def observer_accelerations(prog: Program, model: RigidBodyModel, law: control_laws.ControlTick,
