@@ -1,44 +1,19 @@
 """codegen/exp_polynomial.py: the controllers' e^x, x <= 0, as the generated C computes it, in a
 double and in a float build, against numpy's exp; and the firmware functions call no libm exp."""
-import ctypes
-import subprocess
-
 import numpy as np
 import pytest
-import sympy as sp
 
-from codegen import c_math
 from codegen.exp_polynomial import MAX_ERROR, polynomial_exp
-from codegen.export import casadi_c, hoist_io, select_min_max, to_casadi
-from codegen.program import Program
 from conftest import ROOT
+from scalar_c import scalar_function_in_c
 
 FLOAT_ERROR = 4.5e-7  # measured 3.9e-7: float rounding, 8x through the squarings (expf: 1.4e-7)
 
 
 def _exp_in_c(tmp_path, real: str):
-    """polynomial_exp as generated C, built with casadi_real = real, vectorised by a loop."""
-    prog = Program("pexp", "")
-    x = prog.input("x", 1, "1", "")
-    prog.output("y", sp.Matrix([polynomial_exp(x[0])]), "1", "")
-    function = to_casadi(prog, "t")
-    code = c_math.portable(hoist_io(select_min_max(casadi_c(function)[0])))
-    loop = (f"\nvoid many(const casadi_real* x, casadi_real* y, int count) {{\n"
-            f"  int k; for (k = 0; k < count; ++k) {{ const casadi_real* arg[1]; casadi_real* res[1];\n"
-            f"    arg[0] = x + k; res[0] = y + k; {function.name()}(arg, res, 0, 0, 0); }}\n}}\n")
-    source, lib = tmp_path / f"pexp_{real}.c", tmp_path / f"pexp_{real}.so"
-    source.write_text(c_math.prelude("t", code) + code + loop)
-    subprocess.run(["gcc", "-std=c99", "-O2", f"-Dcasadi_real={real}", "-shared", "-fPIC", str(source),
-                    "-o", str(lib), "-lm"], check=True)
-    many = ctypes.CDLL(str(lib)).many
-    dtype = np.float64 if real == "double" else np.float32
-
-    def evaluate(values: np.ndarray) -> np.ndarray:
-        xs = np.ascontiguousarray(values, dtype=dtype)
-        ys = np.empty_like(xs)
-        many(xs.ctypes.data_as(ctypes.c_void_p), ys.ctypes.data_as(ctypes.c_void_p), ctypes.c_int(xs.size))
-        return ys
-    return evaluate
+    """polynomial_exp as generated C, built with casadi_real = real: evaluate(x) -> e^x."""
+    evaluate = scalar_function_in_c(tmp_path, "pexp", lambda prog, x: [polynomial_exp(x)], real)
+    return lambda values: evaluate(values)[:, 0]
 
 
 @pytest.mark.parametrize("real, bound", [("double", MAX_ERROR), ("float", FLOAT_ERROR)])

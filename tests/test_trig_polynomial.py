@@ -1,44 +1,18 @@
 """codegen/trig_polynomial.py: the tick's sin and cos, as the generated C computes them, in a
 double and in a float build, against numpy's; and the tick calls no libm sin or cos."""
-import ctypes
-import subprocess
-
 import numpy as np
 import pytest
-import sympy as sp
 
-from codegen import c_math
-from codegen.export import casadi_c, hoist_io, select_min_max, to_casadi
-from codegen.program import Program
 from codegen.trig_polynomial import MAX_ERROR, sin_cos
 from conftest import ROOT
+from scalar_c import scalar_function_in_c
 
 FLOAT_ERROR = 1.2e-6   # measured 9.0e-7 (5.8e-7 within +-pi): rounding in the Horner steps and x - 2 pi k (sinf: 6e-8)
 
 
 def _sin_cos_in_c(tmp_path, real: str):
-    """sin_cos as generated C, built with casadi_real = real, vectorised by a loop."""
-    prog = Program("ptrig", "")
-    x = prog.input("x", 1, "rad", "")
-    prog.output("y", sp.Matrix(sin_cos(prog, x[0])), "1", "")
-    function = to_casadi(prog, "t")
-    code = c_math.portable(hoist_io(select_min_max(casadi_c(function)[0])))
-    loop = (f"\nvoid many(const casadi_real* x, casadi_real* y, int count) {{\n"
-            f"  int k; for (k = 0; k < count; ++k) {{ const casadi_real* arg[1]; casadi_real* res[1];\n"
-            f"    arg[0] = x + k; res[0] = y + 2 * k; {function.name()}(arg, res, 0, 0, 0); }}\n}}\n")
-    source, lib = tmp_path / f"ptrig_{real}.c", tmp_path / f"ptrig_{real}.so"
-    source.write_text(c_math.prelude("t", code) + code + loop)
-    subprocess.run(["gcc", "-std=c99", "-O2", f"-Dcasadi_real={real}", "-shared", "-fPIC", str(source),
-                    "-o", str(lib), "-lm"], check=True)
-    many = ctypes.CDLL(str(lib)).many
-    dtype = np.float64 if real == "double" else np.float32
-
-    def evaluate(values: np.ndarray) -> np.ndarray:
-        xs = np.ascontiguousarray(values, dtype=dtype)
-        ys = np.empty(2 * xs.size, dtype=dtype)
-        many(xs.ctypes.data_as(ctypes.c_void_p), ys.ctypes.data_as(ctypes.c_void_p), ctypes.c_int(xs.size))
-        return ys.reshape(-1, 2)
-    return evaluate
+    """sin_cos as generated C, built with casadi_real = real: evaluate(x) -> [[sin, cos], ...]."""
+    return scalar_function_in_c(tmp_path, "ptrig", sin_cos, real)
 
 
 @pytest.mark.parametrize("real, bound", [("double", MAX_ERROR), ("float", FLOAT_ERROR)])
