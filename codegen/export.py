@@ -325,6 +325,29 @@ def select_min_max(c_code: str) -> str:
     return out
 
 
+_HELPER = re.compile(r"^casadi_real (casadi_\w+)\([^)]*\) \{(?:[^\n]*\}\n|.*?\n\}\n)", re.M | re.S)
+
+
+def static_helpers(c_code: str) -> str:
+    """CasADi's C with its scalar helpers (casadi_sq, casadi_fabs, casadi_fmax, ...) static, and
+    those the file does not call left out.  CasADi defines them with external linkage, one copy
+    per file under the function's prefix, and nothing outside the file calls them.  In a
+    position-independent build (the runtime's shared library, gcc -O2 -fPIC) an external
+    function may be interposed, so gcc calls it through the PLT instead of inlining it: from 425
+    places in the ED-7220C's tick, which then took 1.7-1.9x the time of the same tick with them
+    inlined (a static build inlines them either way: the firmware and the callgrind counts do
+    not change).  The outputs are bit for bit the same.  An unused static function would be a
+    warning (-Wunused-function), so the UR5's files that define casadi_sq without calling it
+    lose the definition."""
+    def one(match: re.Match) -> str:
+        rest = c_code[:match.start()] + c_code[match.end():]
+        return "static " + match.group(0) if re.search(r"\b" + match.group(1) + r"\(", rest) else ""
+    out, count = _HELPER.subn(one, c_code)
+    if "\ncasadi_real casadi_" in c_code and not count:
+        raise RuntimeError("CasADi's C changed shape: no scalar helper to make static")
+    return out
+
+
 def hoist_io(c_code: str) -> str:
     """CasADi's C with each function's input reads `arg[i]? arg[i][k] : 0` (a null test per
     entry read: ~400 instructions of the Panda's tick) as `in_i[k]`, in_i = arg[i] or, when
@@ -374,7 +397,7 @@ def write_c(out_dir: Path, prefix: str, programs: list[Program], meta: dict, pro
             else:
                 headers.append((f.name(), h_code))
             code = link_calls(c_code, shared_names - {f.name()})
-            code = c_math.portable(c_schedule.schedule(hoist_io(select_min_max(code))))
+            code = c_math.portable(c_schedule.schedule(hoist_io(select_min_max(static_helpers(code)))))
             files[source_name(f)] = banner + c_math.prelude(prefix, code) + code
     files[f"{prefix}.h"] = banner + _header(prefix, joined_header(headers), meta, functions)
     files[f"{prefix}_sim.c"] = banner + c_sim.source(prefix, functions)

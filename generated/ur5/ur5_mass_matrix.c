@@ -80,7 +80,6 @@ extern "C" {
   #endif
 #endif
 
-casadi_real casadi_sq(casadi_real x) { return x*x;}
 
 /* Configuration this file was compiled with */
 CASADI_SYMBOL_EXPORT void ur5_mass_matrix_casadi_version(int* major, int* minor, int* patch) {

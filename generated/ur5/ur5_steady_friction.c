@@ -76,7 +76,7 @@ extern "C" {
   #endif
 #endif
 
-casadi_real casadi_sign(casadi_real x) { return x<0 ? -1 : x>0 ? 1 : x;}
+static casadi_real casadi_sign(casadi_real x) { return x<0 ? -1 : x>0 ? 1 : x;}
 
 /* Configuration this file was compiled with */
 CASADI_SYMBOL_EXPORT void ur5_steady_friction_casadi_version(int* major, int* minor, int* patch) {
