@@ -60,7 +60,7 @@ def sin_cos(prog, x, hint: str = "tr"):
     from .trigpoly import exact
 
     turns = prog.let(sp.floor(x * exact(1 / (2 * math.pi)) + sp.Rational(1, 2)), f"{hint}k")
-    # within the fits' interval for any finite x: beyond about 1e8 rad in float (1e15 in double)
+    # within the fits' interval for any finite x: beyond about 1e7 rad in float (1e15 in double)
     # x - 2 pi k is rounding error, and a polynomial of it would overflow where libm stays in [-1, 1]
     edge = exact(math.pi + MARGIN)
     r = prog.let(sp.Min(sp.Max(x - exact(2 * math.pi) * turns, -edge), edge), f"{hint}r")
