@@ -20,7 +20,7 @@ RigidBodyModel = LagrangeModel | RecursiveModel   # M, C, G as polynomials or by
 
 def trig_assignments(prog: Program, model: RigidBodyModel, q: sp.Matrix, sin_cos=None) -> None:
     """s_i = sin(q_i), c_i = cos(q_i): the only transcendental calls of the rigid body.
-    sin_cos(prog, x, hint) -> (sin x, cos x) replaces libm's (the controllers:
+    sin_cos(prog, x, hint) -> (sin x, cos x) replaces libm's (the tick's:
     codegen/trig_polynomial.py); None: sp.sin, sp.cos."""
     trig = model.trig
     for i in range(model.robot.n):

@@ -348,6 +348,12 @@ def static_helpers(c_code: str) -> str:
     return out
 
 
+def finished_c(c_code: str) -> str:
+    """CasADi's C of one function through the toolchain's passes, in their order: static and
+    select helpers, hoisted io, the live-set schedule, then the maths macros (c_math.portable)."""
+    return c_math.portable(c_schedule.schedule(hoist_io(select_min_max(static_helpers(c_code)))))
+
+
 def hoist_io(c_code: str) -> str:
     """CasADi's C with each function's input reads `arg[i]? arg[i][k] : 0` (a null test per
     entry read: ~400 instructions of the Panda's tick) as `in_i[k]`, in_i = arg[i] or, when
@@ -397,7 +403,7 @@ def write_c(out_dir: Path, prefix: str, programs: list[Program], meta: dict, pro
             else:
                 headers.append((f.name(), h_code))
             code = link_calls(c_code, shared_names - {f.name()})
-            code = c_math.portable(c_schedule.schedule(hoist_io(select_min_max(static_helpers(code)))))
+            code = finished_c(code)
             files[source_name(f)] = banner + c_math.prelude(prefix, code) + code
     files[f"{prefix}.h"] = banner + _header(prefix, joined_header(headers), meta, functions)
     files[f"{prefix}_sim.c"] = banner + c_sim.source(prefix, functions)

@@ -1,10 +1,10 @@
 """sin and cos of a joint angle without a libm call: the firmware tick's rigid-body model.
 
 The firmware tick evaluates the sines and cosines of the joint angles its model needs once a
-period (the ED-7220C's: three angles, six calls).  A libm call is
-dear there, as for the Stribeck exponential (codegen/exp_polynomial.py): on x86-64 every call
-clobbers all sixteen vector registers, so the values live across it are spilled around it, and
-on the Cortex-M4F newlib's sinf and cosf each reduce their argument on their own.
+period (the ED-7220C's: three angles, six calls).  A libm call is dear there, as for the Stribeck
+exponential (codegen/exp_polynomial.py): on x86-64 every call clobbers all sixteen vector
+registers, so the values live across it are spilled around it, and on the Cortex-M4F newlib's
+sinf and cosf each reduce their argument on their own.
 
 sin_cos(x) reduces once, r = x - 2 pi k with k = floor(x / (2 pi) + 1/2), so r is in [-pi, pi]
 (for a joint within +-pi, k = 0 and r is x exactly), then sin x = r P(r^2) and cos x = Q(r^2),

@@ -10,7 +10,7 @@ import numpy as np
 import sympy as sp
 
 from codegen import c_math
-from codegen.export import casadi_c, hoist_io, select_min_max, to_casadi
+from codegen.export import casadi_c, finished_c, to_casadi
 from codegen.program import Program
 
 
@@ -22,7 +22,7 @@ def scalar_function_in_c(tmp_path, name: str, outputs, real: str):
     values = list(outputs(prog, x[0]))
     prog.output("y", sp.Matrix(values), "1", "")
     function = to_casadi(prog, "t")
-    code = c_math.portable(hoist_io(select_min_max(casadi_c(function)[0])))
+    code = finished_c(casadi_c(function)[0])
     width = len(values)
     loop = (f"\nvoid many(const casadi_real* x, casadi_real* y, int count) {{\n"
             f"  int k; for (k = 0; k < count; ++k) {{ const casadi_real* arg[1]; casadi_real* res[1];\n"

@@ -9,7 +9,7 @@ import pytest
 import sympy as sp
 
 from codegen.c_schedule import schedule
-from codegen.export import casadi_c, hoist_io, link_calls, select_min_max, to_casadi
+from codegen.export import casadi_c, hoist_io, link_calls, select_min_max, static_helpers, to_casadi
 from codegen.program import Program
 from ftc_core.design import gains_for_bandwidth, tick_params
 from ftc_core.sensor_faults import SensorFault
@@ -23,7 +23,7 @@ GCC = ["gcc", "-std=c99", "-pedantic", "-O2", "-Wall", "-Wextra", "-Werror", "-W
 def _casadi_order(function) -> str:
     """The function's C as the exporter has it before the schedule (export.write_c)."""
     code, _ = casadi_c(function)
-    return hoist_io(select_min_max(code))
+    return hoist_io(select_min_max(static_helpers(code)))
 
 
 def _compiled(tmp_path, name: str, code: str):

@@ -7,7 +7,8 @@ from codegen.trig_polynomial import MAX_ERROR, sin_cos
 from conftest import ROOT
 from scalar_c import scalar_function_in_c
 
-FLOAT_ERROR = 1.2e-6   # measured 9.0e-7 (5.8e-7 within +-pi): rounding in the Horner steps and x - 2 pi k (sinf: 6e-8)
+# measured 9.0e-7 (5.8e-7 within +-pi): rounding in the Horner steps and in x - 2 pi k (sinf: 6e-8)
+FLOAT_ERROR = 1.2e-6
 
 
 def _sin_cos_in_c(tmp_path, real: str):
@@ -33,7 +34,7 @@ def test_the_generated_sin_and_cos_are_within_their_bound_of_numpys(tmp_path, re
 
 def test_far_turns_keep_the_double_error_small(tmp_path):
     """A joint that has turned 100 times (a runaway in simulation): the reduction adds about
-    k ulp(2 pi), so the error stays within 100x MAX_ERROR's order, not the fit's blow-up."""
+    k ulp(2 pi), 2.4e-14 here, so the error stays within twice MAX_ERROR, not the fit's blow-up."""
     evaluate = _sin_cos_in_c(tmp_path, "double")
     x = np.linspace(600.0, 640.0, 100_001)
     y = evaluate(x)
