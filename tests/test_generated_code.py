@@ -40,21 +40,26 @@ def test_compiles_clean_with_strict_c99(tmp_path, source):
 
 
 @pytest.mark.parametrize("source", [p.name for p in MODEL_SOURCES])
-def test_a_position_independent_build_inlines_the_scalar_helpers(tmp_path, source):
-    """As the runtime builds it (gcc -O2 -fPIC, a shared library): every call left is a libm
-    call, or a shared function's.  CasADi's helpers (casadi_sq, casadi_fmax, ...) are static
-    (export.static_helpers); with external linkage gcc called them through the PLT, from 425
-    places in the tick, which took 1.7-1.9x its time."""
-    asm = tmp_path / "x.s"
-    proc = cc("-std=c99", "-O2", "-fPIC", "-S", str(GEN / source), "-o", str(asm))
+def test_a_position_independent_build_exports_no_scalar_helper(tmp_path, source):
+    """As the runtime builds it (gcc -O2 -fPIC, a shared library): the object exports only the
+    robot's public functions and their CasADi entry points, and needs only libm and those.
+    CasADi's helpers (casadi_sq, casadi_fmax, ...) are static (export.static_helpers): exported,
+    they may be interposed, so gcc called them through the PLT, from 425 places in the tick,
+    which took 1.7-1.9x its time.  Read from the symbol table, so it holds on any target."""
+    obj = tmp_path / "x.o"
+    proc = cc("-std=c99", "-O2", "-fPIC", "-c", str(GEN / source), "-o", str(obj))
     assert proc.returncode == 0, proc.stderr
-    called = {target.split("@")[0] for target in re.findall(r"^\s*(?:call|jmp)\s+([A-Za-z_]\w*(?:@PLT)?)\s*$",
-                                                                asm.read_text(), re.M)}
+    symbols = [line.split() for line in subprocess.run(["nm", "-g", str(obj)], capture_output=True, text=True,
+                                                       check=True).stdout.splitlines()]
+    exported = {fields[-1] for fields in symbols if fields[-2] == "T"}
+    undefined = {fields[-1] for fields in symbols if fields[-2] == "U"}
+    helpers = {name for name in exported if re.search(r"_(sq|fabs|fmax|fmin|sign)$", name)}
+    assert not helpers, helpers
     manifest = json.loads((GEN / "manifest.json").read_text())
     public = {entry["symbol"] for entry in manifest["init"]["functions"].values()}
     public |= set(manifest["functions"]) | set(manifest.get("shared_functions", {}))
     libm = {"sin", "cos", "sincos", "exp", "sqrt", "floor", "fabs"}
-    assert called <= libm | public, called - libm - public
+    assert undefined <= libm | public, undefined - libm - public
 
 
 def test_includes_only_math_h_and_uses_no_heap():
